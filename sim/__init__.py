@@ -1,0 +1,21 @@
+"""Cloth energies as NVIDIA Warp kernels on the CPU, a torch bridge, and (soon) a time stepper.
+
+Importing this package does no work: Warp is initialised on first use.
+"""
+
+from .cloth import Cloth, dihedral_angles
+from .collider import Collider
+from .energy import TERMS, GradientHessian, physics_energy, physics_gradient_hessian
+from .material import GRAVITY, Material
+
+__all__ = [
+    "GRAVITY",
+    "TERMS",
+    "Cloth",
+    "Collider",
+    "GradientHessian",
+    "Material",
+    "dihedral_angles",
+    "physics_energy",
+    "physics_gradient_hessian",
+]

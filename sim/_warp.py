@@ -1,0 +1,77 @@
+"""Warp start-up and the bridge between torch tensors and Warp arrays.
+
+Warp is initialised lazily, on the first kernel launch, never at import. Its kernel cache lives in a
+known folder: ``$WARPGARMENT_KERNEL_CACHE`` when set, otherwise ``~/.cache/warpgarment/warp`` (Warp adds a per-version subfolder),
+so repeated runs (tests, CI) reuse compiled kernels.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import torch
+import warp as wp
+
+DEVICE = "cpu"
+"""Warp device every kernel of this package runs on."""
+
+_init_lock = threading.Lock()
+_initialised = False
+_pool: ThreadPoolExecutor | None = None
+
+
+def kernel_cache_dir() -> Path:
+    """Folder where Warp keeps compiled kernels for this package."""
+    env = os.environ.get("WARPGARMENT_KERNEL_CACHE")
+    if env:
+        return Path(env).expanduser()
+    return Path.home() / ".cache" / "warpgarment" / "warp"
+
+
+def ensure_init() -> None:
+    """Initialise Warp once, quietly, with the package's kernel cache folder."""
+    global _initialised
+    if _initialised:
+        return
+    with _init_lock:
+        if _initialised:
+            return
+        cache = kernel_cache_dir()
+        cache.mkdir(parents=True, exist_ok=True)
+        wp.config.kernel_cache_dir = str(cache)
+        wp.config.log_level = wp.LOG_WARNING
+        wp.init()
+        _initialised = True
+
+
+def worker_pool() -> ThreadPoolExecutor:
+    """One background thread, so that two independent launches can use both CPU cores.
+
+    Warp runs a CPU launch on the calling thread and releases the GIL while it runs.
+    """
+    global _pool
+    if _pool is None:
+        with _init_lock:
+            if _pool is None:
+                _pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-warp")
+    return _pool
+
+
+def scalar_type(dtype: torch.dtype):
+    """Warp scalar type for a torch float dtype (float32 or float64)."""
+    if dtype == torch.float64:
+        return wp.float64
+    if dtype == torch.float32:
+        return wp.float32
+    raise ValueError(f"expected a float32 or float64 tensor, got {dtype}")
+
+
+def warp_view(t: torch.Tensor, dtype) -> wp.array:
+    """Zero-copy Warp view of a contiguous CPU tensor, never aliasing torch's ``.grad``."""
+    t = t.detach()
+    if not t.is_contiguous():
+        raise ValueError("internal: warp_view needs a contiguous tensor")
+    return wp.from_torch(t, dtype=dtype, requires_grad=False)

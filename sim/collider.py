@@ -1,0 +1,105 @@
+"""A body surface the cloth collides with: a Warp BVH mesh, refit when the body moves.
+
+Dimensions: N collider vertices, M collider faces.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import warp as wp
+
+from ._checks import as_faces, as_float_array
+from ._warp import DEVICE, ensure_init, warp_view
+
+
+class Collider:
+    """Triangle surface with a BVH for bounded closest-point queries.
+
+    Args:
+        vertices: (N, 3) float [m].
+        faces: (M, 3) int, outward-facing (counter-clockwise seen from outside).
+        query_radius: cloth vertices farther than this from the surface [m] are not tested; a vertex
+            deeper inside the body than this is missed, so keep it above the deepest penetration
+            you expect.
+        velocities: optional (N, 3) float [m/s], the surface's velocity (used by friction).
+    """
+
+    def __init__(self, vertices, faces, *, query_radius: float = 0.05, velocities=None) -> None:
+        ensure_init()
+        verts = as_float_array(vertices, "collider vertices", columns=3)
+        if verts.shape[0] == 0:
+            raise ValueError("collider vertices: the collider has no vertices")
+        if np.asarray(faces).size == 0:
+            raise ValueError("collider faces: the collider has no faces")
+        tri = as_faces(faces, "collider faces", vertex_count=verts.shape[0])
+        if not query_radius > 0:
+            raise ValueError(f"query_radius: expected a positive distance, got {query_radius!r}")
+        self.query_radius = float(query_radius)
+        self.faces = torch.from_numpy(tri)
+        """Faces, (M, 3) int32."""
+        self.vertices = torch.from_numpy(verts.copy())
+        """Current vertices [m], (N, 3) float64."""
+        self.velocities = torch.zeros_like(self.vertices)
+        """Current surface velocity [m/s], (N, 3) float64."""
+        self._points32 = self.vertices.to(torch.float32)
+        self._mesh = wp.Mesh(points=warp_view(self._points32, wp.vec3f),
+                             indices=warp_view(self.faces.view(-1), wp.int32))
+        self._faces_wp = warp_view(self.faces, wp.int32)
+        if velocities is not None:
+            self.velocities.copy_(torch.from_numpy(
+                as_float_array(velocities, "collider velocities", columns=3)))
+
+    @classmethod
+    def from_mesh(cls, vertices, faces, **kwargs) -> Collider:
+        """Same as the constructor; see :class:`Collider`."""
+        return cls(vertices, faces, **kwargs)
+
+    @property
+    def vertex_count(self) -> int:
+        return int(self.vertices.shape[0])
+
+    @property
+    def face_count(self) -> int:
+        return int(self.faces.shape[0])
+
+    @property
+    def mesh_id(self) -> int:
+        """Warp mesh id for kernels that query the BVH."""
+        return self._mesh.id
+
+    def update(self, vertices, velocities=None) -> None:
+        """Move the surface to new vertex positions (same topology) and refit the BVH.
+
+        Args:
+            vertices: (N, 3) float [m].
+            velocities: optional (N, 3) float [m/s]; kept as given, else left unchanged.
+        """
+        verts = as_float_array(vertices, "collider vertices", columns=3)
+        if verts.shape[0] != self.vertex_count:
+            raise ValueError(f"collider vertices: expected {self.vertex_count} vertices, "
+                             f"got {verts.shape[0]}")
+        self.vertices.copy_(torch.from_numpy(verts))
+        self._points32.copy_(self.vertices)
+        if velocities is not None:
+            self.velocities.copy_(torch.from_numpy(
+                as_float_array(velocities, "collider velocities", columns=3)))
+        self._mesh.refit()
+
+    def vertex_normals(self) -> torch.Tensor:
+        """Area-weighted unit vertex normals of the current surface, (N, 3) float64."""
+        v, f = self.vertices, self.faces.long()
+        n = torch.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]], dim=1)
+        out = torch.zeros_like(v).index_add_(0, f.reshape(-1), n.repeat_interleave(3, dim=0))
+        return torch.nn.functional.normalize(out, dim=1)
+
+    def points(self, dtype: torch.dtype) -> tuple[wp.array, torch.Tensor]:
+        """Current vertices as a Warp vec3 array of the given precision (and the tensor behind it)."""
+        if dtype == torch.float32:
+            return self._mesh.points, self._points32
+        return warp_view(self.vertices, wp.vec3d), self.vertices
+
+    @property
+    def faces_wp(self) -> wp.array:
+        """Faces as a 2D Warp int32 array (M, 3)."""
+        return self._faces_wp
