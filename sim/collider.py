@@ -25,7 +25,7 @@ class Collider:
         velocities: optional (N, 3) float [m/s], the surface's velocity (used by friction).
     """
 
-    def __init__(self, vertices, faces, *, query_radius: float = 0.05, velocities=None) -> None:
+    def __init__(self, vertices, faces, *, query_radius: float = 0.02, velocities=None) -> None:
         ensure_init()
         verts = as_float_array(vertices, "collider vertices", columns=3)
         if verts.shape[0] == 0:
@@ -46,6 +46,9 @@ class Collider:
         self._mesh = wp.Mesh(points=warp_view(self._points32, wp.vec3f),
                              indices=warp_view(self.faces.view(-1), wp.int32))
         self._faces_wp = warp_view(self.faces, wp.int32)
+        self.drift = 0.0
+        """Sum over :meth:`update` calls of the largest vertex displacement [m]: a bound on how far
+        any surface point has moved since creation, which lets contact queries reuse old answers."""
         if velocities is not None:
             self.velocities.copy_(torch.from_numpy(
                 as_float_array(velocities, "collider velocities", columns=3)))
@@ -79,7 +82,9 @@ class Collider:
         if verts.shape[0] != self.vertex_count:
             raise ValueError(f"collider vertices: expected {self.vertex_count} vertices, "
                              f"got {verts.shape[0]}")
-        self.vertices.copy_(torch.from_numpy(verts))
+        new = torch.from_numpy(verts)
+        self.drift += float((new - self.vertices).norm(dim=1).max())
+        self.vertices.copy_(new)
         self._points32.copy_(self.vertices)
         if velocities is not None:
             self.velocities.copy_(torch.from_numpy(

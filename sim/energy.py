@@ -3,14 +3,17 @@
 Dimensions: V cloth vertices, F faces, H hinges.
 
 The forward pass launches one fused kernel over triangles (strain + gravity), one over hinges
-(bending) and one over vertices (collision, after a BVH query); the backward pass re-launches
-them in Warp's adjoint mode. On meshes big enough to pay for it, the triangle launch runs on a
-second thread while the hinge and collision launches run on the calling one (Warp releases the
-GIL), so both CPU cores work.
+(bending) and, with a collider, a BVH query and a penalty kernel over vertices; the backward pass
+re-launches the energy kernels in Warp's adjoint mode. Launches are recorded once per cloth and
+replayed on persistent buffers (see :class:`_Workspace`), which removes most of the Python cost of
+a launch. Warp runs a CPU launch on the calling thread and releases the GIL, so on meshes big
+enough to pay for it every element set is split in two halves, one launched from a worker thread
+and one from the caller, each writing its own buffers: both cores work.
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import Literal
 
@@ -31,190 +34,215 @@ TermName = Literal["strain", "bend", "gravity", "collision"]
 TERMS: tuple[str, ...] = ("strain", "bend", "gravity", "collision")
 """Names of the physics terms, in the order they are computed."""
 
-_PARALLEL_MIN_FACES = 4000
+PARALLEL_MIN_FACES = 4000
 """Meshes with at least this many faces split their launches over two threads."""
 
-
-@dataclass(frozen=True)
-class _Kernels:
-    triangle_energy: wp.Kernel
-    triangle_gradient_hessian: wp.Kernel
-    hinge_energy: wp.Kernel
-    hinge_gradient_hessian: wp.Kernel
-    closest_face: wp.Kernel
-    collision_energy: wp.Kernel
-    collision_gradient_hessian: wp.Kernel
-
-    @classmethod
-    def of(cls, scalar) -> "_Kernels":
-        t, h, c = triangle_kernels(scalar), hinge_kernels(scalar), collision_kernels(scalar)
-        return cls(t.triangle_energy, t.triangle_gradient_hessian, h.hinge_energy,
-                   h.hinge_gradient_hessian_kernel, c.closest_face, c.collision_energy,
-                   c.collision_gradient_hessian)
+_WORKSPACES_PER_CLOTH = 4
+"""How many (precision, collider, contact constants) workspaces a cloth keeps."""
 
 
-_warm: set = set()
-"""Precisions whose kernel modules are loaded; only those launch from two threads at once."""
+def _halves(n: int, parts: int) -> list[slice]:
+    cut = [n * k // parts for k in range(parts + 1)]
+    return [slice(cut[k], cut[k + 1]) for k in range(parts)]
 
 
-def _cloth_arrays(cloth: Cloth, dtype: torch.dtype) -> dict:
-    """Warp views of the cloth's rest data in one precision, cached on the cloth."""
-    key = ("warp", dtype)
-    if key not in cloth._cache:
-        s = scalar_type(dtype)
-        keep = {
-            "faces": cloth.faces.contiguous(),
+def _size(s: slice) -> int:
+    return s.stop - s.start
+
+
+class _Workspace:
+    """Persistent buffers and recorded launches for one cloth, precision, collider and contact
+    constants. Evaluations on one workspace are serialised by its lock."""
+
+    def __init__(self, cloth: Cloth, collider: Collider | None, dtype: torch.dtype,
+                 margin: float, stiffness: float, parts: int) -> None:
+        self.lock = threading.Lock()
+        self.cloth, self.collider, self.dtype = cloth, collider, dtype
+        s = self.scalar = scalar_type(dtype)
+        vec3, mat33 = vec3_type(s), wp.types.matrix((3, 3), s)
+        tk, hk, ck = triangle_kernels(s), hinge_kernels(s), collision_kernels(s)
+        V, F, H = cloth.vertex_count, cloth.face_count, cloth.hinge_count
+        m = cloth.material
+
+        def buf(*shape, dtype=dtype):
+            return torch.zeros(shape, dtype=dtype)
+
+        self.t = t = {  # every tensor a launch reads or writes; Warp views alias them
+            "x": buf(V, 3), "faces": cloth.faces.contiguous(),
             "dm_inv": cloth.dm_inv.to(dtype).contiguous(),
             "rest_area": cloth.rest_area.to(dtype).contiguous(),
             "hinges": cloth.hinges.contiguous(),
             "rest_angle": cloth.hinge_rest_angle.to(dtype).contiguous(),
             "stiffness": cloth.hinge_stiffness.to(dtype).contiguous(),
+            "strain": buf(F), "gravity": buf(F), "bend": buf(H), "collision": buf(V),
+            "seed_strain": buf(F), "seed_gravity": buf(F), "seed_bend": buf(H),
+            "seed_collision": buf(V), "scratch_f": buf(F), "scratch_h": buf(H),
+            "scratch_v": buf(V), "face": buf(V, dtype=torch.int32), "sign": buf(V),
+            "distance": buf(V),
+            # what the last contact query learnt of each vertex (see closest_face)
+            "known_x": buf(V, 3, dtype=torch.float32),
+            "known_distance": torch.full((V,), -float("inf")),
+            "known_drift": buf(V, dtype=torch.float32),
+            "known_face": torch.full((V,), -1, dtype=torch.int32),
         }
-        arrays = {
-            "faces": warp_view(keep["faces"], wp.int32),
-            "dm_inv": warp_view(keep["dm_inv"], wp.types.matrix((2, 2), s)),
-            "rest_area": warp_view(keep["rest_area"], s),
-            "hinges": warp_view(keep["hinges"], wp.int32),
-            "rest_angle": warp_view(keep["rest_angle"], s),
-            "stiffness": warp_view(keep["stiffness"], s),
-        }
-        m = cloth.material
-        params = {"mu": s(m.mu), "lam": s(m.lam), "thickness": s(m.thickness),
-                  "weight_density": s(GRAVITY * m.area_density)}
-        cloth._cache[key] = {"tensors": keep, "arrays": arrays, "params": params}
-    return cloth._cache[key]
+        self.adj_x = [buf(V, 3) for _ in range(parts)]
+        self.grad = [buf(V, 3) for _ in range(parts)]
+        self.hess = [buf(V, 3, 3) for _ in range(parts)]
+        xw = warp_view(t["x"], vec3)
+        params = [s(m.mu), s(m.lam), s(m.thickness), s(GRAVITY * m.area_density)]
+        mat22 = wp.types.matrix((2, 2), s)
+        contact = None
+        if collider is not None:
+            contact = [collider.points(dtype)[0], collider.faces_wp,
+                       warp_view(t["face"], wp.int32), warp_view(t["sign"], s), s(margin),
+                       s(stiffness)]
 
+        def rec(kernel, dim, inputs, outputs, adj_inputs=None, adj_outputs=None):
+            if dim == 0:
+                return None
+            adjoint = adj_outputs is not None
+            return wp.launch(kernel, dim, inputs=inputs, outputs=outputs,
+                             adj_inputs=adj_inputs or [], adj_outputs=adj_outputs or [],
+                             adjoint=adjoint, device=DEVICE, record_cmd=True)
 
-def _run(tasks: list, parallel: bool) -> list:
-    """Run independent launch closures, the first on the worker thread when ``parallel``."""
-    if not parallel or len(tasks) < 2:
-        return [t() for t in tasks]
-    future = worker_pool().submit(tasks[0])
-    rest = [t() for t in tasks[1:]]
-    return [future.result(), *rest]
+        self.forward_cmds, self.backward_cmds, self.gradient_cmds = [], [], []
+        self.queries = []
+        for i, (fs, hs, vs) in enumerate(zip(_halves(F, parts), _halves(H, parts),
+                                             _halves(V, parts))):
+            tri = [xw, warp_view(t["faces"][fs], wp.int32), warp_view(t["dm_inv"][fs], mat22),
+                   warp_view(t["rest_area"][fs], s), *params]
+            hinge = [xw, warp_view(t["hinges"][hs], wp.int32), warp_view(t["rest_angle"][hs], s),
+                     warp_view(t["stiffness"][hs], s)]
+            view = {k: warp_view(t[k][sl], s) for k, sl in (
+                ("strain", fs), ("gravity", fs), ("bend", hs), ("seed_strain", fs),
+                ("seed_gravity", fs), ("seed_bend", hs), ("scratch_f", fs), ("scratch_h", hs))}
+            adj_x, grad = warp_view(self.adj_x[i], vec3), warp_view(self.grad[i], vec3)
+            hess = warp_view(self.hess[i], mat33)
+            fwd = [rec(tk.triangle_energy, _size(fs), tri, [view["strain"], view["gravity"]]),
+                   rec(hk.hinge_energy, _size(hs), hinge, [view["bend"]])]
+            bwd = [rec(tk.triangle_energy, _size(fs), tri, [view["scratch_f"]] * 2,
+                       [adj_x] + [None] * (len(tri) - 1),
+                       [view["seed_strain"], view["seed_gravity"]]),
+                   rec(hk.hinge_energy, _size(hs), hinge, [view["scratch_h"]],
+                       [adj_x] + [None] * (len(hinge) - 1), [view["seed_bend"]])]
+            grd = [rec(tk.triangle_gradient_hessian, _size(fs), tri + [s(1.0), s(1.0), 1],
+                       [grad, hess]),
+                   rec(hk.hinge_gradient_hessian_kernel, _size(hs), hinge + [s(1.0), 1],
+                       [grad, hess])]
+            if contact is not None:
+                vin = [xw, vs.start, *contact]
+                query = rec(ck.closest_face, _size(vs),
+                            [xw, vs.start, collider.mesh_id, collider.points(torch.float32)[0],
+                             collider.faces_wp, collider.query_radius, float(margin), 0.0,
+                             warp_view(t["known_x"], wp.vec3f),
+                             warp_view(t["known_distance"], wp.float32),
+                             warp_view(t["known_drift"], wp.float32),
+                             warp_view(t["known_face"], wp.int32)], contact[2:4])
+                self.queries.append(query)
+                fwd += [query, rec(ck.collision_energy, _size(vs), vin,
+                                   [warp_view(t["collision"], s)])]
+                bwd.append(rec(ck.collision_energy, _size(vs), vin,
+                               [warp_view(t["scratch_v"], s)], [adj_x] + [None] * (len(vin) - 1),
+                               [warp_view(t["seed_collision"], s)]))
+                grd += [query, rec(ck.collision_gradient_hessian, _size(vs), vin + [1],
+                                   [grad, hess, warp_view(t["distance"], s)])]
+            self.forward_cmds.append([c for c in fwd if c is not None])
+            self.backward_cmds.append([c for c in bwd if c is not None])
+            self.gradient_cmds.append([c for c in grd if c is not None])
+        self.stiffness = float(stiffness)
 
+    def sync_collider(self) -> None:
+        """Tell the contact queries how far the body may have moved since they last ran."""
+        if self.collider is not None:
+            for q in self.queries:
+                q.set_param_at_index(7, float(self.collider.drift))
 
-class _Problem:
-    """Everything one evaluation needs besides x: arrays, constants, collision query results."""
-
-    def __init__(self, cloth: Cloth, collider: Collider | None, dtype: torch.dtype,
-                 margin: float, stiffness: float) -> None:
-        self.cloth, self.collider, self.dtype = cloth, collider, dtype
-        self.scalar = scalar_type(dtype)
-        self.vec3 = vec3_type(self.scalar)
-        self.kernels = _Kernels.of(self.scalar)
-        self.data = _cloth_arrays(cloth, dtype)
-        self.margin = self.scalar(margin)
-        self.stiffness = self.scalar(stiffness)
-        self.parallel = cloth.face_count >= _PARALLEL_MIN_FACES and dtype in _warm
-        self.face = self.sign = None
-
-    def x_view(self, x: torch.Tensor) -> wp.array:
-        return warp_view(x, self.vec3)
-
-    def query(self, xw: wp.array) -> None:
-        """Closest collider face and side of every vertex within the query radius."""
-        if self.collider is None:
+    def run(self, cmds: list[list]) -> None:
+        """Replay each chunk's commands, the first chunk on the worker thread when there are two."""
+        if len(cmds) == 1:
+            for c in cmds[0]:
+                c.launch()
             return
-        n = self.cloth.vertex_count
-        self.face = torch.empty(n, dtype=torch.int32)
-        self.sign = torch.empty(n, dtype=self.dtype)
-        wp.launch(self.kernels.closest_face, n,
-                  inputs=[xw, self.collider.mesh_id, self.collider.query_radius],
-                  outputs=[warp_view(self.face, wp.int32), warp_view(self.sign, self.scalar)],
-                  device=DEVICE)
 
-    def triangle_inputs(self, xw):
-        a, p = self.data["arrays"], self.data["params"]
-        return [xw, a["faces"], a["dm_inv"], a["rest_area"], p["mu"], p["lam"], p["thickness"],
-                p["weight_density"]]
+        def chunk(i):
+            for c in cmds[i]:
+                c.launch()
 
-    def hinge_inputs(self, xw):
-        a = self.data["arrays"]
-        return [xw, a["hinges"], a["rest_angle"], a["stiffness"]]
+        future = worker_pool().submit(chunk, 0)
+        for i in range(1, len(cmds)):
+            chunk(i)
+        future.result()
 
-    def collision_inputs(self, xw):
-        points, _ = self.collider.points(self.dtype)
-        return [xw, points, self.collider.faces_wp, warp_view(self.face, wp.int32),
-                warp_view(self.sign, self.scalar), self.margin, self.stiffness]
+    def set_gradient_options(self, w: dict, project: bool) -> None:
+        """Term weights and projection flag of the recorded gradient/Hessian launches."""
+        s = self.scalar
+        for cmds in self.gradient_cmds:
+            for c in cmds:
+                key = c.kernel.key
+                if "triangle_gradient_hessian" in key:
+                    c.set_param_at_index(8, s(w["strain"]))
+                    c.set_param_at_index(9, s(w["gravity"]))
+                    c.set_param_at_index(10, int(project))
+                elif "hinge_gradient_hessian" in key:
+                    c.set_param_at_index(4, s(w["bend"]))
+                    c.set_param_at_index(5, int(project))
+                elif "collision_gradient_hessian" in key:
+                    c.set_param_at_index(7, s(self.stiffness * w["collision"]))
+                    c.set_param_at_index(8, int(project))
+
+
+def _workspace(cloth: Cloth, collider, dtype, margin, stiffness) -> _Workspace:
+    parallel = cloth.face_count >= PARALLEL_MIN_FACES
+    key = ("workspace", dtype, id(collider) if collider is not None else None, float(margin),
+           float(stiffness), 2 if parallel else 1)
+    cache = cloth._cache
+    ws = cache.get(key)
+    if ws is None or ws.collider is not collider:
+        ws = _Workspace(cloth, collider, dtype, margin, stiffness, 2 if parallel else 1)
+        names = [k for k in cache if isinstance(k, tuple) and k[0] == "workspace"]
+        for old in names[: max(0, len(names) - _WORKSPACES_PER_CLOTH + 1)]:
+            del cache[old]
+        cache[key] = ws
+    return ws
 
 
 class _PhysicsEnergy(torch.autograd.Function):
     """x -> (strain, bend, gravity, collision), forward by Warp kernels, backward by their adjoints."""
 
     @staticmethod
-    def forward(ctx, x: torch.Tensor, problem: _Problem):
-        cloth, k = problem.cloth, problem.kernels
-        x = x.detach().contiguous()
-        xw = problem.x_view(x)
-        problem.query(xw)
-        out = {
-            "strain": torch.zeros(cloth.face_count, dtype=x.dtype),
-            "gravity": torch.zeros(cloth.face_count, dtype=x.dtype),
-            "bend": torch.zeros(cloth.hinge_count, dtype=x.dtype),
-            "collision": torch.zeros(cloth.vertex_count, dtype=x.dtype),
-        }
-        s = problem.scalar
-
-        def triangles():
-            wp.launch(k.triangle_energy, cloth.face_count, inputs=problem.triangle_inputs(xw),
-                      outputs=[warp_view(out["strain"], s), warp_view(out["gravity"], s)],
-                      device=DEVICE)
-
-        def hinges_and_contacts():
-            if cloth.hinge_count:
-                wp.launch(k.hinge_energy, cloth.hinge_count, inputs=problem.hinge_inputs(xw),
-                          outputs=[warp_view(out["bend"], s)], device=DEVICE)
-            if problem.collider is not None:
-                wp.launch(k.collision_energy, cloth.vertex_count,
-                          inputs=problem.collision_inputs(xw),
-                          outputs=[warp_view(out["collision"], s)], device=DEVICE)
-
-        _run([triangles, hinges_and_contacts], problem.parallel)
-        _warm.add(x.dtype)
-        ctx.problem = problem
-        ctx.save_for_backward(x)
-        return tuple(out[name].sum() for name in TERMS)
+    def forward(ctx, x: torch.Tensor, ws: _Workspace):
+        t = ws.t
+        with ws.lock:
+            t["x"].copy_(x)
+            for name in TERMS:
+                t[name].zero_()
+            ws.sync_collider()
+            ws.run(ws.forward_cmds)
+            values = tuple(t[name].sum() for name in TERMS)
+            contact = (t["face"].clone(), t["sign"].clone()) if ws.collider is not None else ()
+        ctx.ws = ws
+        ctx.save_for_backward(x.detach(), *contact)
+        return values
 
     @staticmethod
-    def backward(ctx, g_strain, g_bend, g_gravity, g_collision):
+    def backward(ctx, *upstream):
         if not ctx.needs_input_grad[0]:
             return None, None
-        (x,) = ctx.saved_tensors
-        problem: _Problem = ctx.problem
-        cloth, k, s = problem.cloth, problem.kernels, problem.scalar
-        xw = problem.x_view(x)
-        grads = [torch.zeros_like(x), torch.zeros_like(x)]
-
-        def full(n, g):
-            return warp_view(torch.full((n,), float(g), dtype=x.dtype), s)
-
-        def triangles():
-            dummy = [warp_view(torch.zeros(cloth.face_count, dtype=x.dtype), s) for _ in range(2)]
-            wp.launch(k.triangle_energy, cloth.face_count, inputs=problem.triangle_inputs(xw),
-                      outputs=dummy, adj_inputs=[problem.x_view(grads[0])] + [None] * 7,
-                      adj_outputs=[full(cloth.face_count, g_strain),
-                                   full(cloth.face_count, g_gravity)],
-                      adjoint=True, device=DEVICE)
-
-        def hinges_and_contacts():
-            adj_x = problem.x_view(grads[1])
-            if cloth.hinge_count:
-                dummy = warp_view(torch.zeros(cloth.hinge_count, dtype=x.dtype), s)
-                wp.launch(k.hinge_energy, cloth.hinge_count, inputs=problem.hinge_inputs(xw),
-                          outputs=[dummy], adj_inputs=[adj_x, None, None, None],
-                          adj_outputs=[full(cloth.hinge_count, g_bend)], adjoint=True,
-                          device=DEVICE)
-            if problem.collider is not None:
-                dummy = warp_view(torch.zeros(cloth.vertex_count, dtype=x.dtype), s)
-                wp.launch(k.collision_energy, cloth.vertex_count,
-                          inputs=problem.collision_inputs(xw), outputs=[dummy],
-                          adj_inputs=[adj_x] + [None] * 6,
-                          adj_outputs=[full(cloth.vertex_count, g_collision)], adjoint=True,
-                          device=DEVICE)
-
-        _run([triangles, hinges_and_contacts], problem.parallel)
-        return grads[0] + grads[1], None
+        ws: _Workspace = ctx.ws
+        t = ws.t
+        x, *contact = ctx.saved_tensors
+        with ws.lock:
+            t["x"].copy_(x)
+            if contact:
+                t["face"].copy_(contact[0])
+                t["sign"].copy_(contact[1])
+            for name, g in zip(TERMS, upstream):
+                t["seed_" + name].fill_(float(g))
+            for a in ws.adj_x:
+                a.zero_()
+            ws.run(ws.backward_cmds)
+            grad = sum(ws.adj_x[1:], ws.adj_x[0].clone())
+        return grad, None
 
 
 def _check_weights(weights: dict | None) -> dict:
@@ -225,11 +253,17 @@ def _check_weights(weights: dict | None) -> dict:
     return {name: float(weights.get(name, 1.0)) for name in TERMS}
 
 
-def _check_contact(margin: float, collision_stiffness: float) -> None:
+def _prepare(x, cloth: Cloth, collider, margin, collision_stiffness, weights):
+    ensure_init()
+    w = _check_weights(weights)
     if not margin >= 0:
         raise ValueError(f"margin: expected a distance >= 0, got {margin!r}")
     if not collision_stiffness >= 0:
         raise ValueError(f"collision_stiffness: expected a value >= 0, got {collision_stiffness!r}")
+    if collider is not None and not isinstance(collider, Collider):
+        raise ValueError(f"collider: expected a sim.Collider or None, got {type(collider).__name__}")
+    x = as_positions(x, "x", vertex_count=cloth.vertex_count)
+    return x, w, _workspace(cloth, collider, x.dtype, margin, collision_stiffness)
 
 
 def physics_energy(x, cloth: Cloth, collider: Collider | None = None, *, margin: float = 2e-3,
@@ -250,13 +284,8 @@ def physics_energy(x, cloth: Cloth, collider: Collider | None = None, *, margin:
         0-d tensors ``"strain"``, ``"bend"``, ``"gravity"``, ``"collision"`` and ``"total"`` (the
         weighted sum), in the dtype of ``x``.
     """
-    ensure_init()
-    w = _check_weights(weights)
-    _check_contact(margin, collision_stiffness)
-    x = as_positions(x, "x", vertex_count=cloth.vertex_count)
-    problem = _Problem(cloth, collider, x.dtype, margin, collision_stiffness)
-    values = _PhysicsEnergy.apply(x, problem)
-    terms = dict(zip(TERMS, values))
+    x, w, ws = _prepare(x, cloth, collider, margin, collision_stiffness, weights)
+    terms = dict(zip(TERMS, _PhysicsEnergy.apply(x, ws)))
     terms["total"] = sum(terms[name] * w[name] for name in TERMS)
     return terms
 
@@ -270,8 +299,9 @@ class GradientHessian:
     hess: torch.Tensor
     """d^2E/dx_v^2 blocks [N/m], (V, 3, 3), PSD-projected per element when requested."""
     distance: torch.Tensor | None
-    """Signed distance of each vertex to the collider [m], (V,); the query radius where none was
-    found within it. None without a collider."""
+    """Signed distance of each vertex to the collider [m], (V,), exact wherever it is below the
+    margin; vertices certainly farther than the margin, or with no face within the collider's
+    query radius, report that radius. None without a collider."""
 
 
 def physics_gradient_hessian(x, cloth: Cloth, collider: Collider | None = None, *,
@@ -285,42 +315,18 @@ def physics_gradient_hessian(x, cloth: Cloth, collider: Collider | None = None, 
     (StVK under compression, bending away from rest and collision off the face interior are
     indefinite). Not differentiable. Arguments as in :func:`physics_energy`.
     """
-    ensure_init()
-    w = _check_weights(weights)
-    _check_contact(margin, collision_stiffness)
-    x = as_positions(x, "x", vertex_count=cloth.vertex_count).detach()
-    problem = _Problem(cloth, collider, x.dtype, margin, collision_stiffness)
-    k, s = problem.kernels, problem.scalar
-    xw = problem.x_view(x)
-    problem.query(xw)
-    proj = 1 if project else 0
-    n = cloth.vertex_count
-    grads = [torch.zeros((n, 3), dtype=x.dtype) for _ in range(2)]
-    hesses = [torch.zeros((n, 3, 3), dtype=x.dtype) for _ in range(2)]
-    mat33 = wp.types.matrix((3, 3), s)
-    distance = None
-    if collider is not None:
-        distance = torch.full((n,), collider.query_radius, dtype=x.dtype)
-
-    def triangles():
-        wp.launch(k.triangle_gradient_hessian, cloth.face_count,
-                  inputs=problem.triangle_inputs(xw) + [s(w["strain"]), s(w["gravity"]), proj],
-                  outputs=[problem.x_view(grads[0]), warp_view(hesses[0], mat33)], device=DEVICE)
-
-    def hinges_and_contacts():
-        if cloth.hinge_count:
-            wp.launch(k.hinge_gradient_hessian, cloth.hinge_count,
-                      inputs=problem.hinge_inputs(xw) + [s(w["bend"]), proj],
-                      outputs=[problem.x_view(grads[1]), warp_view(hesses[1], mat33)],
-                      device=DEVICE)
+    x, w, ws = _prepare(x, cloth, collider, margin, collision_stiffness, weights)
+    t = ws.t
+    with ws.lock:
+        t["x"].copy_(x.detach())
+        for a in (*ws.grad, *ws.hess):
+            a.zero_()
         if collider is not None:
-            scale = problem.scalar(collision_stiffness * w["collision"])
-            inputs = problem.collision_inputs(xw)
-            inputs[-1] = scale
-            wp.launch(k.collision_gradient_hessian, n, inputs=inputs + [proj],
-                      outputs=[problem.x_view(grads[1]), warp_view(hesses[1], mat33),
-                               warp_view(distance, s)], device=DEVICE)
-
-    _run([triangles, hinges_and_contacts], problem.parallel)
-    _warm.add(x.dtype)
-    return GradientHessian(grads[0] + grads[1], hesses[0] + hesses[1], distance)
+            t["distance"].fill_(collider.query_radius)
+        ws.set_gradient_options(w, project)
+        ws.sync_collider()
+        ws.run(ws.gradient_cmds)
+        grad = sum(ws.grad[1:], ws.grad[0].clone())
+        hess = sum(ws.hess[1:], ws.hess[0].clone())
+        distance = t["distance"].clone() if collider is not None else None
+    return GradientHessian(grad, hess, distance)

@@ -22,12 +22,75 @@ def hinge_kernels(scalar) -> SimpleNamespace:
     vec3, mat33 = c.vec3, c.mat33
     psd_project, skew = c.psd_project, c.skew
 
+    if scalar == wp.float32:
+
+        @wp.func
+        def angle_of(y: scalar, x: scalar):
+            """atan2(y, x) in float32 to about 1 ulp: octant reduction to [0, tan(pi/8)], then
+            the odd degree-9 minimax polynomial of Cephes' atanf. Several times faster than the
+            runtime's atan2 on the CPU."""
+            ay = wp.abs(y)
+            ax = wp.abs(x)
+            hi = wp.max(ax, ay)
+            a = wp.min(ax, ay) / wp.max(hi, scalar(1.0e-30))
+            base = scalar(0.0)
+            if a > scalar(0.41421356237):
+                a = (a - scalar(1.0)) / (a + scalar(1.0))
+                base = scalar(0.78539816340)
+            z = a * a
+            p = ((scalar(8.05374449538e-2) * z - scalar(1.38776856032e-1)) * z
+                 + scalar(1.99777106478e-1)) * z - scalar(3.33329491539e-1)
+            r = base + a + a * z * p
+            if ay > ax:
+                r = scalar(1.57079632679) - r
+            if x < scalar(0.0):
+                r = scalar(3.14159265359) - r
+            if y < scalar(0.0):
+                r = -r
+            return r
+
+    else:
+
+        @wp.func
+        def angle_of(y: scalar, x: scalar):
+            """atan2(y, x), the runtime's double-precision version."""
+            return wp.atan2(y, x)
+
     @wp.func
     def dihedral_angle(x0: vec3, x1: vec3, x2: vec3, x3: vec3):
-        """theta = atan2(e_hat . (n0 x n1), n0 . n1) [rad]; 0 when flat, > 0 folding towards n0."""
-        n0 = wp.normalize(wp.cross(x2 - x1, x0 - x1))
-        n1 = wp.normalize(wp.cross(x1 - x2, x3 - x2))
-        return wp.atan2(wp.dot(wp.normalize(x2 - x1), wp.cross(n0, n1)), wp.dot(n0, n1))
+        """theta = atan2(e_hat . (n0 x n1), n0 . n1) [rad]; 0 when flat.
+
+        Both atan2 arguments are scaled by |N0| |N1| > 0 (unnormalised face normals), which leaves
+        the angle unchanged and saves two normalisations: theta = atan2(e . (N0 x N1), |e| N0 . N1).
+        """
+        e = x2 - x1
+        m0 = wp.cross(e, x0 - x1)
+        m1 = wp.cross(x3 - x2, e)
+        return angle_of(wp.dot(e, wp.cross(m0, m1)), wp.length(e) * wp.dot(m0, m1))
+
+    @wp.func
+    def dihedral_gradient(x0: vec3, x1: vec3, x2: vec3, x3: vec3):
+        """dtheta/dx_i for the four hinge vertices (Bridson et al. 2003, this module's signs)."""
+        e = x2 - x1
+        le = wp.length(e)
+        eh = e / le
+        m0 = wp.cross(e, x0 - x1)
+        m1 = wp.cross(x3 - x2, e)
+        q0 = m0 / wp.dot(m0, m0)
+        q1 = m1 / wp.dot(m1, m1)
+        t1 = -(wp.dot(x0 - x2, eh) * q0 + wp.dot(x3 - x2, eh) * q1)
+        t2 = wp.dot(x0 - x1, eh) * q0 + wp.dot(x3 - x1, eh) * q1
+        return -le * q0, t1, t2, -le * q1
+
+    @wp.func_grad(dihedral_angle)
+    def adj_dihedral_angle(x0: vec3, x1: vec3, x2: vec3, x3: vec3, adj_ret: scalar):
+        """Closed-form adjoint of the dihedral angle: exact, and cheaper than differentiating
+        through atan2, the cross products and the length."""
+        t0, t1, t2, t3 = dihedral_gradient(x0, x1, x2, x3)
+        wp.adjoint[x0] += t0 * adj_ret
+        wp.adjoint[x1] += t1 * adj_ret
+        wp.adjoint[x2] += t2 * adj_ret
+        wp.adjoint[x3] += t3 * adj_ret
 
     @wp.func
     def inverse_normal_jacobian(n: vec3):
@@ -57,11 +120,7 @@ def hinge_kernels(scalar) -> SimpleNamespace:
         a1 = wp.dot(x3 - x2, eh)
         c0 = wp.dot(x0 - x1, eh)
         c1 = wp.dot(x3 - x1, eh)
-        # dtheta/dx_i (Bridson et al. 2003, with this module's sign convention)
-        t0 = -le * q0
-        t3 = -le * q1
-        t1 = -(a0 * q0 + a1 * q1)
-        t2 = c0 * q0 + c1 * q1
+        t0, t1, t2, t3 = dihedral_gradient(x0, x1, x2, x3)
         # d^2theta/dx_i^2: each t_i differentiated with respect to its own vertex
         j0 = -(jq0 @ skew(e)) * le
         j3 = (jq1 @ skew(e)) * le
@@ -127,7 +186,8 @@ def hinge_kernels(scalar) -> SimpleNamespace:
         wp.atomic_add(hess, i2, h2)
         wp.atomic_add(hess, i3, h3)
 
-    return SimpleNamespace(dihedral_angle=dihedral_angle,
+    return SimpleNamespace(angle_of=angle_of, dihedral_angle=dihedral_angle,
+                           dihedral_gradient=dihedral_gradient,
                            hinge_gradient_hessian=hinge_gradient_hessian,
                            hinge_energy=hinge_energy,
                            hinge_gradient_hessian_kernel=hinge_gradient_hessian_kernel)

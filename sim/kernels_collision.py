@@ -18,6 +18,8 @@ from .kernels_common import common_funcs
 @functools.cache
 def collision_kernels(scalar) -> SimpleNamespace:
     """Functions and kernels over cloth vertices for one float type."""
+    closest_point_triangle_f = (collision_kernels(wp.float32).closest_point_triangle
+                                if scalar != wp.float32 else None)
     c = common_funcs(scalar)
     vec3, mat33 = c.vec3, c.mat33
     psd_project = c.psd_project
@@ -55,6 +57,9 @@ def collision_kernels(scalar) -> SimpleNamespace:
         denom = scalar(1.0) / (va + vb + vc)
         return a + ab * (vb * denom) + ac * (vc * denom), 1
 
+    if closest_point_triangle_f is None:
+        closest_point_triangle_f = closest_point_triangle
+
     @wp.func
     def signed_distance(x: vec3, a: vec3, b: vec3, c: vec3, sign: scalar):
         """Signed distance d from x to triangle abc (side from the BVH query), its gradient n, and
@@ -70,30 +75,86 @@ def collision_kernels(scalar) -> SimpleNamespace:
         n = wp.normalize(wp.cross(b - a, c - a))
         return wp.dot(diff, n), n, curv
 
+    @wp.func
+    def penetration_distance(x: vec3, a: vec3, b: vec3, c: vec3, sign: scalar):
+        """Signed distance d from x to triangle abc, for the energy kernel."""
+        d, n, curv = signed_distance(x, a, b, c, sign)
+        return d
+
+    @wp.func_grad(penetration_distance)
+    def adj_penetration_distance(x: vec3, a: vec3, b: vec3, c: vec3, sign: scalar,
+                                 adj_ret: scalar):
+        """dd/dx = n, the unit direction from the closest point (envelope theorem: the closest
+        point's own motion does not change d to first order); the body gets no gradient."""
+        d, n, curv = signed_distance(x, a, b, c, sign)
+        wp.adjoint[x] += n * adj_ret
+
     @wp.kernel(module="unique", enable_backward=False)
     def closest_face(
         x: wp.array(dtype=vec3),
+        offset: int,
         mesh: wp.uint64,
+        points: wp.array(dtype=wp.vec3f),
+        body_faces: wp.array2d(dtype=wp.int32),
         radius: float,
+        margin: float,
+        drift: float,
+        known_x: wp.array(dtype=wp.vec3f),
+        known_distance: wp.array(dtype=float),
+        known_drift: wp.array(dtype=float),
+        known_face: wp.array(dtype=wp.int32),
         face: wp.array(dtype=wp.int32),
         sign: wp.array(dtype=scalar),
     ):
-        """Closest collider face of each vertex within ``radius`` (-1 if none), and its side
-        (-1 inside, +1 outside)."""
-        v = wp.tid()
+        """Closest collider face of vertex offset + tid within ``radius`` (-1 if none, or if the
+        vertex is certainly farther than ``margin``), and its side (-1 inside, +1 outside).
+
+        Two exact shortcuts from the last query of this vertex (``known_*``, at position
+        ``known_x``, when the collider's accumulated motion bound was ``known_drift``):
+        - the signed distance is 1-Lipschitz in x, and moves by at most the body's largest
+          vertex displacement, so d(x) >= d_known - |x - known_x| - (drift - known_drift); when
+          that bound exceeds ``margin`` the vertex has no contact and is not queried;
+        - the face found last time bounds the distance from above, so the BVH search is limited
+          to that distance, with the same answer as the full radius.
+        """
+        v = wp.tid() + offset
         xv = x[v]
-        q = wp.mesh_query_point_sign_normal(mesh, wp.vec3(float(xv[0]), float(xv[1]), float(xv[2])),
-                                            radius)
+        p = wp.vec3f(float(xv[0]), float(xv[1]), float(xv[2]))
+        moved = wp.length(p - known_x[v]) + (drift - known_drift[v])
+        if known_distance[v] - moved > margin + 1.0e-6:
+            face[v] = -1
+            sign[v] = scalar(1.0)
+            return
+        r = radius
+        prev = known_face[v]
+        if prev >= 0:
+            q_prev, interior = closest_point_triangle_f(p, points[body_faces[prev, 0]],
+                                                        points[body_faces[prev, 1]],
+                                                        points[body_faces[prev, 2]])
+            r = wp.min(radius, wp.length(p - q_prev) * 1.001 + 1.0e-6)
+        q = wp.mesh_query_point_sign_normal(mesh, p, r)
+        if not q.result and r < radius:
+            q = wp.mesh_query_point_sign_normal(mesh, p, radius)
+        known_x[v] = p
+        known_drift[v] = drift
         if q.result:
             face[v] = q.face
             sign[v] = scalar(q.sign)
+            known_face[v] = q.face
+            c, interior = closest_point_triangle_f(p, points[body_faces[q.face, 0]],
+                                                   points[body_faces[q.face, 1]],
+                                                   points[body_faces[q.face, 2]])
+            known_distance[v] = q.sign * wp.length(p - c)
         else:
             face[v] = -1
             sign[v] = scalar(1.0)
+            known_face[v] = -1
+            known_distance[v] = radius
 
     @wp.kernel(module="unique")
     def collision_energy(
         x: wp.array(dtype=vec3),
+        offset: int,
         body: wp.array(dtype=vec3),
         body_faces: wp.array2d(dtype=wp.int32),
         face: wp.array(dtype=wp.int32),
@@ -102,12 +163,12 @@ def collision_kernels(scalar) -> SimpleNamespace:
         stiffness: scalar,
         energy: wp.array(dtype=scalar),
     ):
-        """Per-vertex penalty stiffness * relu(margin - d)^3 [J]."""
-        v = wp.tid()
+        """Penalty stiffness * relu(margin - d)^3 [J] of vertex offset + tid."""
+        v = wp.tid() + offset
         f = face[v]
         if f >= 0:
-            d, n, curv = signed_distance(x[v], body[body_faces[f, 0]], body[body_faces[f, 1]],
-                                         body[body_faces[f, 2]], sign[v])
+            d = penetration_distance(x[v], body[body_faces[f, 0]], body[body_faces[f, 1]],
+                                     body[body_faces[f, 2]], sign[v])
             r = margin - d
             if r > scalar(0.0):
                 energy[v] = stiffness * r * r * r
@@ -115,6 +176,7 @@ def collision_kernels(scalar) -> SimpleNamespace:
     @wp.kernel(module="unique", enable_backward=False)
     def collision_gradient_hessian(
         x: wp.array(dtype=vec3),
+        offset: int,
         body: wp.array(dtype=vec3),
         body_faces: wp.array2d(dtype=wp.int32),
         face: wp.array(dtype=wp.int32),
@@ -126,8 +188,9 @@ def collision_kernels(scalar) -> SimpleNamespace:
         hess: wp.array(dtype=mat33),
         distance: wp.array(dtype=scalar),
     ):
-        """Accumulate the penalty gradient and Hessian block per vertex; write the signed distance."""
-        v = wp.tid()
+        """Accumulate the penalty gradient and Hessian block of vertex offset + tid; write its
+        signed distance."""
+        v = wp.tid() + offset
         f = face[v]
         if f >= 0:
             d, n, curv = signed_distance(x[v], body[body_faces[f, 0]], body[body_faces[f, 1]],
@@ -145,6 +208,7 @@ def collision_kernels(scalar) -> SimpleNamespace:
                 wp.atomic_add(hess, v, h)
 
     return SimpleNamespace(closest_point_triangle=closest_point_triangle,
-                           signed_distance=signed_distance, closest_face=closest_face,
+                           signed_distance=signed_distance,
+                           penetration_distance=penetration_distance, closest_face=closest_face,
                            collision_energy=collision_energy,
                            collision_gradient_hessian=collision_gradient_hessian)

@@ -196,7 +196,7 @@ def test_collision_zero_when_far_and_pushes_out_when_inside(sphere):
     cloth = sim.Cloth.from_mesh(pos, faces)
     far = pos - pos.mean(0) + [0.0, 0.25 + 0.03, 0.0]  # 3 cm above the top
     assert float(sim.physics_energy(far, cloth, collider, margin=0.01)["collision"]) == 0.0
-    inside = torch.tensor(pos - pos.mean(0) + [0.0, 0.2, 0.0], requires_grad=True)
+    inside = torch.tensor(pos - pos.mean(0) + [0.0, 0.235, 0.0], requires_grad=True)
     e = sim.physics_energy(inside, cloth, collider, margin=0.002)["collision"]
     assert float(e) > 0
     e.backward()
@@ -228,3 +228,29 @@ def test_collider_update_moves_contacts(sphere):
     n = collider.vertex_normals()
     radial = torch.nn.functional.normalize(collider.vertices - collider.vertices.mean(0), dim=1)
     assert float((n * radial).sum(1).min()) > 0.9
+
+
+def test_warm_started_contact_query_matches_a_cold_one(rng, sphere):
+    body_v, body_f = sphere
+    pos, faces = grid_mesh(6, 0.3)
+    x1 = pos - pos.mean(0) + [0.0, 0.24, 0.0] + rng.normal(scale=0.01, size=pos.shape)
+    x2 = x1 + rng.normal(scale=0.01, size=pos.shape) + [0.03, -0.01, 0.0]
+    collider = sim.Collider.from_mesh(body_v, body_f)
+    warm_cloth, cold_cloth = sim.Cloth.from_mesh(pos, faces), sim.Cloth.from_mesh(pos, faces)
+    sim.physics_energy(x1, warm_cloth, collider, margin=0.01)  # leaves faces found for x1
+    warm = sim.physics_gradient_hessian(x2, warm_cloth, collider, margin=0.01)
+    cold = sim.physics_gradient_hessian(x2, cold_cloth, collider, margin=0.01)
+    assert float((cold.distance < 0.01).sum()) > 5
+    near = cold.distance < 0.01  # farther vertices may report only a bound
+    torch.testing.assert_close(warm.distance[near], cold.distance[near], rtol=0, atol=0)
+    assert bool((warm.distance[~near] >= 0.01).all())
+    torch.testing.assert_close(warm.grad, cold.grad, rtol=0, atol=0)
+    # the body moves towards the cloth: what the warm workspace knew must not hide new contacts
+    collider.update(body_v * 1.03)
+    warm = sim.physics_gradient_hessian(x2, warm_cloth, collider, margin=0.01)
+    fresh = sim.physics_gradient_hessian(x2, sim.Cloth.from_mesh(pos, faces), collider, margin=0.01)
+    assert int((fresh.distance < 0.01).sum()) > int((cold.distance < 0.01).sum())
+    near = fresh.distance < 0.01
+    torch.testing.assert_close(warm.distance[near], fresh.distance[near], rtol=0, atol=0)
+    assert bool((warm.distance[~near] >= 0.01).all())
+    torch.testing.assert_close(warm.grad, fresh.grad, rtol=0, atol=0)

@@ -1,0 +1,62 @@
+"""Shared helpers for the benchmark scripts: timing and the synthetic garment-on-body scene."""
+
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))  # the independent torch reference lives with the tests
+os.environ.setdefault("WARPGARMENT_KERNEL_CACHE", str(ROOT / ".cache" / "warp"))
+
+
+def median_time(fn, *, repeats: int = 15, warmup: int = 2) -> float:
+    """Median wall time of fn() in seconds, after warm-up calls."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def tube(around: int, along: int, radius: float, height: float, y0: float = 0.0):
+    """Open cylinder about the Y axis: (V, 3) vertices, (F, 3) outward faces, F = 2 around along."""
+    theta = np.linspace(0.0, 2.0 * np.pi, around, endpoint=False)
+    ys = np.linspace(y0, y0 + height, along + 1)
+    yy, tt = np.meshgrid(ys, theta, indexing="ij")
+    verts = np.stack([radius * np.sin(tt), yy, radius * np.cos(tt)], -1).reshape(-1, 3)
+    faces = []
+    for i in range(along):
+        for j in range(around):
+            a = i * around + j
+            b = i * around + (j + 1) % around
+            c, d = a + around, b + around
+            faces += [[a, b, c], [b, d, c]]
+    return verts, np.asarray(faces, dtype=np.int64)
+
+
+def garment_on_body(triangles: int = 20000, body_vertices: int = 10000, seed: int = 0):
+    """A wrinkled tube garment (about ``triangles`` faces) around a capsule torso (about
+    ``body_vertices`` vertices); its rest shape is the smooth tube slightly larger, and about a
+    tenth of its vertices are within a few millimetres of (or inside) the body."""
+    import trimesh
+
+    rng = np.random.default_rng(seed)
+    rings = int(round(np.sqrt(body_vertices / 2)))
+    body = trimesh.creation.capsule(height=0.5, radius=0.15, count=[2 * rings, rings])
+    body.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))  # Z -> Y
+    around = 100
+    along = max(1, triangles // (2 * around))
+    rest, faces = tube(around, along, radius=0.158, height=0.5, y0=-0.25)
+    theta = np.arctan2(rest[:, 0], rest[:, 2])
+    wrinkle = 0.006 * np.sin(9 * theta) * np.cos(14 * rest[:, 1]) + rng.normal(0, 0.001, len(rest))
+    x = rest.copy()
+    x[:, [0, 2]] *= (1.0 + (wrinkle - 0.004) / 0.158)[:, None]
+    x[:, 1] *= 0.99
+    return np.asarray(body.vertices), np.asarray(body.faces), rest, faces, x
