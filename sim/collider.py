@@ -104,6 +104,34 @@ class Collider:
             return self._mesh.points, self._points32
         return warp_view(self.vertices, wp.vec3d), self.vertices
 
+    def signed_distance(self, points, *, radius: float | None = None) -> torch.Tensor:
+        """Signed distance of points to the surface [m] (negative inside), by a BVH query.
+
+        Args:
+            points: (P, 3) float [m]; float64 input is answered in float64, else float32.
+            radius: search radius [m], the collider's ``query_radius`` by default; points with no
+                surface within it report the radius.
+
+        Returns:
+            (P,) tensor in the points' precision.
+        """
+        from .kernels_collision import distance_kernels
+
+        x = points if isinstance(points, torch.Tensor) else torch.as_tensor(np.asarray(points))
+        if x.ndim != 2 or x.shape[1] != 3:
+            raise ValueError(f"points: expected shape (P, 3), got {tuple(x.shape)}")
+        dtype = torch.float64 if x.dtype == torch.float64 else torch.float32
+        x = x.detach().to(dtype).contiguous()
+        scalar = wp.float64 if dtype == torch.float64 else wp.float32
+        out = torch.empty(x.shape[0], dtype=dtype)
+        if x.shape[0]:
+            wp.launch(distance_kernels(scalar).point_distance, x.shape[0],
+                      inputs=[warp_view(x, wp.types.vector(3, scalar)), self.mesh_id,
+                              self.points(dtype)[0], self._faces_wp,
+                              float(radius if radius is not None else self.query_radius)],
+                      outputs=[warp_view(out, scalar)], device=DEVICE)
+        return out
+
     @property
     def faces_wp(self) -> wp.array:
         """Faces as a 2D Warp int32 array (M, 3)."""

@@ -82,6 +82,26 @@ def hinge_kernels(scalar) -> SimpleNamespace:
         t2 = wp.dot(x0 - x1, eh) * q0 + wp.dot(x3 - x1, eh) * q1
         return -le * q0, t1, t2, -le * q1
 
+    @wp.func
+    def dihedral_angle_and_gradient(x0: vec3, x1: vec3, x2: vec3, x3: vec3, role: int):
+        """theta and dtheta/dx_role for one hinge vertex (role 0..3), sharing the cross products:
+        what a vertex-centric solver needs."""
+        e = x2 - x1
+        le = wp.length(e)
+        m0 = wp.cross(e, x0 - x1)
+        m1 = wp.cross(x3 - x2, e)
+        theta = angle_of(wp.dot(e, wp.cross(m0, m1)), le * wp.dot(m0, m1))
+        n00 = wp.dot(m0, m0)
+        n11 = wp.dot(m1, m1)
+        t = m0 * (-le / n00)
+        if role == 3:
+            t = m1 * (-le / n11)
+        elif role == 1:
+            t = -(m0 * (wp.dot(x0 - x2, e) / (le * n00)) + m1 * (wp.dot(x3 - x2, e) / (le * n11)))
+        elif role == 2:
+            t = m0 * (wp.dot(x0 - x1, e) / (le * n00)) + m1 * (wp.dot(x3 - x1, e) / (le * n11))
+        return theta, t
+
     @wp.func_grad(dihedral_angle)
     def adj_dihedral_angle(x0: vec3, x1: vec3, x2: vec3, x3: vec3, adj_ret: scalar):
         """Closed-form adjoint of the dihedral angle: exact, and cheaper than differentiating
@@ -188,6 +208,7 @@ def hinge_kernels(scalar) -> SimpleNamespace:
 
     return SimpleNamespace(angle_of=angle_of, dihedral_angle=dihedral_angle,
                            dihedral_gradient=dihedral_gradient,
+                           dihedral_angle_and_gradient=dihedral_angle_and_gradient,
                            hinge_gradient_hessian=hinge_gradient_hessian,
                            hinge_energy=hinge_energy,
                            hinge_gradient_hessian_kernel=hinge_gradient_hessian_kernel)

@@ -212,3 +212,36 @@ def collision_kernels(scalar) -> SimpleNamespace:
                            penetration_distance=penetration_distance, closest_face=closest_face,
                            collision_energy=collision_energy,
                            collision_gradient_hessian=collision_gradient_hessian)
+
+
+@functools.cache
+def distance_kernels(scalar) -> SimpleNamespace:
+    """Plain signed-distance query of points against a collider, for diagnostics."""
+    c = common_funcs(scalar)
+    vec3 = c.vec3
+    ck = collision_kernels(scalar)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def point_distance(
+        x: wp.array(dtype=vec3),
+        mesh: wp.uint64,
+        body: wp.array(dtype=vec3),
+        body_faces: wp.array2d(dtype=wp.int32),
+        radius: float,
+        distance: wp.array(dtype=scalar),
+    ):
+        """Signed distance of each point to the surface (negative inside); ``radius`` if none
+        of the surface is within ``radius``."""
+        v = wp.tid()
+        xv = x[v]
+        q = wp.mesh_query_point_sign_normal(mesh, wp.vec3(float(xv[0]), float(xv[1]),
+                                                          float(xv[2])), radius)
+        if q.result:
+            f = q.face
+            d, n, curv = ck.signed_distance(xv, body[body_faces[f, 0]], body[body_faces[f, 1]],
+                                            body[body_faces[f, 2]], scalar(q.sign))
+            distance[v] = d
+        else:
+            distance[v] = scalar(radius)
+
+    return SimpleNamespace(point_distance=point_distance)

@@ -1,0 +1,188 @@
+"""Vertex Block Descent (Chen, Macklin et al., SIGGRAPH 2024) sweeps on the physics energies.
+
+One implicit-Euler step minimises the incremental potential
+  G(x) = sum_v m_v / (2 h^2) |x_v - y_v|^2 + E_strain + E_bend + E_gravity + E_contact + E_seam,
+y = x_t + h v_t. VBD visits the vertices in turn and takes, for each, one Newton step on G with
+the others held fixed: x_v += H_vv^-1 f_v, with f_v = -dG/dx_v and H_vv a PSD approximation of
+d^2G/dx_v^2 built from the same element formulas as the physics loss (``kernels_strain``,
+``kernels_bend``, ``kernels_collision``). On the CPU a Warp launch runs on one thread, so a sweep
+is a plain Gauss-Seidel loop in a single launch: no graph colouring and no launch per colour.
+
+Contact: each vertex keeps, for the whole step, the body face found at the step's start; the
+signed distance to that face is re-evaluated exactly at every visit. Friction is the smoothed
+Coulomb model of IPC (Li et al. 2020), lagged on the current normal force. Self-collision would
+add one more term to ``vertex_force_hessian``; it is not modelled yet.
+"""
+
+import functools
+from types import SimpleNamespace
+
+import warp as wp
+
+from .kernels_bend import hinge_kernels
+from .kernels_collision import collision_kernels
+from .kernels_common import common_funcs
+from .kernels_strain import triangle_kernels
+
+
+@functools.cache
+def vbd_kernels(scalar) -> SimpleNamespace:
+    c = common_funcs(scalar)
+    vec2, vec3, mat33 = c.vec2, c.vec3, c.mat33
+    tk, hk, ck = triangle_kernels(scalar), hinge_kernels(scalar), collision_kernels(scalar)
+    zero = scalar(0.0)
+
+    @wp.func
+    def penalty(d: scalar, n: vec3, margin: scalar, kappa: scalar, tangent_motion: vec3,
+                friction: scalar, eps_u: scalar, f: vec3, h: mat33):
+        """Add the cubic penalty kappa relu(margin - d)^3 (normal n = dd/dx) and its friction
+        force to (f, h). tangent_motion is the vertex's motion relative to the surface this step."""
+        r = margin - d
+        if r > zero:
+            lam = scalar(3.0) * kappa * r * r
+            f = f + n * lam
+            h = h + wp.outer(n, n) * (scalar(6.0) * kappa * r)
+            if friction > zero:
+                t = wp.identity(n=3, dtype=scalar) - wp.outer(n, n)
+                u = t @ tangent_motion
+                s = friction * lam / wp.max(wp.length(u), eps_u)
+                f = f - u * s
+                h = h + t * s
+        return f, h
+
+    @wp.func
+    def vertex_force_hessian(
+        i: int, x: wp.array(dtype=vec3), y: wp.array(dtype=vec3), x_start: wp.array(dtype=vec3),
+        mass: wp.array(dtype=scalar), inertia: scalar, gravity: vec3,
+        faces: wp.array2d(dtype=wp.int32), dm_inv: wp.array(dtype=c.mat22),
+        rest_area: wp.array(dtype=scalar), mu: scalar, lam: scalar, thickness: scalar,
+        face_start: wp.array(dtype=wp.int32), face_list: wp.array2d(dtype=wp.int32),
+        hinges: wp.array2d(dtype=wp.int32), rest_angle: wp.array(dtype=scalar),
+        hinge_k: wp.array(dtype=scalar), hinge_start: wp.array(dtype=wp.int32),
+        hinge_list: wp.array2d(dtype=wp.int32),
+        body: wp.array(dtype=vec3), body_motion: wp.array(dtype=vec3),
+        body_faces: wp.array2d(dtype=wp.int32), contact_face: wp.array(dtype=wp.int32),
+        contact_sign: wp.array(dtype=scalar), margin: scalar, kappa: scalar, friction: scalar,
+        eps_u: scalar, ground: scalar, use_ground: int,
+        seam_start: wp.array(dtype=wp.int32), seam_list: wp.array(dtype=wp.int32),
+        seam_k: scalar,
+    ):
+        """Force f = -dG/dx_i and PSD Hessian block of the incremental potential at vertex i."""
+        xi = x[i]
+        m = mass[i]
+        f = (y[i] - xi) * (m * inertia) + gravity * m
+        h = wp.identity(n=3, dtype=scalar) * (m * inertia)
+        for k in range(face_start[i], face_start[i + 1]):
+            fi = face_list[k, 0]
+            corner = face_list[k, 1]
+            dmi = dm_inv[fi]
+            deform = tk.deformation_gradient(x[faces[fi, 0]], x[faces[fi, 1]], x[faces[fi, 2]],
+                                             dmi)
+            stress = tk.stvk_stress(deform, mu, lam)
+            b = vec2(-(dmi[0, 0] + dmi[1, 0]), -(dmi[0, 1] + dmi[1, 1]))
+            if corner == 1:
+                b = vec2(dmi[0, 0], dmi[0, 1])
+            elif corner == 2:
+                b = vec2(dmi[1, 0], dmi[1, 1])
+            scale = rest_area[fi] * thickness
+            f = f - (deform @ stress) @ b * scale
+            # H = scale [(b^T S b) I + mu |b|^2 F F^T + (mu + lam) g g^T]; only the first term can
+            # be negative, and it is clamped at 0 (a PSD bound cheaper than an eigen-projection)
+            g = deform @ b
+            hb = wp.identity(n=3, dtype=scalar) * wp.max(wp.dot(b, stress @ b), zero)
+            hb = hb + (deform @ wp.transpose(deform)) * (mu * wp.dot(b, b))
+            h = h + (hb + wp.outer(g, g) * (mu + lam)) * scale
+        for k in range(hinge_start[i], hinge_start[i + 1]):
+            hi = hinge_list[k, 0]
+            role = hinge_list[k, 1]
+            theta, t = hk.dihedral_angle_and_gradient(x[hinges[hi, 0]], x[hinges[hi, 1]],
+                                                      x[hinges[hi, 2]], x[hinges[hi, 3]], role)
+            kb = hinge_k[hi]
+            f = f - t * (kb * (theta - rest_angle[hi]))
+            h = h + wp.outer(t, t) * kb  # Gauss-Newton block: PSD
+        fi = contact_face[i]
+        if fi >= 0:
+            b0 = body_faces[fi, 0]
+            b1 = body_faces[fi, 1]
+            b2 = body_faces[fi, 2]
+            d, n, curv = ck.signed_distance(xi, body[b0], body[b1], body[b2], contact_sign[i])
+            surface = (body_motion[b0] + body_motion[b1] + body_motion[b2]) / scalar(3.0)
+            f, h = penalty(d, n, margin, kappa, (xi - x_start[i]) - surface, friction, eps_u, f, h)
+        if use_ground != 0:
+            up = vec3(zero, scalar(1.0), zero)
+            f, h = penalty(xi[1] - ground, up, margin, kappa, xi - x_start[i], friction, eps_u, f,
+                           h)
+        for k in range(seam_start[i], seam_start[i + 1]):
+            f = f - (xi - x[seam_list[k]]) * seam_k
+            h = h + wp.identity(n=3, dtype=scalar) * seam_k
+        return f, h
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def vbd_sweeps(
+        iterations: int, vertex_count: int, fixed: wp.array(dtype=wp.int32),
+        x: wp.array(dtype=vec3), y: wp.array(dtype=vec3), x_start: wp.array(dtype=vec3),
+        mass: wp.array(dtype=scalar), inertia: scalar, gravity: vec3,
+        faces: wp.array2d(dtype=wp.int32), dm_inv: wp.array(dtype=c.mat22),
+        rest_area: wp.array(dtype=scalar), mu: scalar, lam: scalar, thickness: scalar,
+        face_start: wp.array(dtype=wp.int32), face_list: wp.array2d(dtype=wp.int32),
+        hinges: wp.array2d(dtype=wp.int32), rest_angle: wp.array(dtype=scalar),
+        hinge_k: wp.array(dtype=scalar), hinge_start: wp.array(dtype=wp.int32),
+        hinge_list: wp.array2d(dtype=wp.int32),
+        body: wp.array(dtype=vec3), body_motion: wp.array(dtype=vec3),
+        body_faces: wp.array2d(dtype=wp.int32), contact_face: wp.array(dtype=wp.int32),
+        contact_sign: wp.array(dtype=scalar), margin: scalar, kappa: scalar, friction: scalar,
+        eps_u: scalar, ground: scalar, use_ground: int,
+        seam_start: wp.array(dtype=wp.int32), seam_list: wp.array(dtype=wp.int32),
+        seam_k: scalar, max_step: scalar, last_move: wp.array(dtype=scalar),
+    ):
+        """``iterations`` Gauss-Seidel sweeps over all free vertices, in one thread. Each local
+        step is capped at ``max_step`` [m]; ``last_move`` gets the largest step of the last sweep."""
+        for it in range(iterations):
+            largest = zero
+            for i in range(vertex_count):
+                if fixed[i] == 0:
+                    f, h = vertex_force_hessian(
+                        i, x, y, x_start, mass, inertia, gravity, faces, dm_inv, rest_area, mu,
+                        lam, thickness, face_start, face_list, hinges, rest_angle, hinge_k,
+                        hinge_start, hinge_list, body, body_motion, body_faces, contact_face,
+                        contact_sign, margin, kappa, friction, eps_u, ground, use_ground,
+                        seam_start, seam_list, seam_k)
+                    dx = wp.inverse(h) @ f
+                    step = wp.length(dx)
+                    if step > max_step:
+                        dx = dx * (max_step / step)
+                        step = max_step
+                    x[i] = x[i] + dx
+                    largest = wp.max(largest, step)
+            last_move[0] = largest
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def vertex_forces(
+        iterations: int, vertex_count: int, fixed: wp.array(dtype=wp.int32),
+        x: wp.array(dtype=vec3), y: wp.array(dtype=vec3), x_start: wp.array(dtype=vec3),
+        mass: wp.array(dtype=scalar), inertia: scalar, gravity: vec3,
+        faces: wp.array2d(dtype=wp.int32), dm_inv: wp.array(dtype=c.mat22),
+        rest_area: wp.array(dtype=scalar), mu: scalar, lam: scalar, thickness: scalar,
+        face_start: wp.array(dtype=wp.int32), face_list: wp.array2d(dtype=wp.int32),
+        hinges: wp.array2d(dtype=wp.int32), rest_angle: wp.array(dtype=scalar),
+        hinge_k: wp.array(dtype=scalar), hinge_start: wp.array(dtype=wp.int32),
+        hinge_list: wp.array2d(dtype=wp.int32),
+        body: wp.array(dtype=vec3), body_motion: wp.array(dtype=vec3),
+        body_faces: wp.array2d(dtype=wp.int32), contact_face: wp.array(dtype=wp.int32),
+        contact_sign: wp.array(dtype=scalar), margin: scalar, kappa: scalar, friction: scalar,
+        eps_u: scalar, ground: scalar, use_ground: int,
+        seam_start: wp.array(dtype=wp.int32), seam_list: wp.array(dtype=wp.int32),
+        seam_k: scalar, max_step: scalar, last_move: wp.array(dtype=scalar),
+        force: wp.array(dtype=vec3),
+    ):
+        """The force f_v = -dG/dx_v at every vertex (same arguments as vbd_sweeps, plus output)."""
+        i = wp.tid()
+        f, h = vertex_force_hessian(
+            i, x, y, x_start, mass, inertia, gravity, faces, dm_inv, rest_area, mu, lam, thickness,
+            face_start, face_list, hinges, rest_angle, hinge_k, hinge_start, hinge_list, body,
+            body_motion, body_faces, contact_face, contact_sign, margin, kappa, friction, eps_u,
+            ground, use_ground, seam_start, seam_list, seam_k)
+        force[i] = f
+
+    return SimpleNamespace(vertex_force_hessian=vertex_force_hessian, vbd_sweeps=vbd_sweeps,
+                           vertex_forces=vertex_forces)

@@ -1,0 +1,378 @@
+"""Cloth time stepping on the physics energies: implicit Euler solved by Vertex Block Descent.
+
+Dimensions: V cloth vertices, P pinned vertices, S seams, N collider vertices.
+
+The static model is a :class:`~sim.Cloth` (rest metric, masses, hinges); the time-varying state is
+``Simulator.x`` / ``Simulator.v``; per-step inputs are the body's next vertices and the pinned
+vertices' next positions. Each frame is split into substeps (more when the body moves fast, so
+that it never moves more than ``max_body_step`` within one substep and cannot tunnel through the
+cloth), and each substep runs ``iterations`` VBD sweeps (``sim/kernels_vbd.py``).
+
+Convergence: a time step runs a fixed number of sweeps (as VBD does); :meth:`Simulator.solve_static`
+repeats proximal steps until the largest vertex motion over a step falls below ``tol``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import warp as wp
+
+from ._checks import as_positions
+from ._warp import DEVICE, ensure_init, scalar_type, warp_view
+from .cloth import Cloth
+from .collider import Collider
+from .energy import physics_energy
+from .kernels_collision import collision_kernels
+from .kernels_common import vec3_type
+from .kernels_vbd import vbd_kernels
+from .material import GRAVITY
+
+
+class SimulationError(RuntimeError):
+    """The simulation produced NaN or inf; the message names the frame."""
+
+
+@dataclass(frozen=True)
+class FrameStats:
+    """Diagnostics of one simulated frame."""
+
+    frame: int
+    """Index of the frame just completed (1 for the first)."""
+    substeps: int
+    """Substeps the frame was split into."""
+    iterations: int
+    """VBD sweeps run in the frame (substeps * iterations)."""
+    energies: dict = field(default_factory=dict)
+    """Potential terms [J] as :func:`sim.physics_energy` gives them, plus ``"kinetic"``."""
+    max_penetration: float = 0.0
+    """Deepest vertex inside the collider or below the ground [m] (0 when none)."""
+    max_speed: float = 0.0
+    """Fastest vertex [m/s]."""
+    max_seam_gap: float = 0.0
+    """Largest distance between the two vertices of a seam [m] (0 without seams)."""
+    last_sweep_move: float = 0.0
+    """Largest vertex step in the frame's final sweep [m]: how far from converged it stopped."""
+
+
+def _csr(rows: np.ndarray, entries: np.ndarray, count: int):
+    """Group ``entries`` (E, k) by ``rows`` (E,) into CSR: start (count + 1,), list (E, k)."""
+    order = np.argsort(rows, kind="stable")
+    start = np.zeros(count + 1, dtype=np.int32)
+    np.add.at(start, rows + 1, 1)
+    return np.cumsum(start).astype(np.int32), np.ascontiguousarray(entries[order], dtype=np.int32)
+
+
+class Simulator:
+    """Implicit-Euler cloth simulator sharing the physics loss's energies.
+
+    Args:
+        cloth: rest data.
+        x0: (V, 3) float initial positions [m].
+        collider: body surface, or None.
+        ground_height: height of a ground plane y = ground_height [m], or None for no ground.
+        dt: frame length [s].
+        substeps: substeps per frame (at least; more when the body moves fast).
+        pinned: (P,) int vertex indices held at prescribed positions (initially their x0).
+        seams: (S, 2) int vertex pairs pulled together by zero-length springs.
+        friction: Coulomb coefficient against body and ground; the cloth material's by default.
+        damping: velocity damping rate [1/s]: v <- v exp(-damping h) each substep.
+        iterations: VBD sweeps per substep.
+        margin: contact distance [m] to the body and the ground.
+        collision_stiffness: kappa of the cubic contact penalty [J/m^3].
+        seam_stiffness: spring constant of a seam [N/m].
+        max_body_step: largest body motion per substep [m] before substeps are added.
+        gravity: gravitational acceleration along -Y [m/s^2].
+        dtype: precision of the state, torch.float64 (default) or torch.float32.
+    """
+
+    def __init__(self, cloth: Cloth, x0, collider: Collider | None = None, *,
+                 ground_height: float | None = None, dt: float = 1.0 / 60.0, substeps: int = 10,
+                 pinned=None, seams=None, friction: float | None = None, damping: float = 0.5,
+                 iterations: int = 5, margin: float = 2e-3, collision_stiffness: float = 1e6,
+                 seam_stiffness: float = 1e3, max_body_step: float = 2e-3,
+                 gravity: float = GRAVITY, dtype: torch.dtype = torch.float64) -> None:
+        ensure_init()
+        for name, value, ok in (("dt", dt, dt > 0), ("substeps", substeps, substeps >= 1),
+                                ("iterations", iterations, iterations >= 1),
+                                ("damping", damping, damping >= 0),
+                                ("margin", margin, margin >= 0),
+                                ("collision_stiffness", collision_stiffness,
+                                 collision_stiffness >= 0),
+                                ("seam_stiffness", seam_stiffness, seam_stiffness >= 0),
+                                ("max_body_step", max_body_step, max_body_step > 0),
+                                ("gravity", gravity, True)):
+            if not ok or not math.isfinite(value):
+                raise ValueError(f"{name}: got {value!r}, which is out of range")
+        if collider is not None and not isinstance(collider, Collider):
+            raise ValueError(f"collider: expected a sim.Collider or None, got {type(collider).__name__}")
+        self.cloth, self.collider, self.dtype = cloth, collider, dtype
+        self.dt, self.substeps, self.iterations = float(dt), int(substeps), int(iterations)
+        self.damping, self.margin = float(damping), float(margin)
+        self.collision_stiffness, self.seam_stiffness = float(collision_stiffness), float(seam_stiffness)
+        self.friction = float(cloth.material.friction if friction is None else friction)
+        self.ground_height = None if ground_height is None else float(ground_height)
+        self.max_body_step = float(max_body_step)
+        self.gravity = float(gravity)
+        n = cloth.vertex_count
+        self.x = as_positions(x0, "x0", vertex_count=n).detach().to(dtype).clone()
+        """Positions [m], (V, 3)."""
+        self.v = torch.zeros_like(self.x)
+        """Velocities [m/s], (V, 3)."""
+        self.frame = 0
+        self.history: list[FrameStats] = []
+        self.pinned = self._index_array(pinned, "pinned")
+        self.pin_targets = self.x[self.pinned.long()].clone()
+        self.seams = self._seam_array(seams)
+        self._build()
+
+    # --- set-up ------------------------------------------------------------------------------
+    def _index_array(self, pinned, name) -> torch.Tensor:
+        if pinned is None:
+            return torch.zeros(0, dtype=torch.int32)
+        idx = np.asarray(pinned.detach().cpu() if isinstance(pinned, torch.Tensor) else pinned)
+        if idx.ndim != 1 or (idx.size and not np.issubdtype(idx.dtype, np.integer)):
+            raise ValueError(f"{name}: expected a 1-D array of vertex indices, got shape "
+                             f"{idx.shape} dtype {idx.dtype}")
+        if idx.size and (idx.min() < 0 or idx.max() >= self.cloth.vertex_count):
+            raise ValueError(f"{name}: vertex index out of range [0, {self.cloth.vertex_count})")
+        return torch.from_numpy(np.unique(idx).astype(np.int32))
+
+    def _seam_array(self, seams) -> torch.Tensor:
+        if seams is None:
+            return torch.zeros((0, 2), dtype=torch.int32)
+        s = np.asarray(seams.detach().cpu() if isinstance(seams, torch.Tensor) else seams)
+        if s.size == 0:
+            return torch.zeros((0, 2), dtype=torch.int32)
+        if s.ndim != 2 or s.shape[1] != 2 or not np.issubdtype(s.dtype, np.integer):
+            raise ValueError(f"seams: expected (S, 2) integer vertex pairs, got shape {s.shape}")
+        if s.min() < 0 or s.max() >= self.cloth.vertex_count:
+            raise ValueError(f"seams: vertex index out of range [0, {self.cloth.vertex_count})")
+        if (s[:, 0] == s[:, 1]).any():
+            raise ValueError("seams: a seam joins a vertex to itself")
+        return torch.from_numpy(s.astype(np.int32))
+
+    def _build(self) -> None:
+        cloth, dtype = self.cloth, self.dtype
+        s = self.scalar = scalar_type(dtype)
+        vec3 = self.vec3 = vec3_type(s)
+        n = cloth.vertex_count
+        faces = cloth.faces.numpy()
+        face_start, face_list = _csr(faces.reshape(-1), np.stack(
+            [np.repeat(np.arange(len(faces)), 3), np.tile(np.arange(3), len(faces))], 1), n)
+        hinges = cloth.hinges.numpy()
+        hinge_start, hinge_list = _csr(hinges.reshape(-1), np.stack(
+            [np.repeat(np.arange(len(hinges)), 4), np.tile(np.arange(4), len(hinges))], 1), n)
+        seams = self.seams.numpy()
+        both = np.concatenate([seams, seams[:, ::-1]]) if len(seams) else np.zeros((0, 2), int)
+        seam_start, seam_list = _csr(both[:, 0], both[:, 1:2], n)
+        fixed = np.zeros(n, dtype=np.int32)
+        fixed[self.pinned.numpy()] = 1
+        m = cloth.material
+        t = self._t = {
+            "fixed": torch.from_numpy(fixed), "y": torch.zeros_like(self.x),
+            "x_start": torch.zeros_like(self.x), "mass": cloth.vertex_mass.to(dtype),
+            "faces": cloth.faces.contiguous(), "dm_inv": cloth.dm_inv.to(dtype).contiguous(),
+            "rest_area": cloth.rest_area.to(dtype).contiguous(),
+            "face_start": torch.from_numpy(face_start), "face_list": torch.from_numpy(face_list),
+            "hinges": cloth.hinges.contiguous(),
+            "rest_angle": cloth.hinge_rest_angle.to(dtype).contiguous(),
+            "hinge_k": cloth.hinge_stiffness.to(dtype).contiguous(),
+            "hinge_start": torch.from_numpy(hinge_start),
+            "hinge_list": torch.from_numpy(hinge_list),
+            "seam_start": torch.from_numpy(seam_start),
+            "seam_list": torch.from_numpy(seam_list.reshape(-1).copy()),
+            "contact_face": torch.full((n,), -1, dtype=torch.int32),
+            "contact_sign": torch.ones(n, dtype=dtype), "last_move": torch.zeros(1, dtype=dtype),
+            "known_x": torch.zeros((n, 3), dtype=torch.float32),
+            "known_distance": torch.full((n,), -float("inf")),
+            "known_drift": torch.zeros(n, dtype=torch.float32),
+            "known_face": torch.full((n,), -1, dtype=torch.int32),
+        }
+        if self.collider is not None:
+            t["body_motion"] = torch.zeros((self.collider.vertex_count, 3), dtype=dtype)
+            body_points, body_faces = self.collider.points(dtype)[0], self.collider.faces_wp
+        else:
+            t["body_motion"] = torch.zeros((1, 3), dtype=dtype)
+            t["dummy_body"] = torch.zeros((1, 3), dtype=dtype)
+            t["dummy_faces"] = torch.zeros((1, 3), dtype=torch.int32)
+            body_points = warp_view(t["dummy_body"], vec3)
+            body_faces = warp_view(t["dummy_faces"], wp.int32)
+        w = {k: warp_view(v, vec3) for k, v in (("y", t["y"]), ("x_start", t["x_start"]),
+                                                  ("body_motion", t["body_motion"]))}
+        i32 = lambda k: warp_view(t[k], wp.int32)  # noqa: E731
+        sc = lambda k: warp_view(t[k], s)  # noqa: E731
+        self._x_wp = warp_view(self.x, vec3)
+        mat22 = wp.types.matrix((2, 2), s)
+        # argument list of vbd_sweeps after (iterations, vertex_count, fixed, x); inertia at 3
+        self._sweep_args = [
+            w["y"], w["x_start"], sc("mass"), s(0.0), vec3(0.0, -self.gravity, 0.0), i32("faces"),
+            warp_view(t["dm_inv"], mat22), sc("rest_area"), s(m.mu), s(m.lam), s(m.thickness),
+            i32("face_start"), i32("face_list"), i32("hinges"), sc("rest_angle"), sc("hinge_k"),
+            i32("hinge_start"), i32("hinge_list"), body_points, w["body_motion"], body_faces,
+            i32("contact_face"), sc("contact_sign"), s(self.margin),
+            s(self.collision_stiffness), s(self.friction), s(0.0),
+            s(self.ground_height if self.ground_height is not None else 0.0),
+            int(self.ground_height is not None), i32("seam_start"), i32("seam_list"),
+            s(self.seam_stiffness), s(0.02), sc("last_move"),
+        ]
+        self._fixed_wp = i32("fixed")
+
+    # --- stepping ----------------------------------------------------------------------------
+    def _query_contacts(self) -> None:
+        if self.collider is None:
+            return
+        t, col = self._t, self.collider
+        k = collision_kernels(self.scalar).closest_face
+        wp.launch(k, self.cloth.vertex_count,
+                  inputs=[self._x_wp, 0, col.mesh_id, col.points(torch.float32)[0], col.faces_wp,
+                          col.query_radius, self.margin + self.max_body_step * 2, col.drift,
+                          warp_view(t["known_x"], wp.vec3f),
+                          warp_view(t["known_distance"], wp.float32),
+                          warp_view(t["known_drift"], wp.float32),
+                          warp_view(t["known_face"], wp.int32)],
+                  outputs=[warp_view(t["contact_face"], wp.int32),
+                           warp_view(t["contact_sign"], self.scalar)], device=DEVICE)
+
+    def _args(self, iterations: int, inertia: float, friction_eps: float) -> list:
+        """Arguments of the VBD kernels: inertia = 1/h^2 [1/s^2], friction_eps [m] (the tangential
+        motion below which friction is smoothed)."""
+        args = list(self._sweep_args)
+        args[3] = self.scalar(inertia)
+        args[26] = self.scalar(friction_eps)
+        return [iterations, self.cloth.vertex_count, self._fixed_wp, self._x_wp, *args]
+
+    def _sweep(self, h: float, iterations: int, friction_eps: float) -> float:
+        wp.launch(vbd_kernels(self.scalar).vbd_sweeps, 1,
+                  inputs=self._args(iterations, 1.0 / (h * h), friction_eps), device=DEVICE)
+        return float(self._t["last_move"][0])
+
+    def step(self, collider_vertices=None, pinned_positions=None) -> FrameStats:
+        """Advance one frame of length ``dt``.
+
+        Args:
+            collider_vertices: (N, 3) float, the body's vertices at the end of the frame [m]; the
+                body moves linearly through the frame's substeps. None: the body stays.
+            pinned_positions: (P, 3) float, the pinned vertices' positions at the end of the frame
+                (in the order of sorted ``pinned`` indices). None: they stay.
+
+        Returns:
+            The frame's :class:`FrameStats` (also appended to ``history``).
+
+        Raises:
+            SimulationError: the state became NaN or inf.
+        """
+        col, t = self.collider, self._t
+        start_body = end_body = None
+        body_travel = 0.0
+        if collider_vertices is not None:
+            if col is None:
+                raise ValueError("collider_vertices: this simulator has no collider")
+            end_body = as_positions(collider_vertices, "collider_vertices",
+                                    vertex_count=col.vertex_count).detach().to(torch.float64)
+            start_body = col.vertices.clone()
+            body_travel = float((end_body - start_body).norm(dim=1).max())
+        pin_start, pin_end = self.pin_targets.clone(), self.pin_targets
+        if pinned_positions is not None:
+            pin_end = as_positions(pinned_positions, "pinned_positions",
+                                   vertex_count=len(self.pinned)).detach().to(self.dtype)
+        n_sub = max(self.substeps, math.ceil(body_travel / self.max_body_step))
+        h = self.dt / n_sub
+        pin = self.pinned.long()
+        decay = math.exp(-self.damping * h)
+        last = 0.0
+        for k in range(1, n_sub + 1):
+            a = k / n_sub
+            if end_body is not None:
+                before = col.vertices.clone()
+                col.update(start_body + (end_body - start_body) * a)
+                t["body_motion"].copy_(col.vertices - before)
+            if len(pin):
+                self.pin_targets = pin_start + (pin_end - pin_start) * a
+            t["x_start"].copy_(self.x)
+            torch.add(self.x, self.v, alpha=h, out=t["y"])
+            self.x.copy_(t["y"])
+            if len(pin):
+                self.x[pin] = self.pin_targets
+            self._query_contacts()
+            last = self._sweep(h, self.iterations, 1e-2 * h)
+            self.v.copy_((self.x - t["x_start"]) * (decay / h))
+            if end_body is not None:
+                t["body_motion"].zero_()
+        self.frame += 1
+        if not bool(torch.isfinite(self.x).all()) or not bool(torch.isfinite(self.v).all()):
+            raise SimulationError(f"frame {self.frame}: the cloth state became NaN or inf")
+        stats = self.stats(substeps=n_sub, iterations=n_sub * self.iterations, last_move=last)
+        self.history.append(stats)
+        return stats
+
+    def solve_static(self, *, max_iters: int = 500, tol: float = 1e-5, step: float = 0.05,
+                     sweeps: int = 10) -> FrameStats:
+        """Minimise the potential (no inertia): draping and equilibrium. Velocities become 0.
+
+        Each iteration is a proximal step of pseudo-time ``step`` [s] with ``sweeps`` VBD sweeps
+        and zero velocity; it stops when the largest vertex motion over an iteration is below
+        ``tol`` [m], or after ``max_iters`` iterations.
+        """
+        t = self._t
+        moved, k = float("inf"), 0
+        for k in range(1, max_iters + 1):
+            t["x_start"].copy_(self.x)
+            t["y"].copy_(self.x)
+            self._query_contacts()
+            self._sweep(step, sweeps, 1e-2 * step)
+            moved = float((self.x - t["x_start"]).norm(dim=1).max())
+            if not math.isfinite(moved):
+                raise SimulationError("solve_static: the cloth state became NaN or inf")
+            if moved < tol:
+                break
+        self.v.zero_()
+        self.static_iterations, self.static_residual = k, moved
+        return self.stats(substeps=k, iterations=k * sweeps, last_move=moved)
+
+    # --- diagnostics -------------------------------------------------------------------------
+    def residual_forces(self) -> torch.Tensor:
+        """Net static force on every vertex at the current state [N], (V, 3): minus the gradient of
+        strain, bending, gravity, body/ground contact and seam energies (0 at an equilibrium;
+        pinned vertices included)."""
+        t = self._t
+        t["x_start"].copy_(self.x)
+        t["y"].copy_(self.x)
+        self._query_contacts()
+        out = torch.zeros_like(self.x)
+        wp.launch(vbd_kernels(self.scalar).vertex_forces, self.cloth.vertex_count,
+                  inputs=self._args(0, 0.0, 1e-6), outputs=[warp_view(out, self.vec3)],
+                  device=DEVICE)
+        return out
+
+    def seam_gaps(self) -> torch.Tensor:
+        """Distance between the two vertices of each seam [m], (S,)."""
+        s = self.seams.long()
+        return (self.x[s[:, 0]] - self.x[s[:, 1]]).norm(dim=1)
+
+    def penetration(self) -> torch.Tensor:
+        """Depth of each vertex inside the body or below the ground [m] (0 outside), (V,)."""
+        depth = torch.zeros(self.cloth.vertex_count, dtype=self.dtype)
+        if self.collider is not None:
+            depth = torch.clamp(-self.collider.signed_distance(self.x), min=0.0)
+        if self.ground_height is not None:
+            depth = torch.maximum(depth, torch.clamp(self.ground_height - self.x[:, 1], min=0.0))
+        return depth
+
+    def stats(self, *, substeps: int = 0, iterations: int = 0, last_move: float = 0.0) -> FrameStats:
+        """Diagnostics of the current state."""
+        terms = physics_energy(self.x, self.cloth, self.collider, margin=self.margin,
+                               collision_stiffness=self.collision_stiffness,
+                               weights={"gravity": self.gravity / GRAVITY})
+        energies = {k: float(v) for k, v in terms.items()}
+        speed = self.v.norm(dim=1)
+        energies["kinetic"] = float(0.5 * (self.cloth.vertex_mass.to(self.dtype) * speed**2).sum())
+        gaps = self.seam_gaps()
+        return FrameStats(frame=self.frame, substeps=substeps, iterations=iterations,
+                          energies=energies, max_penetration=float(self.penetration().max()),
+                          max_speed=float(speed.max()) if len(speed) else 0.0,
+                          max_seam_gap=float(gaps.max()) if len(gaps) else 0.0,
+                          last_sweep_move=last_move)
