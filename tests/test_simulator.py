@@ -41,7 +41,7 @@ def test_static_solve_matches_long_dynamics():
     dynamic = sim.Simulator(cloth, pos, pinned=corners, damping=8.0, dt=1 / 30)
     for _ in range(400):
         dynamic.step()
-    assert float((static.x - pos).norm(dim=1).max()) > 0.02  # it did sag
+    assert float((static.x - torch.tensor(pos)).norm(dim=1).max()) > 0.02  # it did sag
     assert float((static.x - dynamic.x).norm(dim=1).max()) < 1e-3
 
 

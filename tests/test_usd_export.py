@@ -1,0 +1,124 @@
+"""USD stages: round trips, validation, atomic writes, bad input."""
+
+import os
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import grid_mesh
+
+import usd_export as ue
+
+
+def garment_asset(frames=1, rng=None):
+    rng = rng or np.random.default_rng(0)
+    pos, faces = grid_mesh(5, 0.4)
+    pos = pos.astype(np.float32)
+    pts = pos if frames == 1 else np.stack([pos + [0, 0.01 * t, 0] for t in range(frames)])
+    panel = (np.arange(len(faces)) >= len(faces) // 2).astype(np.int64)
+    return ue.MeshAsset(
+        name="shirt", points=pts.astype(np.float32), faces=faces, uv=pos[:, [0, 2]] / 0.4,
+        rest_points=pos, pattern=pos[:, [0, 2]], panel_ids=panel, panel_names=("front", "back"),
+        seams=np.array([[0, 20], [1, 21]]), display_color=(0.2, 0.4, 0.8),
+        material={"density": 426.0, "thickness": 4.7e-4, "youngs_modulus": 7e4,
+                  "poisson_ratio": 0.485, "bending_multiplier": 50.0},
+        attributes={"category": "shirt", "seed": 3, "design": [0.5, 0.25]})
+
+
+def body_asset(frames=1):
+    s = trimesh.creation.icosphere(2, radius=0.15)
+    v = np.asarray(s.vertices, dtype=np.float32)
+    pts = v if frames == 1 else np.stack([v + [0.01 * t, 0, 0] for t in range(frames)])
+    return ue.MeshAsset(name="body", points=pts.astype(np.float32), faces=np.asarray(s.faces),
+                        attributes={"backend": "anny"})
+
+
+@pytest.mark.parametrize("ext", [".usda", ".usd", ".usdc"])
+def test_round_trip_is_exact(tmp_path, ext):
+    g = garment_asset(frames=4)
+    b = body_asset(frames=4)
+    path = ue.write_stage(tmp_path / f"stage{ext}", [g], fps=24, start_frame=1, body=b)
+    assert ue.validation_errors(path) == []
+    back = ue.read_stage(path)
+    assert [a.name for a in back] == ["shirt", "body"]
+    rg, rb = back
+    np.testing.assert_array_equal(rg.points, g.points)
+    np.testing.assert_array_equal(rg.faces, g.faces)
+    np.testing.assert_array_equal(rg.uv, g.uv)
+    np.testing.assert_array_equal(rg.rest_points, g.rest_points)
+    np.testing.assert_array_equal(rg.pattern, g.pattern)
+    np.testing.assert_array_equal(rg.panel_ids, g.panel_ids)
+    assert rg.panel_names == g.panel_names
+    np.testing.assert_array_equal(rg.seams, g.seams)
+    assert rg.material == pytest.approx(g.material)
+    assert rg.attributes["category"] == "shirt" and rg.attributes["seed"] == 3
+    np.testing.assert_allclose(rg.attributes["design"], [0.5, 0.25])
+    assert rb.collider and not rg.collider
+    np.testing.assert_array_equal(rb.points, b.points)
+    assert rb.attributes["backend"] == "anny"
+
+
+def test_stage_metadata_and_first_frame_default(tmp_path):
+    from pxr import Usd, UsdGeom, UsdPhysics
+
+    g = garment_asset(frames=3)
+    path = ue.write_stage(tmp_path / "anim.usda", [g], fps=30, start_frame=10, body=body_asset(3))
+    stage = Usd.Stage.Open(str(path))
+    assert UsdGeom.GetStageUpAxis(stage) == "Y"
+    assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert stage.GetDefaultPrim().GetPath() == "/World"
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (10, 12)
+    assert stage.GetTimeCodesPerSecond() == 30
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/shirt"))
+    default = np.asarray(mesh.GetPointsAttr().Get(Usd.TimeCode.Default()))
+    np.testing.assert_array_equal(default, g.points[0])
+    assert list(mesh.GetPointsAttr().GetTimeSamples()) == [10, 11, 12]
+    assert mesh.GetPointsAttr().GetTimeSamples() == mesh.GetExtentAttr().GetTimeSamples()
+    st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
+    assert st.GetInterpolation() == "faceVarying" and st.IsIndexed()
+    body = stage.GetPrimAtPath("/World/body")
+    assert body.HasAPI(UsdPhysics.CollisionAPI)
+    subsets = UsdGeom.Subset.GetGeomSubsets(mesh, "face", "panel")
+    assert sorted(s.GetPrim().GetName() for s in subsets) == ["back", "front"]
+
+
+def test_malformed_assets_raise_before_writing(tmp_path):
+    good = garment_asset()
+    target = tmp_path / "x.usda"
+    bad_faces = ue.MeshAsset(name="a", points=good.points, faces=good.faces + 100)
+    with pytest.raises(ValueError, match="face index out of range"):
+        ue.write_stage(target, [bad_faces])
+    nan = good.points.copy()
+    nan[3, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        ue.write_stage(target, [ue.MeshAsset(name="a", points=nan, faces=good.faces)])
+    with pytest.raises(ValueError, match="time-sample counts differ"):
+        ue.write_stage(target, [garment_asset(frames=3)], body=body_asset(frames=4))
+    with pytest.raises(ValueError, match="uv must have shape"):
+        ue.write_stage(target, [ue.MeshAsset(name="a", points=good.points, faces=good.faces,
+                                             uv=np.zeros((3, 2)))])
+    with pytest.raises(ValueError, match="asset name"):
+        ue.write_stage(target, [ue.MeshAsset(name="1 bad", points=good.points, faces=good.faces)])
+    with pytest.raises(ValueError, match="expected a .usda"):
+        ue.write_stage(tmp_path / "x.obj", [good])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failed_write_keeps_the_old_file(tmp_path, monkeypatch):
+    target = ue.write_stage(tmp_path / "keep.usda", [garment_asset()])
+    before = target.read_bytes()
+    import usd_export.stage as stage_mod
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(stage_mod, "_write_mesh", boom)
+    with pytest.raises(RuntimeError, match="disk full"):
+        ue.write_stage(target, [garment_asset()])
+    assert target.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == ["keep.usda"]
+
+
+def test_read_missing_stage(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no such stage"):
+        ue.read_stage(tmp_path / "none.usda")
