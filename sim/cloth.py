@@ -92,18 +92,28 @@ class Cloth:
                           rest_positions=torch.from_numpy(pos))
 
     @classmethod
-    def from_pattern(cls, uv_metres, faces, *, material: Material | None = None) -> Cloth:
+    def from_pattern(cls, uv_metres, faces, *, material: Material | None = None,
+                     face_uv=None) -> Cloth:
         """Cloth whose rest state is a flat 2D sewing pattern (rest dihedral angles 0).
 
         Args:
             uv_metres: (V, 2) float, pattern coordinates [m].
             faces: (F, 3) int, consistently oriented.
             material: defaults to :meth:`Material.snug`.
+            face_uv: optional (F, 3, 2) float, pattern coordinates of each face corner [m], for a
+                sewn mesh whose seam vertices sit on two panels; overrides ``uv_metres`` for the
+                rest metric.
         """
         material = material or Material.snug()
         uv = as_float_array(uv_metres, "uv_metres", columns=2)
         tri = as_faces(faces, "faces", vertex_count=uv.shape[0])
-        p0, p1, p2 = (np.pad(uv[tri[:, k]], ((0, 0), (0, 1))) for k in range(3))
+        corners = uv[tri]
+        if face_uv is not None:
+            corners = np.asarray(face_uv, dtype=np.float64)
+            if corners.shape != (tri.shape[0], 3, 2) or not np.isfinite(corners).all():
+                raise ValueError(f"face_uv: expected finite values of shape ({tri.shape[0]}, 3, 2),"
+                                 f" got {corners.shape}")
+        p0, p1, p2 = (np.pad(corners[:, k], ((0, 0), (0, 1))) for k in range(3))
         dm = np.stack([(p1 - p0)[:, :2], (p2 - p0)[:, :2]], axis=2)
         area2 = np.abs(np.linalg.det(dm))
         _check_slivers(area2, p0, p1, p2, tri)

@@ -309,6 +309,13 @@ class Simulator:
         self.history.append(stats)
         return stats
 
+    def set_gravity(self, gravity: float) -> None:
+        """Change the gravitational acceleration along -Y [m/s^2] (e.g. 0 while sewing)."""
+        if not math.isfinite(gravity):
+            raise ValueError(f"gravity: got {gravity!r}")
+        self.gravity = float(gravity)
+        self._sweep_args[4] = self.vec3(0.0, -self.gravity, 0.0)
+
     def solve_static(self, *, max_iters: int = 500, tol: float = 1e-5, step: float = 0.05,
                      sweeps: int = 10) -> FrameStats:
         """Minimise the potential (no inertia): draping and equilibrium. Velocities become 0.

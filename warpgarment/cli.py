@@ -22,6 +22,51 @@ def _demo(args) -> int:
     return 0
 
 
+def _key_values(items, name) -> dict:
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"{name}: expected NAME=VALUE, got {item!r}")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            raise ValueError(f"{name}: {key} needs a number, got {value!r}") from None
+    return out
+
+
+def _garment(args) -> int:
+    from .commands import garment_command
+
+    report = garment_command(args.category, Path(args.out), seed=args.seed, spacing=args.spacing,
+                             shape=_key_values(args.shape, "--shape"),
+                             design=_key_values(args.design, "--design"),
+                             usd=Path(args.usd) if args.usd else None, quiet=args.quiet)
+    print(f"{report['category']}: {report['vertices']} vertices, {report['faces']} faces in "
+          f"{report['seconds']:.1f} s; largest seam gap {report['largest_seam_gap'] * 1e3:.2f} mm, "
+          f"largest penetration {report['largest_penetration'] * 1e3:.2f} mm, rest-area ratio "
+          f"{report['rest_area_ratio']:.3f}")
+    print(f"wrote {args.out}/garment.ply, body.ply, pattern.png, drape.png, garment.json"
+          + (f" and {args.usd}" if args.usd else ""))
+    return 0
+
+
+def _simulate(args) -> int:
+    from .commands import simulate_command
+
+    if not Path(args.stage).is_file():
+        raise FileNotFoundError(f"{args.stage}: no such stage")
+    report = simulate_command(Path(args.stage), Path(args.out), motion=args.motion,
+                              frames=args.frames, fps=args.fps, quiet=args.quiet)
+    print(f"{report['frames']} frames of {report['motion']} in {report['seconds']:.1f} s; "
+          f"largest penetration {report['max_penetration_m'] * 1e3:.2f} mm, at least "
+          f"{report['min_fraction_outside'] * 100:.2f}% of vertices outside the body every frame")
+    out = Path(args.out)
+    print(f"wrote {out}, {out.with_suffix('.png')}, {out.with_suffix('.csv')}, "
+          f"{out.with_suffix('.json')}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -32,6 +77,29 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--material", default="snug", choices=["snug", "cotton", "denim", "silk"])
     d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.set_defaults(run=_demo)
+
+    from .body.motion import MOTIONS
+    from .pattern import CATEGORIES
+
+    g = sub.add_parser("garment", help="design, sew and drape a garment on the Anny body")
+    g.add_argument("--category", required=True, choices=CATEGORIES)
+    g.add_argument("--seed", type=int, default=None, help="draws the design parameters")
+    g.add_argument("--design", nargs="*", metavar="NAME=VALUE", help="design parameters")
+    g.add_argument("--shape", nargs="*", metavar="NAME=VALUE", help="Anny phenotypes in [0, 1]")
+    g.add_argument("--spacing", type=float, default=0.02, help="mesh edge length [m]")
+    g.add_argument("--out", required=True, help="output folder")
+    g.add_argument("--usd", default=None, help="also write the garment and body as this stage")
+    g.add_argument("--quiet", action="store_true")
+    g.set_defaults(run=_garment)
+
+    m = sub.add_parser("simulate", help="animate a garment stage's body and simulate the garment")
+    m.add_argument("--stage", required=True, help="a stage written by 'garment --usd'")
+    m.add_argument("--motion", default="walk", choices=MOTIONS)
+    m.add_argument("--frames", type=int, default=120)
+    m.add_argument("--fps", type=float, default=30.0)
+    m.add_argument("--out", required=True, help="animated stage to write (.usda/.usd/.usdc)")
+    m.add_argument("--quiet", action="store_true")
+    m.set_defaults(run=_simulate)
     return p
 
 

@@ -1,0 +1,144 @@
+"""The work behind the ``garment`` and ``simulate`` commands."""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+import sim
+
+from .body import body_model, builtin_motion
+from .body.motion import _quat, _rotvec, _slerp
+from .export import BODY_COLOR, GARMENT_COLOR, read_garment_stage, write_garment_stage
+from .garment import make_garment
+from .io import atomic_path, write_json, write_ply
+from .pattern import draw_pattern
+from .render import PreviewMesh, contact_sheet, render, save_png
+
+
+def garment_command(category: str, out: Path, *, seed: int | None = None, spacing: float = 0.02,
+                    shape: dict | None = None, usd: Path | None = None, quiet: bool = False,
+                    design: dict | None = None) -> dict:
+    """Design, mesh, sew and drape one garment on the rest-pose Anny body; write its files."""
+    out = Path(out)
+    t0 = time.perf_counter()
+    body = body_model("anny").body(shape=shape)
+    bar = tqdm(total=None, desc="sewing", unit="it", disable=quiet)
+
+    def progress(i, n, gap):
+        bar.total = n
+        bar.update(1)
+        bar.set_postfix(seam_gap=f"{gap * 1e3:.2f} mm")
+
+    garment = make_garment(category, body, seed=seed, spacing=spacing, progress=progress,
+                           **(design or {}))
+    bar.close()
+    seconds = time.perf_counter() - t0
+    write_ply(out / "garment.ply", garment.rest_positions, garment.faces)
+    write_ply(out / "body.ply", body.vertices, body.faces)
+    save_png(out / "pattern.png", draw_pattern(garment.pattern))
+    meshes = [PreviewMesh(body.vertices, body.faces, BODY_COLOR),
+              PreviewMesh(garment.rest_positions, garment.faces, GARMENT_COLOR)]
+    views = [render(meshes, size=420, yaw=yaw, pitch=0.1, title=title)
+             for yaw, title in ((0.0, "front"), (1.2, "side"), (math.pi, "back"))]
+    save_png(out / "drape.png", np.concatenate(views, axis=1))
+    report = {"category": category, "seed": seed, "design": garment.pattern.design,
+              "shape": body.shape, "vertices": garment.vertex_count,
+              "faces": int(len(garment.faces)), "seconds": seconds,
+              "largest_seam_gap": garment.report["largest_seam_gap_before_welding"],
+              "largest_penetration": garment.report["largest_penetration"],
+              "rest_area_ratio": garment.report["area_ratio"],
+              "largest_angle_deg": garment.report["largest_angle_pattern_deg"],
+              "sewing_iterations": garment.report["sewing_iterations"]}
+    write_json(out / "garment.json", report)
+    if usd is not None:
+        write_garment_stage(usd, garment, body)
+    return report
+
+
+def _ramped(pose: dict, weight: float) -> dict:
+    """The pose scaled towards the rest pose (weight 0) along each joint's rotation."""
+    if weight >= 1.0:
+        return pose
+    return {j: _rotvec(_slerp(_quat(np.zeros(3)), _quat(np.asarray(r)), np.array([weight])))
+            for j, r in pose.items()}
+
+
+def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: int = 120,
+                     fps: float = 30.0, ramp: float = 0.5, quiet: bool = False) -> dict:
+    """Drive a stage's body through a motion and simulate its garment; write an animated stage,
+    a contact sheet and a per-frame diagnostics CSV (``out`` is the stage to write)."""
+    data = read_garment_stage(stage)
+    if data["backend"] != "anny":
+        raise ValueError(f"{stage}: body backend {data['backend']!r} cannot be re-posed here "
+                         "(only 'anny' bodies are built in)")
+    model = body_model("anny")
+    poses = builtin_motion(motion).poses(fps, frames)
+    cloth = sim.Cloth.from_pattern(data["uv"], data["faces"], material=data["material"],
+                                   face_uv=data["face_uv"])
+    rest_body = model.body(shape=data["shape"])
+    if not np.allclose(rest_body.vertices, data["body_points"], atol=1e-4):
+        raise ValueError(f"{stage}: its body does not match the Anny body of the recorded shape")
+    collider = rest_body.collider(query_radius=0.05)
+    s = sim.Simulator(cloth, data["garment_points"], collider, dt=1.0 / fps)
+    ramp_frames = max(1, int(round(ramp * fps)))
+    garment_frames, body_frames, rows = [s.x.numpy().copy()], [rest_body.vertices], []
+    t0 = time.perf_counter()
+    for k in tqdm(range(frames), desc=f"simulating {motion}", unit="frame", disable=quiet):
+        pose, offset = poses[k]
+        body = model.body(shape=data["shape"], pose=_ramped(pose, (k + 1) / ramp_frames))
+        verts = body.vertices + offset * min(1.0, (k + 1) / ramp_frames)
+        stats = s.step(collider_vertices=verts)
+        garment_frames.append(s.x.numpy().copy())
+        body_frames.append(verts)
+        inside = float((collider.signed_distance(s.x) < 0).double().mean())
+        rows.append({"frame": stats.frame, "substeps": stats.substeps,
+                     "max_penetration_m": stats.max_penetration, "max_speed_m_s": stats.max_speed,
+                     "fraction_inside": inside,
+                     **{f"energy_{k2}_J": v for k2, v in stats.energies.items()}})
+    seconds = time.perf_counter() - t0
+    out = Path(out)
+    _write_anim_stage(out, data, np.stack(garment_frames), np.stack(body_frames), fps)
+    with atomic_path(out.with_suffix(".csv")) as tmp:
+        with open(tmp, "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    lo = np.minimum(np.stack(garment_frames).min((0, 1)), np.stack(body_frames).min((0, 1)))
+    hi = np.maximum(np.stack(garment_frames).max((0, 1)), np.stack(body_frames).max((0, 1)))
+    shots = [render([PreviewMesh(body_frames[k], data["body_faces"], BODY_COLOR),
+                     PreviewMesh(garment_frames[k], data["faces"], GARMENT_COLOR)], size=300,
+                    yaw=0.5, pitch=0.1, bounds=(lo, hi), title=f"frame {k}")
+             for k in np.linspace(0, frames, 8).astype(int)]
+    save_png(out.with_suffix(".png"), contact_sheet(shots, columns=4))
+    report = {"motion": motion, "frames": frames, "fps": fps, "seconds": seconds,
+              "vertices": cloth.vertex_count,
+              "max_penetration_m": max(r["max_penetration_m"] for r in rows),
+              "min_fraction_outside": 1.0 - max(r["fraction_inside"] for r in rows),
+              "max_speed_m_s": max(r["max_speed_m_s"] for r in rows)}
+    write_json(out.with_suffix(".json"), report)
+    return report
+
+
+def _write_anim_stage(path, data, garment_frames, body_frames, fps):
+    import json
+
+    import usd_export
+
+    from .export import material_attributes
+
+    usd_export.write_stage(path, [usd_export.MeshAsset(
+        name="garment", points=garment_frames, faces=data["faces"], uv=data["uv"],
+        rest_points=data["rest_points"], pattern=data["uv"], panel_ids=data["panel_ids"],
+        panel_names=data["panel_names"], display_color=GARMENT_COLOR,
+        material=material_attributes(data["material"]),
+        attributes={"category": data["category"], "face_uv": data["face_uv"].reshape(-1)})],
+        fps=fps, body=usd_export.MeshAsset(
+            name="body", points=body_frames, faces=data["body_faces"], display_color=BODY_COLOR,
+            attributes={"backend": data["backend"],
+                        "shape": json.dumps(data["shape"], sort_keys=True)}))

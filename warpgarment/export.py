@@ -1,0 +1,64 @@
+"""Garments and bodies as USD stages (via usd_export) and mesh files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+import sim
+import usd_export
+
+from .body.types import Body
+from .garment import Garment
+
+BODY_COLOR = (0.85, 0.72, 0.62)
+GARMENT_COLOR = (0.25, 0.45, 0.8)
+
+
+def material_attributes(material: sim.Material) -> dict:
+    return {"density": material.density, "thickness": material.thickness,
+            "youngs_modulus": material.youngs_modulus, "poisson_ratio": material.poisson_ratio,
+            "bending_multiplier": material.bending_multiplier, "friction": material.friction}
+
+
+def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Material | None = None,
+                        garment_frames=None, body_frames=None, fps: float = 30.0) -> None:
+    """A stage with the garment (rest shape, pattern coordinates, panels, seams, material) and its
+    body (collision; backend and shape recorded so that it can be re-posed from the stage)."""
+    material = material or sim.Material.snug()
+    g_points = garment.positions if garment_frames is None else np.asarray(garment_frames)
+    b_points = body.vertices if body_frames is None else np.asarray(body_frames)
+    asset = usd_export.MeshAsset(
+        name="garment", points=g_points, faces=garment.faces, uv=garment.uv,
+        rest_points=garment.rest_positions, pattern=garment.uv, panel_ids=garment.panel_ids,
+        panel_names=garment.panel_names, seams=garment.seam_edges, display_color=GARMENT_COLOR,
+        material=material_attributes(material),
+        attributes={"category": garment.category,
+                    "design": json.dumps(garment.pattern.design, sort_keys=True),
+                    "seed": -1 if garment.pattern.seed is None else int(garment.pattern.seed),
+                    "face_uv": garment.face_uv.reshape(-1)})
+    body_asset = usd_export.MeshAsset(
+        name="body", points=b_points, faces=body.faces, display_color=BODY_COLOR,
+        attributes={"backend": body.backend, "shape": json.dumps(body.shape, sort_keys=True)})
+    usd_export.write_stage(path, [asset], fps=fps, body=body_asset)
+
+
+def read_garment_stage(path) -> dict:
+    """What :func:`write_garment_stage` wrote: garment arrays, body arrays and attributes."""
+    assets = {a.name: a for a in usd_export.read_stage(path)}
+    if "garment" not in assets or "body" not in assets:
+        raise ValueError(f"{path}: expected a 'garment' and a 'body' mesh in the stage")
+    g, b = assets["garment"], assets["body"]
+    first = (lambda p: p if p.ndim == 2 else p[0])
+    return {
+        "garment_points": first(g.points).astype(np.float64), "faces": g.faces,
+        "uv": g.uv.astype(np.float64),
+        "face_uv": np.asarray(g.attributes["face_uv"], float).reshape(-1, 3, 2),
+        "rest_points": g.rest_points.astype(np.float64), "panel_ids": g.panel_ids,
+        "panel_names": g.panel_names, "category": g.attributes.get("category", ""),
+        "material": sim.Material(**{k: float(v) for k, v in g.material.items()}),
+        "body_points": first(b.points).astype(np.float64), "body_faces": b.faces,
+        "backend": b.attributes.get("backend", "anny"),
+        "shape": json.loads(b.attributes.get("shape", "{}")),
+    }

@@ -1,0 +1,231 @@
+"""Sewing patterns: front and back panels with a seam label on every boundary segment.
+
+Panels are closed polygons in pattern space [m], drawn as seen from the front of the body (x to
+the body's left, y up, the body's own heights), so that a seam's segments sit at the same place on
+the front and on the back panel. Labels in :data:`FREE` are open boundaries; every other label is
+a seam joining the panels that carry it. ``Pattern.uv`` maps to the normalised square [-1, 1]^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ..body.measure import Measurements
+
+Category = Literal["shirt", "jacket", "skirt", "trousers", "dress"]
+CATEGORIES: tuple[str, ...] = ("shirt", "jacket", "skirt", "trousers", "dress")
+FREE = frozenset({"hem", "hem_l", "hem_r", "waist", "neck", "cuff_l", "cuff_r", "armhole_l",
+                  "armhole_r", "opening_l", "opening_r"})
+"""Open boundary labels; all others are seams."""
+UV_SCALE = 1.0
+"""Metres per unit of the normalised UV square."""
+
+# design parameter ranges per category: name -> (low, high), drawn uniformly by seed
+DESIGN_RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    "shirt": {"sleeve": (0.0, 1.0), "length": (0.05, 0.35), "ease": (0.06, 0.24),
+              "neckline": (0.03, 0.14)},
+    "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.35), "ease": (0.12, 0.3),
+               "neckline": (0.06, 0.2)},
+    "skirt": {"length": (0.28, 0.85), "flare": (0.0, 1.0), "ease": (0.01, 0.05),
+              "waistline": (0.0, 0.08)},
+    "trousers": {"leg": (0.15, 1.0), "width": (0.04, 0.2), "ease": (0.01, 0.05),
+                 "waistline": (0.0, 0.06)},
+    "dress": {"sleeve": (0.0, 0.8), "length": (0.3, 0.85), "flare": (0.0, 1.0),
+              "ease": (0.06, 0.2), "neckline": (0.04, 0.15)},
+}
+"""Documented ranges of the design parameters (lengths in metres, fractions in [0, 1]):
+sleeve: fraction of the arm covered (0 = sleeveless); length: hem below the waist; ease: extra
+girth; neckline: front neckline depth; flare: 0 pencil to 1 very full; waistline: how far below
+the natural waist the waistband sits; leg: fraction of the leg covered (shorts to long); width:
+extra leg girth."""
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One pattern piece."""
+
+    name: str
+    outline: np.ndarray
+    """Counter-clockwise polygon [m], (P, 2), in the front view."""
+    labels: tuple[str, ...]
+    """Label of each segment outline[i] -> outline[i + 1] (cyclic), (P,)."""
+    side: int
+    """+1 for a panel in front of the body, -1 behind it."""
+
+    @property
+    def area(self) -> float:
+        x, y = self.outline[:, 0], self.outline[:, 1]
+        return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """A garment's sewing pattern."""
+
+    category: str
+    design: dict
+    panels: tuple[Panel, ...]
+    seed: int | None = None
+    measurements: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def area(self) -> float:
+        """Total panel area [m^2]."""
+        return sum(p.area for p in self.panels)
+
+    def uv(self, points: np.ndarray) -> np.ndarray:
+        """Pattern coordinates [m] -> the normalised square, (P, 2)."""
+        return np.asarray(points) / UV_SCALE
+
+
+def _mirror(half: list, labels: list) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Full CCW outline from its +x half: points from the bottom centre (x = 0) up to the top
+    centre (x = 0), labels of the segments between them ("_l" names become "_r" when mirrored)."""
+    half = np.asarray(half, float)
+    left = half[::-1][1:-1] * [-1.0, 1.0]
+    swap = [lab[:-2] + "_r" if lab.endswith("_l") else lab for lab in labels[::-1]]
+    return np.concatenate([half, left]), tuple(labels) + tuple(swap)
+
+
+def _top_half(m: Measurements, d: dict, neck_depth: float, hem_half: float, hem_y: float,
+              waist=None):
+    """+x half of a shirt/jacket/dress panel: hem, side, sleeve, shoulder, neckline."""
+    ease = d["ease"]
+    side_x = m.chest_girth / 4 + ease / 4
+    armpit = np.array([side_x, m.chest_y + 0.02])
+    neck_x = m.neck_girth / (2 * np.pi) + 0.025
+    neck = np.array([neck_x, m.neck_y + 0.01])
+    direction = np.asarray(m.arm_direction)
+    up = np.array([-direction[1], direction[0]])
+    up = up if up[1] > 0 else -up
+    # the sleeve is built around the arm's axis with clearance on both sides
+    arm_radius = m.arm_girth / (2 * np.pi)
+    clearance = arm_radius + 0.03 + ease / 8
+    joint = np.array([m.shoulder_x, m.shoulder_y])
+    shoulder = joint + clearance * up
+    pts, labs = [np.array([0.0, hem_y]), np.array([hem_half, hem_y])], ["hem"]
+    if waist is not None:  # a dress: flared skirt up to the hips and the waist
+        pts += [np.array(waist[0]), np.array(waist[1])]
+        labs += ["side_l", "side_l"]
+    sleeve = d.get("sleeve", 0.0)
+    if sleeve > 0.08:
+        # the sleeve is a band of width 2 clearance along the arm: the underarm line runs
+        # parallel to the top line, and the armpit is where it meets the side seam
+        below = joint - clearance * up
+        armpit = below + (side_x - below[0]) / direction[0] * direction
+        length = sleeve * (m.arm_length + 0.04)
+        cuff_top = shoulder + length * direction
+        reach = float(np.dot(cuff_top - armpit, direction))
+        if reach < 0.05:  # a short sleeve still passes the armpit
+            cuff_top = cuff_top + (0.05 - reach) * direction
+            reach = 0.05
+        cuff_bottom = armpit + reach * direction
+        pts += [armpit, cuff_bottom, cuff_top]
+        labs += ["side_l", "side_l", "cuff_l"]
+        pts.append(shoulder)
+        labs.append("top_l")
+    else:
+        pts += [armpit, shoulder - [0.03, 0.0]]
+        labs += ["side_l", "armhole_l"]
+    pts.append(neck)
+    labs.append("top_l")
+    # the neckline: a quarter ellipse from the neck point down to the centre
+    t = np.linspace(0.0, np.pi / 2, 7)[1:]
+    arc = np.stack([neck[0] * np.cos(t), neck[1] - neck_depth * np.sin(t)], 1)
+    arc[-1, 0] = 0.0
+    pts += list(arc)
+    labs += ["neck"] * len(arc)
+    return pts, labs
+
+
+def _panels_top(m, d, category):
+    hem_y = m.waist_y - d["length"]
+    hem_half = max(m.hip_girth, m.chest_girth) / 4 + d["ease"] / 4
+    waist = None
+    if category == "dress":
+        waist_half = m.waist_girth / 4 + d["ease"] / 4
+        hip_half = m.hip_girth / 4 + d["ease"] / 4
+        hem_half = hip_half * (1.0 + 1.2 * d["flare"]) + 0.02
+        waist = ([hip_half, m.hip_y - 0.04], [waist_half, m.waist_y])
+    panels = []
+    for name, side, depth in (("front", 1, d["neckline"]), ("back", -1, 0.025)):
+        half, labels = _top_half(m, d, depth, hem_half, hem_y, waist)
+        if category == "jacket" and side == 1:
+            # open front: two half panels, each with a free centre edge
+            outline = np.asarray(half, float)
+            labs = tuple(labels) + ("opening_l",)
+            panels.append(Panel("front_l", outline, labs, 1))
+            mirrored = outline[::-1] * [-1.0, 1.0]
+            swap = tuple(lab[:-2] + "_r" if lab.endswith("_l") else lab for lab in labels[::-1])
+            panels.append(Panel("front_r", mirrored, swap + ("opening_r",), 1))
+            continue
+        outline, labs = _mirror(half, labels)
+        panels.append(Panel(name, outline, labs, side))
+    return panels
+
+
+def _panels_skirt(m, d):
+    top = m.waist_y - d["waistline"]
+    waist_half = m.waist_girth / 4 + d["ease"] / 4 + d["waistline"] * 0.15
+    hip_half = m.hip_girth / 4 + d["ease"] / 4 + 0.01
+    hem_y = top - d["length"]
+    hem_half = hip_half * (1.0 + 1.5 * d["flare"])
+    half = [[0.0, hem_y], [hem_half, hem_y], [hip_half, m.hip_y - 0.04], [waist_half, top],
+            [0.0, top]]
+    outline, labs = _mirror(half, ["hem", "side_l", "side_l", "waist"])
+    return [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
+
+
+def _panels_trousers(m, d):
+    top = m.waist_y - d["waistline"]
+    waist_half = m.waist_girth / 4 + d["ease"] / 4 + d["waistline"] * 0.15
+    hip_half = m.hip_girth / 4 + d["ease"] / 4 + 0.01
+    leg_len = d["leg"] * (m.crotch_y - m.ankle_y) + 0.02
+    direction = np.asarray(m.leg_direction)
+    thigh_half = m.thigh_girth / 4 + d["width"] / 4 + 0.01
+    hem_y = m.crotch_y - leg_len
+    centre_x = 0.02 + thigh_half + direction[0] / max(-direction[1], 1e-3) * leg_len * 0.6
+    hem_half = thigh_half * (1.0 - 0.35 * d["leg"]) + d["width"] / 4
+    crotch = [0.0, m.crotch_y]
+    half = [crotch, [centre_x - hem_half, hem_y], [centre_x + hem_half, hem_y],
+            [hip_half, m.hip_y - 0.04], [waist_half, top], [0.0, top]]
+    outline, labs = _mirror(half, ["inseam_l", "hem_l", "outseam_l", "outseam_l", "waist"])
+    return [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
+
+
+def make_pattern(category: str, measurements: Measurements, seed: int | None = None,
+                 **design) -> Pattern:
+    """A sewing pattern for a body.
+
+    Args:
+        category: one of :data:`CATEGORIES`.
+        measurements: of the rest-pose body the garment is for (:func:`warpgarment.body.measure`).
+        seed: draws every design parameter not given from its range in :data:`DESIGN_RANGES`
+            (the range's middle when seed is None).
+        **design: design parameters by name.
+    """
+    if category not in DESIGN_RANGES:
+        raise ValueError(f"category {category!r}: expected one of {list(CATEGORIES)}")
+    ranges = DESIGN_RANGES[category]
+    unknown = sorted(set(design) - set(ranges))
+    if unknown:
+        raise ValueError(f"design: unknown parameter(s) {unknown} for {category}; expected "
+                         f"{sorted(ranges)}")
+    rng = np.random.default_rng(seed)
+    values = {}
+    for name, (lo, hi) in ranges.items():  # fixed order: the same seed gives the same design
+        drawn = float(rng.uniform(lo, hi)) if seed is not None else (lo + hi) / 2
+        value = float(design.get(name, drawn))
+        if not lo <= value <= hi:
+            raise ValueError(f"design: {name}={value} is outside its range [{lo}, {hi}]")
+        values[name] = value
+    if category in ("shirt", "jacket", "dress"):
+        panels = _panels_top(measurements, values, category)
+    elif category == "skirt":
+        panels = _panels_skirt(measurements, values)
+    else:
+        panels = _panels_trousers(measurements, values)
+    return Pattern(category, values, tuple(panels), seed, dict(measurements.__dict__))
