@@ -86,6 +86,8 @@ class Simulator:
         seam_stiffness: spring constant of a seam [N/m].
         max_body_step: largest body motion per substep [m] before substeps are added.
         gravity: gravitational acceleration along -Y [m/s^2].
+        friction_velocity: sliding speed below which friction is smoothed (IPC's epsilon_v)
+            [m/s]; a resting garment creeps at most at about this speed.
         dtype: precision of the state, torch.float64 (default) or torch.float32.
     """
 
@@ -94,7 +96,8 @@ class Simulator:
                  pinned=None, seams=None, friction: float | None = None, damping: float = 0.5,
                  iterations: int = 5, margin: float = 2e-3, collision_stiffness: float = 1e6,
                  seam_stiffness: float = 1e3, max_body_step: float = 2e-3,
-                 gravity: float = GRAVITY, dtype: torch.dtype = torch.float64) -> None:
+                 gravity: float = GRAVITY, friction_velocity: float = 1e-2,
+                 dtype: torch.dtype = torch.float64) -> None:
         ensure_init()
         for name, value, ok in (("dt", dt, dt > 0), ("substeps", substeps, substeps >= 1),
                                 ("iterations", iterations, iterations >= 1),
@@ -117,6 +120,9 @@ class Simulator:
         self.ground_height = None if ground_height is None else float(ground_height)
         self.max_body_step = float(max_body_step)
         self.gravity = float(gravity)
+        if not friction_velocity > 0:
+            raise ValueError(f"friction_velocity: expected a positive speed, got {friction_velocity!r}")
+        self.friction_velocity = float(friction_velocity)
         n = cloth.vertex_count
         self.x = as_positions(x0, "x0", vertex_count=n).detach().to(dtype).clone()
         """Positions [m], (V, 3)."""
@@ -298,7 +304,7 @@ class Simulator:
             if len(pin):
                 self.x[pin] = self.pin_targets
             self._query_contacts()
-            last = self._sweep(h, self.iterations, 1e-2 * h)
+            last = self._sweep(h, self.iterations, self.friction_velocity * h)
             self.v.copy_((self.x - t["x_start"]) * (decay / h))
             if end_body is not None:
                 t["body_motion"].zero_()
@@ -330,7 +336,7 @@ class Simulator:
             t["x_start"].copy_(self.x)
             t["y"].copy_(self.x)
             self._query_contacts()
-            self._sweep(step, sweeps, 1e-2 * step)
+            self._sweep(step, sweeps, self.friction_velocity * step)
             moved = float((self.x - t["x_start"]).norm(dim=1).max())
             if not math.isfinite(moved):
                 raise SimulationError("solve_static: the cloth state became NaN or inf")

@@ -33,3 +33,10 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+@pytest.fixture(scope="session")
+def anny_rest_body():
+    from warpgarment.body import body_model
+
+    return body_model("anny").body()

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import usd_export
 from warpgarment.cli import main
@@ -42,3 +43,57 @@ def test_render_draws_nearest_surface():
     centre, corner = img[32, 32], img[4, 4]
     assert centre[0] > 150 and centre[2] < 60  # red square in front
     assert corner[2] > 150 and corner[0] < 60  # blue behind, visible around it
+
+
+def test_garment_then_simulate(tmp_path, capsys):
+    out = tmp_path / "g"
+    stage = tmp_path / "g" / "garment.usda"
+    assert main(["garment", "--category", "skirt", "--seed", "2", "--spacing", "0.04", "--out",
+                 str(out), "--usd", str(stage), "--quiet"]) == 0
+    for name in ("garment.ply", "body.ply", "pattern.png", "drape.png", "garment.json"):
+        assert (out / name).stat().st_size > 0
+    report = json.loads((out / "garment.json").read_text())
+    assert report["largest_seam_gap"] < 1e-3 and report["largest_penetration"] < 1e-3
+    assert abs(report["rest_area_ratio"] - 1) < 0.05 and report["design"]["length"] > 0
+    assert usd_export.validation_errors(stage) == []
+    garment, body = usd_export.read_stage(stage)
+    assert body.attributes["backend"] == "anny" and json.loads(body.attributes["shape"])
+    assert garment.panel_names == ("front", "back") and garment.rest_points is not None
+    anim = tmp_path / "anim.usda"
+    assert main(["simulate", "--stage", str(stage), "--motion", "walk", "--frames", "12",
+                 "--out", str(anim), "--quiet"]) == 0
+    g, b = usd_export.read_stage(anim)
+    assert g.points.shape[0] == 13 and b.points.shape[0] == 13
+    assert usd_export.validation_errors(anim) == []
+    rows = (tmp_path / "anim.csv").read_text().splitlines()
+    assert len(rows) == 13 and rows[0].startswith("frame,")
+    sim_report = json.loads((tmp_path / "anim.json").read_text())
+    assert sim_report["min_fraction_outside"] >= 0.995
+    # the body moved and the skirt followed
+    assert float(np.abs(b.points[-1] - b.points[0]).max()) > 0.02
+    assert float(np.abs(g.points[-1] - g.points[0]).max()) > 0.005
+
+
+@pytest.mark.xfail(strict=False, reason="known gap (issue 5): draping stops while parts of the "
+                   "garment still slide slowly on the legs (about 1 cm/s); over 10 frames the "
+                   "largest motion measured is about 12 mm, not under 2 mm")
+def test_draped_garment_starts_at_rest(tmp_path):
+    """Over the first 10 frames with the body still, no vertex of a draped garment moves 2 mm."""
+    from warpgarment.body import body_model
+    from warpgarment.garment import make_garment
+
+    import sim
+
+    body = body_model("anny").body()
+    # knee length: a hem resting on the feet slides down their slope, a real motion
+    g = make_garment("skirt", body, seed=4, spacing=0.04, length=0.5)
+    s = sim.Simulator(g.cloth(), g.rest_positions, body.collider(query_radius=0.05), dt=1 / 30)
+    for _ in range(10):
+        s.step()
+    assert float((s.x.numpy() - g.rest_positions).__abs__().max()) < 2e-3
+
+
+def test_missing_stage_is_status_2(tmp_path, capsys):
+    assert main(["simulate", "--stage", str(tmp_path / "none.usda"), "--out",
+                 str(tmp_path / "a.usda")]) == 2
+    assert "no such stage" in capsys.readouterr().err

@@ -87,13 +87,21 @@ def sew(pattern: Pattern, spacing: float) -> _Sewing:
         for a, b in zip(sa, sb):
             pairs += list(zip(a, b))
     seams = np.unique(np.asarray(pairs, dtype=np.int64), axis=0)
-    return _Sewing(
+    sewing = _Sewing(
         points=np.concatenate([m.points for m in meshes]),
         faces=np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
         panel_ids=np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(meshes)]),
         sides=np.concatenate([np.full(len(m.points), p.side) for p, m in zip(pattern.panels,
                                                                             meshes)]),
         seams=seams, seam_edges=np.asarray(seam_edges, dtype=np.int64).reshape(-1, 2))
+    _, faces, _, _, _ = _merge(sewing, np.zeros((len(sewing.points), 3)))
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    if (counts > 2).any():
+        raise ValueError(f"pattern {pattern.category}: sewing at spacing {spacing} gives "
+                         f"{int((counts > 2).sum())} edge(s) of more than two faces; try another "
+                         "spacing")
+    return sewing
 
 
 def place(sewing: _Sewing, body: Body, gap: float = 0.03) -> np.ndarray:
@@ -140,7 +148,7 @@ def _merge(sewing: _Sewing, x: np.ndarray):
 
 
 def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
-          max_iters: int = 400, progress=None) -> Garment:
+          max_iters: int = 400, settle_iterations: int = 300, progress=None) -> Garment:
     """Sew a pattern around a rest-pose body and let it settle: the rest Garment.
 
     The panels start flat in front of and behind the body; seam springs close the seams with
@@ -163,11 +171,15 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
             break
     pos, faces, face_uv, uv, seam_edges = _merge(sewing, s.x.numpy())
     garment_cloth = sim.Cloth.from_pattern(uv, faces, material=material, face_uv=face_uv)
-    settle = sim.Simulator(garment_cloth, pos, collider, friction=0.0)
-    settle.solve_static(max_iters=150, sweeps=8, tol=2e-5)
+    # settle with the friction the simulator will use, so that the rest state is an
+    # equilibrium of the dynamics too (a garment that starts from it does not move)
+    settle = sim.Simulator(garment_cloth, pos, collider)
+    settle.solve_static(max_iters=settle_iterations, sweeps=8, tol=1e-5)
     rest = settle.x.numpy().copy()
     report = {
         "sewing_iterations": it, "largest_seam_gap_before_welding": gap,
+        "settle_iterations": settle.static_iterations,
+        "settle_last_motion_m": settle.static_residual,
         "vertices": len(rest), "faces": len(faces),
         "largest_penetration": float(settle.penetration().max()),
         "pattern_area": pattern.area,

@@ -59,11 +59,6 @@ def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6) -> PanelMesh
     for s in segments:
         s[s == boundary_count] = 0  # the last segment ends at the first point
     lo, hi = poly.min(0), poly.max(0)
-    if panel.side < 0:
-        # shift the back panels' lattice, so that a chord the triangulation draws between two
-        # seam vertices at a concave corner is not drawn on the twin panel too (welded, the two
-        # would give an edge of four faces)
-        lo = lo + [spacing / 3, spacing / 5]
     dy = spacing * np.sqrt(3) / 2
     rows = np.arange(lo[1] + dy / 2, hi[1], dy)
     lattice = [np.stack([np.arange(lo[0] + (k % 2) * spacing / 2, hi[0], spacing),
@@ -71,53 +66,52 @@ def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6) -> PanelMesh
                                  y)], 1) for k, y in enumerate(rows)]
     lattice = np.concatenate(lattice) if lattice else np.zeros((0, 2))
     if len(lattice):
-        keep = _inside(lattice, poly) & (_distance_to_outline(lattice, poly) > 0.6 * spacing)
+        keep = _inside(lattice, poly) & (_distance_to_outline(lattice, poly) > 0.9 * spacing)
         lattice = lattice[keep]
-    points = np.concatenate([np.asarray(pts), lattice])
-    tri = Delaunay(points).simplices
-    tri = tri[_inside(points[tri].mean(1), poly)]
-    # drop slivers spanning a concave corner (all three on the boundary, centroid near it)
-    area = 0.5 * np.cross(points[tri[:, 1]] - points[tri[:, 0]], points[tri[:, 2]] - points[tri[:, 0]])
-    tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
-    area = np.abs(area)
-    tri = tri[area > 1e-4 * spacing**2]
-    if panel.side < 0:  # one twin of each seam losing its corner chords is enough
-        tri = _flip_chords(points, tri, boundary_count)
-    points = _smooth(points, tri, boundary_count, smoothing)
+    # a layer of points half a spacing inside the outline: every boundary edge then gets a
+    # triangle of its own, and no edge is drawn between two boundary vertices across a corner
+    # (welded to the same edge of the twin panel, such an edge would have four faces)
+    layer = _boundary_layer(np.asarray(pts), poly, spacing)
+    points = np.concatenate([np.asarray(pts), layer, lattice])
+    for round_ in range(3):  # triangulate, smooth the interior, triangulate the smoothed points
+        tri = _triangulate(points, poly, spacing)
+        if round_ < 2:
+            points = _smooth(points, tri, boundary_count, smoothing)
+
     if panel.side < 0:
         tri = tri[:, [0, 2, 1]]
     return PanelMesh(points, tri.astype(np.int64), tuple(segments))
 
 
-def _flip_chords(points, tri, boundary_count, rounds: int = 4):
-    """Flip every interior edge that joins two non-neighbouring boundary vertices (a chord
-    across a concave corner): welded to the same chord of the twin panel, it would be an edge of
-    four faces. A flip is made only where it keeps both triangles counter-clockwise."""
-    tri = tri.copy()
+def _triangulate(points, poly, spacing):
+    """Delaunay triangles of the points whose centroid lies in the panel, counter-clockwise."""
+    tri = Delaunay(points).simplices
+    tri = tri[_inside(points[tri].mean(1), poly)]
+    e1 = points[tri[:, 1]] - points[tri[:, 0]]
+    e2 = points[tri[:, 2]] - points[tri[:, 0]]
+    area = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
+    return tri[np.abs(area) > 1e-4 * spacing**2]
 
-    def ccw(a, b, c):
-        return np.cross(points[b] - points[a], points[c] - points[a]) > 0
 
-    for _ in range(rounds):
-        flipped = False
-        owner = {}
-        for f, t in enumerate(tri):
-            for k in range(3):
-                owner.setdefault((int(t[k]), int(t[(k + 1) % 3])), []).append((f, int(t[(k + 2) % 3])))
-        for (a, b), lst in owner.items():
-            if a >= boundary_count or b >= boundary_count or a > b:
-                continue
-            gap = abs(a - b)
-            if gap == 1 or gap == boundary_count - 1 or (b, a) not in owner:
-                continue
-            (f0, c), (f1, d) = lst[0], owner[(b, a)][0]
-            if ccw(c, a, d) and ccw(d, b, c):
-                tri[f0] = [c, a, d]
-                tri[f1] = [d, b, c]
-                flipped = True
-        if not flipped:
-            break
-    return tri
+def _boundary_layer(boundary: np.ndarray, poly: np.ndarray, spacing: float) -> np.ndarray:
+    """Points at half a spacing inside each boundary vertex, kept where they are inside the
+    panel, clear of the outline and of each other."""
+    prev_pt, next_pt = np.roll(boundary, 1, axis=0), np.roll(boundary, -1, axis=0)
+
+    def inward(d):  # left normal of a counter-clockwise outline's direction
+        n = np.stack([-d[:, 1], d[:, 0]], 1)
+        return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+    n = inward(boundary - prev_pt) + inward(next_pt - boundary)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    cand = boundary + 0.5 * spacing * n
+    ok = _inside(cand, poly) & (_distance_to_outline(cand, poly) > 0.3 * spacing)
+    kept = []
+    for p in cand[ok]:
+        if all(np.linalg.norm(p - q) > 0.45 * spacing for q in kept[-8:]):
+            kept.append(p)
+    return np.asarray(kept).reshape(-1, 2)
 
 
 def _smooth(points, faces, fixed_count, iterations):

@@ -29,16 +29,16 @@ DESIGN_RANGES: dict[str, dict[str, tuple[float, float]]] = {
               "neckline": (0.03, 0.14)},
     "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.35), "ease": (0.12, 0.3),
                "neckline": (0.06, 0.2)},
-    "skirt": {"length": (0.28, 0.85), "flare": (0.0, 1.0), "ease": (0.01, 0.05),
+    "skirt": {"length": (0.28, 0.85), "flare": (0.0, 1.0), "ease": (0.01, 0.08),
               "waistline": (0.0, 0.08)},
-    "trousers": {"leg": (0.15, 1.0), "width": (0.04, 0.2), "ease": (0.01, 0.05),
+    "trousers": {"leg": (0.15, 1.0), "width": (0.04, 0.2), "ease": (0.01, 0.08),
                  "waistline": (0.0, 0.06)},
     "dress": {"sleeve": (0.0, 0.8), "length": (0.3, 0.85), "flare": (0.0, 1.0),
               "ease": (0.06, 0.2), "neckline": (0.04, 0.15)},
 }
 """Documented ranges of the design parameters (lengths in metres, fractions in [0, 1]):
 sleeve: fraction of the arm covered (0 = sleeveless); length: hem below the waist; ease: extra
-girth; neckline: front neckline depth; flare: 0 pencil to 1 very full; waistline: how far below
+girth (for skirts and trousers at the hips; their waistband is snug); neckline: front neckline depth; flare: 0 pencil to 1 very full; waistline: how far below
 the natural waist the waistband sits; leg: fraction of the leg covered (shorts to long); width:
 extra leg girth."""
 
@@ -167,9 +167,16 @@ def _panels_top(m, d, category):
     return panels
 
 
+def _waistband_half(m, d) -> float:
+    """Half the front width of a snug waistband at the design's waistline (no ease: a waistband
+    holds the garment up), from the body's girth interpolated between waist and hips."""
+    t = min(1.0, d["waistline"] / max(m.waist_y - m.hip_y, 1e-3))
+    return ((1 - t) * m.waist_girth + t * m.hip_girth + 0.015) / 4
+
+
 def _panels_skirt(m, d):
     top = m.waist_y - d["waistline"]
-    waist_half = m.waist_girth / 4 + d["ease"] / 4 + d["waistline"] * 0.15
+    waist_half = _waistband_half(m, d)
     hip_half = m.hip_girth / 4 + d["ease"] / 4 + 0.01
     hem_y = top - d["length"]
     hem_half = hip_half * (1.0 + 1.5 * d["flare"])
@@ -181,7 +188,7 @@ def _panels_skirt(m, d):
 
 def _panels_trousers(m, d):
     top = m.waist_y - d["waistline"]
-    waist_half = m.waist_girth / 4 + d["ease"] / 4 + d["waistline"] * 0.15
+    waist_half = _waistband_half(m, d)
     hip_half = m.hip_girth / 4 + d["ease"] / 4 + 0.01
     leg_len = d["leg"] * (m.crotch_y - m.ankle_y) + 0.02
     direction = np.asarray(m.leg_direction)

@@ -1,0 +1,111 @@
+"""Sewing patterns, panel meshes, sewing and draping, for every category."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import sim
+from warpgarment.body.measure import measure
+from warpgarment.garment import _merge, drape, sew
+from warpgarment.io import write_ply
+from warpgarment.pattern import (CATEGORIES, DESIGN_RANGES, FREE, make_pattern, mesh_panel,
+                                 triangle_angles)
+
+
+@pytest.fixture(scope="module")
+def measurements(anny_rest_body):
+    return measure(anny_rest_body)
+
+
+def _segments_cross(p, q, r, s):
+    def orient(a, b, c):
+        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+    return orient(p, q, r) * orient(p, q, s) < 0 and orient(r, s, p) * orient(r, s, q) < 0
+
+
+def check_pattern(pattern):
+    labels = {}
+    for panel in pattern.panels:
+        n = len(panel.outline)
+        assert len(panel.labels) == n and panel.area > 0.01  # counter-clockwise, not tiny
+        for i in range(n):
+            for j in range(i + 2, n):
+                if (j + 1) % n == i:
+                    continue
+                assert not _segments_cross(panel.outline[i], panel.outline[(i + 1) % n],
+                                           panel.outline[j], panel.outline[(j + 1) % n]), \
+                    f"{pattern.category} {panel.name}: outline crosses itself"
+        for label in panel.labels:
+            if label not in FREE:
+                labels.setdefault(label, set()).add(panel.name)
+    assert labels and all(len(v) == 2 for v in labels.values())
+
+
+def check_sewn_mesh(pattern, spacing):
+    sewing = sew(pattern, spacing)
+    angles = triangle_angles(sewing.points, sewing.faces)
+    assert angles.max() < 130.0 and angles.min() > 1.0
+    x = np.zeros((len(sewing.points), 3))
+    x[:, :2] = sewing.points
+    pos, faces, face_uv, uv, seam_edges = _merge(sewing, x)
+    # the sewn mesh is manifold and consistently oriented (Cloth checks both), with no sliver
+    cloth = sim.Cloth.from_pattern(uv, faces, face_uv=face_uv)
+    assert cloth.face_count == len(faces) and len(seam_edges) > 0
+    return sewing
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_every_category_makes_a_sound_pattern(category, measurements):
+    for seed in range(3):
+        pattern = make_pattern(category, measurements, seed=seed)
+        check_pattern(pattern)
+        check_sewn_mesh(pattern, 0.03)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_any_design_in_range_sews(data, measurements):
+    category = data.draw(st.sampled_from(CATEGORIES))
+    design = {name: data.draw(st.floats(lo, hi)) for name, (lo, hi) in
+              DESIGN_RANGES[category].items()}
+    pattern = make_pattern(category, measurements, **design)
+    check_pattern(pattern)
+    check_sewn_mesh(pattern, 0.035)
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_drape_closes_seams_without_penetration(category, anny_rest_body, measurements):
+    garment = drape(make_pattern(category, measurements, seed=1), anny_rest_body, spacing=0.035)
+    r = garment.report
+    assert r["largest_seam_gap_before_welding"] < 1e-3
+    assert r["largest_penetration"] < 1e-3
+    assert abs(r["area_ratio"] - 1.0) < 0.05
+    depth = -anny_rest_body.collider(query_radius=0.05).signed_distance(garment.rest_positions)
+    assert float(depth.max()) < 1e-3
+    cloth = garment.cloth()  # manifold, consistently oriented
+    assert cloth.vertex_count == garment.vertex_count
+    assert triangle_angles(garment.face_uv.reshape(-1, 2),
+                           np.arange(3 * len(garment.faces)).reshape(-1, 3)).max() < 130
+
+
+def test_same_seed_same_bytes(tmp_path, anny_rest_body, measurements):
+    out = []
+    for k in range(2):
+        g = drape(make_pattern("skirt", measurements, seed=5), anny_rest_body, spacing=0.04)
+        write_ply(tmp_path / f"g{k}.ply", g.rest_positions, g.faces)
+        out.append((tmp_path / f"g{k}.ply").read_bytes())
+    assert out[0] == out[1]
+    other = make_pattern("skirt", measurements, seed=6)
+    assert other.design != make_pattern("skirt", measurements, seed=5).design
+
+
+def test_pattern_input_errors(measurements):
+    with pytest.raises(ValueError, match="category 'hat'"):
+        make_pattern("hat", measurements)
+    with pytest.raises(ValueError, match="unknown parameter"):
+        make_pattern("skirt", measurements, sleeve=0.5)
+    with pytest.raises(ValueError, match="outside its range"):
+        make_pattern("skirt", measurements, flare=3.0)
+    with pytest.raises(ValueError, match="spacing"):
+        mesh_panel(make_pattern("skirt", measurements).panels[0], 0.0)
