@@ -61,8 +61,26 @@ class _Sewing:
     seam_edges: np.ndarray
 
 
+MAX_ANGLE = 130.0
+"""Largest triangle angle [deg] a sewn garment may have."""
+
+
 def sew(pattern: Pattern, spacing: float) -> _Sewing:
-    """Mesh every panel and pair the vertices of each seam's two sides."""
+    """Mesh every panel and pair the vertices of each seam's two sides.
+
+    A mesh whose welded seams would not be manifold, or with an angle above :data:`MAX_ANGLE`
+    (rare, at sharp pattern corners), is made again at a slightly smaller spacing, up to four
+    times; the same pattern and spacing always give the same mesh.
+    """
+    problem = ""
+    for attempt in range(5):
+        sewing, problem = _sew_once(pattern, spacing * 0.96**attempt)
+        if not problem:
+            return sewing
+    raise ValueError(f"pattern {pattern.category}: sewing at spacing {spacing} failed: {problem}")
+
+
+def _sew_once(pattern: Pattern, spacing: float):
     meshes = [mesh_panel(p, spacing) for p in pattern.panels]
     offsets = np.cumsum([0] + [len(m.points) for m in meshes])
     occurrences: dict[str, list] = {}
@@ -78,7 +96,7 @@ def sew(pattern: Pattern, spacing: float) -> _Sewing:
         by_panel: dict[int, list] = {}
         for k, seg in occ:
             by_panel.setdefault(k, []).append(seg)
-        if len(by_panel) != 2:
+        if len(by_panel) != 2:  # a design error, not a meshing accident
             raise ValueError(f"pattern {pattern.category}: seam {label!r} is on "
                              f"{len(by_panel)} panels; a seam joins exactly two")
         (ka, sa), (kb, sb) = by_panel.items()
@@ -98,10 +116,11 @@ def sew(pattern: Pattern, spacing: float) -> _Sewing:
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
     if (counts > 2).any():
-        raise ValueError(f"pattern {pattern.category}: sewing at spacing {spacing} gives "
-                         f"{int((counts > 2).sum())} edge(s) of more than two faces; try another "
-                         "spacing")
-    return sewing
+        return sewing, f"{int((counts > 2).sum())} edge(s) of more than two faces"
+    largest = float(triangle_angles(sewing.points, sewing.faces).max())
+    if largest > MAX_ANGLE:
+        return sewing, f"a triangle angle of {largest:.1f} degrees"
+    return sewing, ""
 
 
 def place(sewing: _Sewing, body: Body, gap: float = 0.03) -> np.ndarray:
@@ -148,7 +167,8 @@ def _merge(sewing: _Sewing, x: np.ndarray):
 
 
 def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
-          max_iters: int = 400, settle_iterations: int = 300, progress=None) -> Garment:
+          max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 60,
+          progress=None) -> Garment:
     """Sew a pattern around a rest-pose body and let it settle: the rest Garment.
 
     The panels start flat in front of and behind the body; seam springs close the seams with
@@ -171,15 +191,24 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
             break
     pos, faces, face_uv, uv, seam_edges = _merge(sewing, s.x.numpy())
     garment_cloth = sim.Cloth.from_pattern(uv, faces, material=material, face_uv=face_uv)
-    # settle with the friction the simulator will use, so that the rest state is an
-    # equilibrium of the dynamics too (a garment that starts from it does not move)
-    settle = sim.Simulator(garment_cloth, pos, collider)
-    settle.solve_static(max_iters=settle_iterations, sweeps=8, tol=1e-5)
+    # settle: first the potential alone (frictionless, so that it is a fast descent), then the
+    # heavily damped dynamics of the simulator the garment will be animated with, friction on,
+    # until nothing moves
+    static = sim.Simulator(garment_cloth, pos, collider, friction=0.0)
+    static.solve_static(max_iters=settle_iterations, sweeps=8, tol=1e-5)
+    settle = sim.Simulator(garment_cloth, static.x, collider, dt=1.0 / 30.0, damping=10.0)
+    still = 0
+    for _ in range(settle_frames):
+        still = still + 1 if settle.step().max_speed < 3e-3 else 0
+        if still >= 3:
+            break
+    settle.solve_static(max_iters=30, sweeps=8, tol=1e-6)  # resolve contact to within tolerance
     rest = settle.x.numpy().copy()
     report = {
         "sewing_iterations": it, "largest_seam_gap_before_welding": gap,
-        "settle_iterations": settle.static_iterations,
-        "settle_last_motion_m": settle.static_residual,
+        "settle_iterations": static.static_iterations,
+        "settle_frames": settle.frame,
+        "settle_final_speed_m_s": settle.history[-1].max_speed if settle.history else 0.0,
         "vertices": len(rest), "faces": len(faces),
         "largest_penetration": float(settle.penetration().max()),
         "pattern_area": pattern.area,

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import Delaunay
 
-from .pattern import Panel
+from .pattern import FREE, Panel
 
 
 @dataclass(frozen=True)
@@ -79,8 +79,43 @@ def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6) -> PanelMesh
             points = _smooth(points, tri, boundary_count, smoothing)
 
     if panel.side < 0:
+        # a chord left at a sharp corner between two seam vertices would be welded to the same
+        # chord of the front twin (an edge of four faces): split it on the back panel
+        on_seam = np.zeros(len(points), bool)
+        for label, seg in zip(panel.labels, segments):
+            if label not in FREE:
+                on_seam[seg] = True
+        points, tri = _split_chords(points, tri, boundary_count, on_seam)
         tri = tri[:, [0, 2, 1]]
     return PanelMesh(points, tri.astype(np.int64), tuple(segments))
+
+
+def _split_chords(points, tri, boundary_count, on_seam):
+    """Split each edge between two non-neighbouring seam vertices at its middle."""
+    for _ in range(4):
+        edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), 1)
+        uniq = np.unique(edges, axis=0)
+        gap = np.abs(uniq[:, 0] - uniq[:, 1])
+        chord = (uniq < boundary_count).all(1) & (gap != 1) & (gap != boundary_count - 1) & \
+            on_seam[uniq[:, 0]] & on_seam[uniq[:, 1]]
+        if not chord.any():
+            break
+        a, b = uniq[np.flatnonzero(chord)[0]]
+        m = len(points)
+        points = np.concatenate([points, (points[a] + points[b])[None] / 2])
+        on_seam = np.append(on_seam, False)
+        new = []
+        for t in tri:
+            if a in t and b in t:
+                c = [v for v in t if v != a and v != b][0]
+                # keep the winding: replace a then b by the midpoint in two copies
+                new.append([m if v == a else v for v in t])
+                new.append([m if v == b else v for v in t])
+                del c
+            else:
+                new.append(list(t))
+        tri = np.asarray(new, dtype=np.int64)
+    return points, tri
 
 
 def _triangulate(points, poly, spacing):

@@ -116,6 +116,8 @@ def _top_half(m: Measurements, d: dict, neck_depth: float, hem_half: float, hem_
         # parallel to the top line, and the armpit is where it meets the side seam
         below = joint - clearance * up
         armpit = below + (side_x - below[0]) / direction[0] * direction
+        if armpit[1] < m.chest_y - 0.04:  # wide bodies: keep the armpit at chest height
+            armpit = below + (m.chest_y - 0.04 - below[1]) / direction[1] * direction
         length = sleeve * (m.arm_length + 0.04)
         cuff_top = shoulder + length * direction
         reach = float(np.dot(cuff_top - armpit, direction))
