@@ -95,7 +95,7 @@ class Simulator:
                  ground_height: float | None = None, dt: float = 1.0 / 60.0, substeps: int = 10,
                  pinned=None, seams=None, friction: float | None = None, damping: float = 0.5,
                  iterations: int = 5, margin: float = 2e-3, collision_stiffness: float = 1e6,
-                 seam_stiffness: float = 1e3, max_body_step: float = 2e-3,
+                 seam_stiffness: float = 1e3, max_body_step: float = 5e-3,
                  gravity: float = GRAVITY, friction_velocity: float = 1e-2,
                  dtype: torch.dtype = torch.float64) -> None:
         ensure_init()

@@ -51,7 +51,7 @@ def test_swinging_arm_keeps_the_sleeve_outside():
     sleeve, faces = tube(16, 9, 0.062, 0.12, 0.36)
     cloth = sim.Cloth.from_mesh(sleeve, faces, material=sim.Material.cotton())
     top = np.arange(16)  # the ring nearest the shoulder follows the arm
-    s = sim.Simulator(cloth, sleeve, body, dt=1 / 30, pinned=top, damping=1.0)
+    s = sim.Simulator(cloth, sleeve, body, dt=1 / 30, pinned=top, damping=1.0, max_body_step=2e-3)
     frames = 300
     for f in range(1, frames + 1):
         rot = rotation_z(0.5 * np.sin(2 * np.pi * 0.5 * f / 30))
