@@ -18,7 +18,6 @@ from common import garment_on_body, median_time
 
 import reference_physics as ref
 import sim
-from sim._warp import ensure_init
 from sim.kernels_bend import hinge_kernels
 from sim.kernels_strain import triangle_kernels
 
@@ -150,7 +149,7 @@ def compute_limit(face_count, hinge_count, scalar, repeats, *, two_threads=False
 
 def main(*, repeats: int = 15, triangles: int = 20000, threads: int = 2) -> dict:
     torch.set_num_threads(threads)
-    ensure_init()
+    sim.init_warp()
     body_v, body_f, rest, faces, x0 = garment_on_body(triangles)
     margin, kappa = 2e-3, 2500.0
     cloth = sim.Cloth.from_mesh(rest, faces)

@@ -3,6 +3,7 @@
 Importing this package does no work: Warp is initialised on first use.
 """
 
+from ._warp import ensure_init as init_warp
 from .cloth import Cloth, dihedral_angles
 from .collider import Collider
 from .energy import TERMS, GradientHessian, physics_energy, physics_gradient_hessian
@@ -20,6 +21,7 @@ __all__ = [
     "SimulationError",
     "Simulator",
     "dihedral_angles",
+    "init_warp",
     "physics_energy",
     "physics_gradient_hessian",
 ]

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
-from typing import Literal
-
 import torch
 import warp as wp
 
@@ -30,7 +28,6 @@ from .kernels_common import vec3_type
 from .kernels_strain import triangle_kernels
 from .material import GRAVITY
 
-TermName = Literal["strain", "bend", "gravity", "collision"]
 TERMS: tuple[str, ...] = ("strain", "bend", "gravity", "collision")
 """Names of the physics terms, in the order they are computed."""
 

@@ -13,7 +13,7 @@ from tqdm import tqdm
 import sim
 
 from .body import body_model, builtin_motion
-from .body.motion import _quat, _rotvec, _slerp
+from .body.motion import blend_pose
 from .export import BODY_COLOR, GARMENT_COLOR, read_garment_stage, write_garment_stage
 from .garment import make_garment
 from .io import atomic_path, write_json, write_ply
@@ -61,14 +61,6 @@ def garment_command(category: str, out: Path, *, seed: int | None = None, spacin
     return report
 
 
-def _ramped(pose: dict, weight: float) -> dict:
-    """The pose scaled towards the rest pose (weight 0) along each joint's rotation."""
-    if weight >= 1.0:
-        return pose
-    return {j: _rotvec(_slerp(_quat(np.zeros(3)), _quat(np.asarray(r)), np.array([weight])))
-            for j, r in pose.items()}
-
-
 def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: int = 120,
                      fps: float = 30.0, ramp: float = 0.5, quiet: bool = False) -> dict:
     """Drive a stage's body through a motion and simulate its garment; write an animated stage,
@@ -91,7 +83,7 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
     t0 = time.perf_counter()
     for k in tqdm(range(frames), desc=f"simulating {motion}", unit="frame", disable=quiet):
         pose, offset = poses[k]
-        body = model.body(shape=data["shape"], pose=_ramped(pose, (k + 1) / ramp_frames))
+        body = model.body(shape=data["shape"], pose=blend_pose(pose, (k + 1) / ramp_frames))
         verts = body.vertices + offset * min(1.0, (k + 1) / ramp_frames)
         stats = s.step(collider_vertices=verts)
         garment_frames.append(s.x.numpy().copy())

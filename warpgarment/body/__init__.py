@@ -5,7 +5,7 @@ Frame: metres, Y up, facing +Z.
 
 from __future__ import annotations
 
-from .motion import MOTIONS, Motion, builtin_motion, load_amass
+from .motion import MOTIONS, Motion, blend_pose, builtin_motion, load_amass
 from .types import JOINT_NAMES, PART_NAMES, Body, lbs, rotvec_to_matrix
 
 
@@ -24,5 +24,5 @@ def body_model(backend: str = "anny", *, model_path=None):
     raise ValueError(f"backend {backend!r}: expected 'anny' or 'smpl'")
 
 
-__all__ = ["JOINT_NAMES", "MOTIONS", "PART_NAMES", "Body", "Motion", "body_model",
+__all__ = ["JOINT_NAMES", "MOTIONS", "PART_NAMES", "Body", "Motion", "blend_pose", "body_model",
            "builtin_motion", "lbs", "load_amass", "rotvec_to_matrix"]

@@ -60,9 +60,9 @@ def _load():
             import anny
             from anny import paths
 
-            from sim._warp import ensure_init
+            import sim
 
-            ensure_init()  # Anny's Warp skinning then shares the project's kernel cache
+            sim.init_warp()  # Anny's Warp skinning then shares the project's kernel cache
             cache = anny_cache_dir()
             cache.mkdir(parents=True, exist_ok=True)
             paths.set_anny_cache_path(cache)

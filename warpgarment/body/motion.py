@@ -63,6 +63,16 @@ class Motion:
         return [({j: r[i] for i, j in enumerate(self.joints)}, o) for r, o in zip(rot, off)]
 
 
+def blend_pose(pose: dict, weight: float) -> dict:
+    """A pose moved towards the rest pose: each joint's rotation slerped by ``weight`` in [0, 1]
+    (0 rest, 1 the pose); used to ease into a motion."""
+    if weight >= 1.0:
+        return dict(pose)
+    w = np.array([[max(weight, 0.0)]])
+    return {j: _rotvec(_slerp(_quat(np.zeros((1, 3))), _quat(np.asarray(r, float)[None]), w))[0]
+            for j, r in pose.items()}
+
+
 def _quat(r: np.ndarray) -> np.ndarray:
     theta = np.linalg.norm(r, axis=-1, keepdims=True)
     axis = np.where(theta > 1e-12, r / np.maximum(theta, 1e-12), 0.0)

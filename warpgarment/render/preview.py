@@ -61,9 +61,9 @@ def render(meshes: list[PreviewMesh], *, size: int = 512, yaw: float = 0.0, pitc
         title: optional caption drawn at the top left.
         supersample: rays per pixel side, for antialiasing.
     """
-    from sim._warp import ensure_init
+    import sim
 
-    ensure_init()
+    sim.init_warp()
     rot = _rotation(yaw, pitch)
     verts = [np.asarray(m.vertices, float) @ rot.T for m in meshes]
     allv = np.concatenate(verts)
