@@ -50,6 +50,8 @@ class FrameStats:
     """Potential terms [J] as :func:`sim.physics_energy` gives them, plus ``"kinetic"``."""
     max_penetration: float = 0.0
     """Deepest vertex inside the collider or below the ground [m] (0 when none)."""
+    fraction_inside: float = 0.0
+    """Share of the vertices inside the collider or below the ground."""
     max_speed: float = 0.0
     """Fastest vertex [m/s]."""
     max_seam_gap: float = 0.0
@@ -384,8 +386,10 @@ class Simulator:
         speed = self.v.norm(dim=1)
         energies["kinetic"] = float(0.5 * (self.cloth.vertex_mass.to(self.dtype) * speed**2).sum())
         gaps = self.seam_gaps()
+        depth = self.penetration()
         return FrameStats(frame=self.frame, substeps=substeps, iterations=iterations,
-                          energies=energies, max_penetration=float(self.penetration().max()),
+                          energies=energies, max_penetration=float(depth.max()),
+                          fraction_inside=float((depth > 0).double().mean()),
                           max_speed=float(speed.max()) if len(speed) else 0.0,
                           max_seam_gap=float(gaps.max()) if len(gaps) else 0.0,
                           last_sweep_move=last_move)

@@ -88,10 +88,9 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
         stats = s.step(collider_vertices=verts)
         garment_frames.append(s.x.numpy().copy())
         body_frames.append(verts)
-        inside = float((collider.signed_distance(s.x) < 0).double().mean())
         rows.append({"frame": stats.frame, "substeps": stats.substeps,
                      "max_penetration_m": stats.max_penetration, "max_speed_m_s": stats.max_speed,
-                     "fraction_inside": inside,
+                     "fraction_inside": stats.fraction_inside,
                      **{f"energy_{k2}_J": v for k2, v in stats.energies.items()}})
     seconds = time.perf_counter() - t0
     out = Path(out)
