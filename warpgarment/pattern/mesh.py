@@ -1,5 +1,8 @@
-"""Panel meshing: boundary samples at a target spacing, a triangular lattice inside, Delaunay
-triangles kept where they lie in the panel, then Laplacian smoothing of the interior.
+"""Panel meshing: boundary samples at a target spacing, a layer of points half a spacing inside
+them, a triangular lattice further in, Delaunay triangles kept where they lie in the panel, and
+Laplacian smoothing of the interior (twice, re-triangulating). This replaces the published
+method's lattice snapping + remesh: it gives the two sides of a seam the same boundary samples
+by construction, which is what sewing needs.
 
 Dimensions: P points, F faces.
 """
@@ -106,12 +109,9 @@ def _split_chords(points, tri, boundary_count, on_seam):
         on_seam = np.append(on_seam, False)
         new = []
         for t in tri:
-            if a in t and b in t:
-                c = [v for v in t if v != a and v != b][0]
-                # keep the winding: replace a then b by the midpoint in two copies
+            if a in t and b in t:  # two halves, each keeping the triangle's winding
                 new.append([m if v == a else v for v in t])
                 new.append([m if v == b else v for v in t])
-                del c
             else:
                 new.append(list(t))
         tri = np.asarray(new, dtype=np.int64)
