@@ -76,7 +76,7 @@ def test_garment_then_simulate(tmp_path, capsys):
 
 @pytest.mark.xfail(strict=False, reason="known gap (issue 5): draping stops while parts of the "
                    "garment still slide slowly on the legs (about 1 cm/s); over 10 frames the "
-                   "largest motion measured is 3.5-23 mm (shirt 3.5, trousers 12.9, skirt 22.8), not < 2 mm")
+                   "largest motion measured is 2.1-12 mm (shirt 2.1, skirt 5.8, trousers 11.8), not < 2 mm")
 def test_draped_garment_starts_at_rest(tmp_path):
     """Over the first 10 frames with the body still, no vertex of a draped garment moves 2 mm."""
     from warpgarment.body import body_model

@@ -168,6 +168,7 @@ def _merge(sewing: _Sewing, x: np.ndarray):
 
 def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
           max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 60,
+          settle_damping: float = 2.0,
           progress=None) -> Garment:
     """Sew a pattern around a rest-pose body and let it settle: the rest Garment.
 
@@ -196,7 +197,7 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
     # until nothing moves
     static = sim.Simulator(garment_cloth, pos, collider, friction=0.0)
     static.solve_static(max_iters=settle_iterations, sweeps=8, tol=1e-5)
-    settle = sim.Simulator(garment_cloth, static.x, collider, dt=1.0 / 30.0, damping=10.0)
+    settle = sim.Simulator(garment_cloth, static.x, collider, dt=1.0 / 30.0, damping=settle_damping)
     still = 0
     for _ in range(settle_frames):
         still = still + 1 if settle.step().max_speed < 3e-3 else 0
