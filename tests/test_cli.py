@@ -59,6 +59,9 @@ def test_garment_then_simulate(tmp_path, capsys):
     garment, body = usd_export.read_stage(stage)
     assert body.attributes["backend"] == "anny" and json.loads(body.attributes["shape"])
     assert garment.panel_names == ("front", "back") and garment.rest_points is not None
+    # animation-ready: skinned to the body's skeleton with UsdSkel
+    assert len(garment.skeleton.joint_names) > 20
+    np.testing.assert_allclose(garment.joint_weights.sum(1), 1.0, atol=1e-5)
     anim = tmp_path / "anim.usda"
     assert main(["simulate", "--stage", str(stage), "--motion", "walk", "--frames", "12",
                  "--out", str(anim), "--quiet"]) == 0

@@ -122,3 +122,43 @@ def test_failed_write_keeps_the_old_file(tmp_path, monkeypatch):
 def test_read_missing_stage(tmp_path):
     with pytest.raises(FileNotFoundError, match="no such stage"):
         ue.read_stage(tmp_path / "none.usda")
+
+
+def test_skinned_mesh_round_trip_and_usdskel_skinning(tmp_path):
+    from pxr import Gf, Usd, UsdSkel, Vt
+
+    pos, faces = grid_mesh(5, 0.4)
+    pos = pos.astype(np.float32)
+    skeleton = ue.Skeleton(("root", "arm.L", "hand.L"), np.array([-1, 0, 1]),
+                           np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.35, 0.0, 0.1]]))
+    rng = np.random.default_rng(0)
+    idx = np.stack([rng.permutation(3)[:2] for _ in range(len(pos))])
+    w = rng.random((len(pos), 2))
+    w /= w.sum(1, keepdims=True)
+    asset = ue.MeshAsset(name="garment", points=pos, faces=faces, skeleton=skeleton,
+                         joint_indices=idx, joint_weights=w.astype(np.float32))
+    path = ue.write_stage(tmp_path / "skin.usda", [asset])
+    assert ue.validation_errors(path) == []
+    (back,) = ue.read_stage(path)
+    np.testing.assert_array_equal(back.joint_indices, idx)
+    np.testing.assert_allclose(back.joint_weights, w, rtol=1e-6)
+    assert back.skeleton.joint_names == ("root", "arm_L", "hand_L")
+    np.testing.assert_array_equal(back.skeleton.parents, [-1, 0, 1])
+    # pose the skeleton (joint 1 turned about Z) and skin with OpenUSD: same as our own LBS
+    stage = Usd.Stage.Open(str(path))
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath("/World/garment_rig/skeleton"))
+    bind = skel.GetBindTransformsAttr().Get()
+    turn = Gf.Matrix4d(1.0).SetRotate(Gf.Rotation(Gf.Vec3d(0, 0, 1), 30.0))
+    pivot = Gf.Matrix4d(1.0).SetTranslate(Gf.Vec3d(0.2, 0.0, 0.0))
+    posed = [bind[0], bind[1] * pivot.GetInverse() * turn * pivot,
+             bind[2] * pivot.GetInverse() * turn * pivot]
+    points = Vt.Vec3fArray.FromNumpy(pos.copy())
+    assert UsdSkel.SkinPointsLBS(Gf.Matrix4d(1.0), Vt.Matrix4dArray(
+        [b.GetInverse() * p for b, p in zip(bind, posed)]),
+        Vt.IntArray.FromNumpy(idx.astype(np.int32).ravel()),
+        Vt.FloatArray.FromNumpy(w.astype(np.float32).ravel()), 2, points)
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    moved = (pos - [0.2, 0, 0]) @ rot.T + [0.2, 0, 0]
+    expected = (w[:, :, None] * np.where((idx > 0)[:, :, None], moved[:, None], pos[:, None])).sum(1)
+    np.testing.assert_allclose(np.asarray(points), expected, atol=1e-5)

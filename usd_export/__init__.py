@@ -3,8 +3,8 @@
 Depends on numpy and OpenUSD (usd-core) only; pxr is imported when a stage is written or read.
 """
 
-from .asset import MeshAsset, validate_asset
+from .asset import MeshAsset, Skeleton, validate_asset
 from .stage import NAMESPACE, read_stage, validation_errors, write_stage
 
-__all__ = ["NAMESPACE", "MeshAsset", "read_stage", "validate_asset", "validation_errors",
+__all__ = ["NAMESPACE", "MeshAsset", "Skeleton", "read_stage", "validate_asset", "validation_errors",
            "write_stage"]

@@ -14,6 +14,19 @@ _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 @dataclass(frozen=True)
+class Skeleton:
+    """A joint hierarchy for UsdSkel: joints at rest are translations only (their rest frames are
+    axis-aligned), so a DCC poses them by rotating about world-aligned axes."""
+
+    joint_names: tuple[str, ...]
+    """Joint names, (J,); characters other than letters, digits and underscores become '_'."""
+    parents: np.ndarray
+    """Parent of each joint, -1 for a root, parents before children, (J,) int."""
+    positions: np.ndarray
+    """Rest (bind) position of each joint [m], (J, 3)."""
+
+
+@dataclass(frozen=True)
 class MeshAsset:
     """A triangle mesh, optionally animated, with the garment data DCC tools and simulators use."""
 
@@ -45,6 +58,12 @@ class MeshAsset:
     the ``warpgarment:`` namespace."""
     collider: bool = False
     """Apply UsdPhysics collision to the mesh (a body)."""
+    skeleton: Skeleton | None = None
+    """Skin the mesh to this skeleton with UsdSkel (needs joint_indices and joint_weights)."""
+    joint_indices: np.ndarray | None = None
+    """Joints influencing each vertex, (V, K) int."""
+    joint_weights: np.ndarray | None = None
+    """Their weights, summing to 1 per vertex, (V, K) float."""
 
     @property
     def frame_count(self) -> int:
@@ -99,6 +118,21 @@ def validate_asset(asset: MeshAsset) -> None:
         s = np.asarray(asset.seams)
         if s.size and (s.ndim != 2 or s.shape[1] != 2 or s.min() < 0 or s.max() >= v):
             raise ValueError(f"{n}: seams must be (S, 2) vertex indices in [0, {v})")
+    if asset.skeleton is not None:
+        sk = asset.skeleton
+        j = len(sk.joint_names)
+        parents = np.asarray(sk.parents)
+        if parents.shape != (j,) or np.asarray(sk.positions).shape != (j, 3):
+            raise ValueError(f"{n}: skeleton parents and positions must be ({j},) and ({j}, 3)")
+        if any(p >= k for k, p in enumerate(parents)):
+            raise ValueError(f"{n}: skeleton parents must come before their children")
+        idx, w = asset.joint_indices, asset.joint_weights
+        if idx is None or w is None or np.asarray(idx).shape != np.asarray(w).shape or \
+                np.asarray(idx).ndim != 2 or np.asarray(idx).shape[0] != v:
+            raise ValueError(f"{n}: a skeleton needs joint_indices and joint_weights of shape "
+                             f"({v}, K)")
+        if np.asarray(idx).min() < 0 or np.asarray(idx).max() >= j:
+            raise ValueError(f"{n}: joint_indices must be in [0, {j})")
     for key in (*asset.material, *asset.attributes):
         if not _NAME.match(key):
             raise ValueError(f"{n}: attribute name {key!r} is not a valid identifier")

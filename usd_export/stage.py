@@ -10,13 +10,14 @@ into place, so a crash never leaves a half-written stage.
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from .asset import MeshAsset, validate_assets
+from .asset import MeshAsset, Skeleton, validate_assets
 
 NAMESPACE = "warpgarment"
 """Namespace of the custom attributes this package writes."""
@@ -124,9 +125,52 @@ def _set_custom(prim, values: dict, *, prefix: str) -> None:
                     Vt.DoubleArray(arr.astype(np.float64).tolist()))
 
 
+def _joint_paths(skeleton) -> list[str]:
+    names = [re.sub(r"[^A-Za-z0-9_]", "_", n) or "joint" for n in skeleton.joint_names]
+    names = [n if not n[0].isdigit() else "_" + n for n in names]
+    paths: list[str] = []
+    for k, p in enumerate(np.asarray(skeleton.parents)):
+        paths.append(names[k] if p < 0 else f"{paths[p]}/{names[k]}")
+    return paths
+
+
+def _write_skeleton(stage, asset: MeshAsset) -> str:
+    """A SkelRoot with the asset's Skeleton; returns the path the mesh goes to, under it."""
+    Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+    from pxr import UsdSkel
+
+    root = UsdSkel.Root.Define(stage, f"/World/{asset.name}_rig")
+    skel = UsdSkel.Skeleton.Define(stage, f"{root.GetPath()}/skeleton")
+    sk = asset.skeleton
+    pos = np.asarray(sk.positions, dtype=np.float64)
+    parents = np.asarray(sk.parents)
+    local = np.where(parents[:, None] >= 0, pos - pos[np.maximum(parents, 0)], pos)
+    skel.CreateJointsAttr(Vt.TokenArray(_joint_paths(sk)))
+    skel.CreateBindTransformsAttr(Vt.Matrix4dArray(
+        [Gf.Matrix4d(1.0).SetTranslate(Gf.Vec3d(*p.tolist())) for p in pos]))
+    skel.CreateRestTransformsAttr(Vt.Matrix4dArray(
+        [Gf.Matrix4d(1.0).SetTranslate(Gf.Vec3d(*p.tolist())) for p in local]))
+    UsdSkel.BindingAPI.Apply(root.GetPrim())
+    return f"{root.GetPath()}/{asset.name}"
+
+
+def _bind_skin(mesh, asset: MeshAsset) -> None:
+    Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
+    from pxr import UsdSkel
+
+    idx = np.asarray(asset.joint_indices, dtype=np.int32)
+    w = np.asarray(asset.joint_weights, dtype=np.float32)
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([mesh.GetPath().GetParentPath().AppendChild("skeleton")])
+    binding.CreateJointIndicesPrimvar(False, idx.shape[1]).Set(Vt.IntArray.FromNumpy(idx.reshape(-1)))
+    binding.CreateJointWeightsPrimvar(False, w.shape[1]).Set(Vt.FloatArray.FromNumpy(w.reshape(-1)))
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+
+
 def _write_mesh(stage, asset: MeshAsset, start: int, *, collider: bool) -> None:
     Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
-    mesh = UsdGeom.Mesh.Define(stage, f"/World/{asset.name}")
+    path = _write_skeleton(stage, asset) if asset.skeleton is not None else f"/World/{asset.name}"
+    mesh = UsdGeom.Mesh.Define(stage, path)
     prim = mesh.GetPrim()
     faces = np.asarray(asset.faces, dtype=np.int32)
     pts = np.asarray(asset.points, dtype=np.float32)
@@ -173,6 +217,8 @@ def _write_mesh(stage, asset: MeshAsset, start: int, *, collider: bool) -> None:
             Vt.Vec2iArray.FromNumpy(seams))
     _set_custom(prim, asset.material, prefix=f"{NAMESPACE}:material")
     _set_custom(prim, asset.attributes, prefix=NAMESPACE)
+    if asset.skeleton is not None:
+        _bind_skin(mesh, asset)
     if collider:
         UsdPhysics.CollisionAPI.Apply(prim)
         UsdPhysics.MeshCollisionAPI.Apply(prim).CreateApproximationAttr(UsdPhysics.Tokens.none)
@@ -256,12 +302,30 @@ def _read_mesh(prim) -> MeshAsset:
             attributes[key] = np.asarray(value) if hasattr(value, "__len__") and not isinstance(
                 value, str) else value
     color = api.GetPrimvar("displayColor").Get()
+    skeleton = joint_indices = joint_weights = None
+    from pxr import UsdSkel
+
+    if prim.HasAPI(UsdSkel.BindingAPI):
+        binding = UsdSkel.BindingAPI(prim)
+        targets = binding.GetSkeletonRel().GetTargets()
+        if targets:
+            skel = UsdSkel.Skeleton(prim.GetStage().GetPrimAtPath(targets[0]))
+            joints = list(skel.GetJointsAttr().Get())
+            parents = np.array([joints.index(j.rsplit("/", 1)[0]) if "/" in j else -1
+                                for j in joints])
+            positions = np.array([list(m.ExtractTranslation())
+                                  for m in skel.GetBindTransformsAttr().Get()])
+            skeleton = Skeleton(tuple(j.rsplit("/", 1)[-1] for j in joints), parents, positions)
+            k = binding.GetJointIndicesPrimvar().GetElementSize()
+            joint_indices = np.asarray(binding.GetJointIndicesPrimvar().Get()).reshape(-1, k)
+            joint_weights = np.asarray(binding.GetJointWeightsPrimvar().Get()).reshape(-1, k)
     return MeshAsset(
         name=prim.GetName(), points=points, faces=faces, uv=uv, rest_points=rest, pattern=pattern,
         panel_ids=panel_ids, panel_names=names, seams=seams,
         display_color=tuple(float(c) for c in color[0]) if color else (0.8, 0.8, 0.8),
         material=material, attributes=attributes,
-        collider=prim.HasAPI(UsdPhysics.CollisionAPI))
+        collider=prim.HasAPI(UsdPhysics.CollisionAPI), skeleton=skeleton,
+        joint_indices=joint_indices, joint_weights=joint_weights)
 
 
 def validation_errors(path) -> list[str]:

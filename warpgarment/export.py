@@ -22,11 +22,27 @@ def material_attributes(material: sim.Material) -> dict:
             "bending_multiplier": material.bending_multiplier, "friction": material.friction}
 
 
+def garment_skin(garment: Garment, body: Body):
+    """The garment skinned to the body's skeleton for UsdSkel: each vertex takes the skinning
+    weights of the nearest body vertex (the simplest diffusion of the body's weights into space).
+
+    Returns (skeleton, joint indices (V, K), joint weights (V, K)).
+    """
+    from scipy.spatial import cKDTree
+
+    nearest = cKDTree(body.vertices).query(garment.rest_positions)[1]
+    skeleton = usd_export.Skeleton(tuple(body.joint_names), body.parents, body.joints)
+    return skeleton, body.skin_indices[nearest], body.skin_weights[nearest]
+
+
 def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Material | None = None,
-                        garment_frames=None, body_frames=None, fps: float = 30.0) -> None:
-    """A stage with the garment (rest shape, pattern coordinates, panels, seams, material) and its
+                        garment_frames=None, body_frames=None, fps: float = 30.0,
+                        skinned: bool = True) -> None:
+    """A stage with the garment (rest shape, pattern coordinates, panels, seams, material; with
+    ``skinned``, bound to the body's skeleton with UsdSkel so that a DCC can pose it) and its
     body (collision; backend and shape recorded so that it can be re-posed from the stage)."""
     material = material or sim.Material.snug()
+    skin = garment_skin(garment, body) if skinned else (None, None, None)
     g_points = garment.positions if garment_frames is None else np.asarray(garment_frames)
     b_points = body.vertices if body_frames is None else np.asarray(body_frames)
     asset = usd_export.MeshAsset(
@@ -37,7 +53,8 @@ def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Mat
         attributes={"category": garment.category,
                     "design": json.dumps(garment.pattern.design, sort_keys=True),
                     "seed": -1 if garment.pattern.seed is None else int(garment.pattern.seed),
-                    "face_uv": garment.face_uv.reshape(-1)})
+                    "face_uv": garment.face_uv.reshape(-1)},
+        skeleton=skin[0], joint_indices=skin[1], joint_weights=skin[2])
     body_asset = usd_export.MeshAsset(
         name="body", points=b_points, faces=body.faces, display_color=BODY_COLOR,
         attributes={"backend": body.backend, "shape": json.dumps(body.shape, sort_keys=True)})
