@@ -62,18 +62,22 @@ def collision_kernels(scalar) -> SimpleNamespace:
 
     @wp.func
     def signed_distance(x: vec3, a: vec3, b: vec3, c: vec3, sign: scalar):
-        """Signed distance d from x to triangle abc (side from the BVH query), its gradient n, and
-        curv such that d^2 d/dx^2 = curv (I - n n^T) (0 when the closest point is inside the face)."""
+        """Signed distance d from x to triangle abc, its gradient n, and curv such that
+        d^2 d/dx^2 = curv (I - n n^T).
+
+        When the closest point lies inside the face, d is the distance to the face's plane along
+        its outward normal: it goes through 0 as x crosses the face, so a vertex that passes
+        through the surface within one step is still pushed back out (with the query's side held
+        fixed, |x - p| would grow again on the far side and push it further in). When the
+        closest point is on an edge or a corner, d = sign |x - p| with the side from the BVH
+        query (angle-weighted pseudo-normals)."""
         p, interior = closest_point_triangle(x, a, b, c)
         diff = x - p
         dist = wp.length(diff)
-        curv = scalar(0.0)
-        if dist > scalar(1.0e-12):
-            if interior == 0:
-                curv = sign / dist
-            return sign * dist, diff * (sign / dist), curv
-        n = wp.normalize(wp.cross(b - a, c - a))
-        return wp.dot(diff, n), n, curv
+        if interior == 1 or dist <= scalar(1.0e-12):
+            n = wp.normalize(wp.cross(b - a, c - a))
+            return wp.dot(diff, n), n, scalar(0.0)
+        return sign * dist, diff * (sign / dist), sign / dist
 
     @wp.func
     def penetration_distance(x: vec3, a: vec3, b: vec3, c: vec3, sign: scalar):

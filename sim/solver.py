@@ -98,7 +98,7 @@ class Simulator:
                  pinned=None, seams=None, friction: float | None = None, damping: float = 0.5,
                  iterations: int = 5, margin: float = 2e-3, collision_stiffness: float = 1e6,
                  seam_stiffness: float = 1e3, max_body_step: float = 5e-3,
-                 gravity: float = GRAVITY, friction_velocity: float = 1e-2,
+                 gravity: float = GRAVITY, friction_velocity: float = 1e-3,
                  dtype: torch.dtype = torch.float64) -> None:
         ensure_init()
         for name, value, ok in (("dt", dt, dt > 0), ("substeps", substeps, substeps >= 1),
@@ -331,15 +331,23 @@ class Simulator:
         Each iteration is a proximal step of pseudo-time ``step`` [s] with ``sweeps`` VBD sweeps
         and zero velocity; it stops when the largest vertex motion over an iteration is below
         ``tol`` [m], or after ``max_iters`` iterations.
+
+        Friction is measured from the positions at the call (not from each iteration's start):
+        the iterations minimise one potential, the energies plus the friction dissipation of the
+        motion since the call, so a vertex that friction can hold stays within about
+        ``friction_velocity * step`` of where it was and the iterations converge, instead of
+        creeping a little further at every iteration.
         """
         t = self._t
+        t["x_start"].copy_(self.x)
+        before = self.x.clone()
         moved, k = float("inf"), 0
         for k in range(1, max_iters + 1):
-            t["x_start"].copy_(self.x)
+            before.copy_(self.x)
             t["y"].copy_(self.x)
             self._query_contacts()
             self._sweep(step, sweeps, self.friction_velocity * step)
-            moved = float((self.x - t["x_start"]).norm(dim=1).max())
+            moved = float((self.x - before).norm(dim=1).max())
             if not math.isfinite(moved):
                 raise SimulationError("solve_static: the cloth state became NaN or inf")
             if moved < tol:

@@ -199,7 +199,10 @@ def test_builtin_motions_resample(name):
     rot60, _ = m.sample(60)
     assert len(rot30) == int(round(m.duration * 30)) + 1
     np.testing.assert_allclose(rot60[::2][: len(rot30)], rot30, atol=1e-9)  # same instants agree
-    assert np.abs(rot30).max() > 0.03  # it moves
+    if name == "still":
+        assert np.abs(rot30).max() == 0.0  # the rest pose, held
+    else:
+        assert np.abs(rot30).max() > 0.03  # it moves
     step = np.linalg.norm(np.diff(rot60, axis=0), axis=-1).max()
     assert step < 0.2  # smooth at 60 fps
     if m.loop:

@@ -77,23 +77,21 @@ def test_garment_then_simulate(tmp_path, capsys):
     assert float(np.abs(g.points[-1] - g.points[0]).max()) > 0.005
 
 
-@pytest.mark.xfail(strict=False, reason="known gap (issue 5): draping stops while parts of the "
-                   "garment still slide slowly on the legs (about 1 cm/s); over 10 frames the "
-                   "largest motion measured is 2.1-12 mm (shirt 2.1, skirt 5.8, trousers 11.8), not < 2 mm")
 def test_draped_garment_starts_at_rest(tmp_path):
-    """Over the first 10 frames with the body still, no vertex of a draped garment moves 2 mm."""
-    from warpgarment.body import body_model
-    from warpgarment.garment import make_garment
-
-    import sim
-
-    body = body_model("anny").body()
-    # knee length: a hem resting on the feet slides down their slope, a real motion
-    g = make_garment("skirt", body, seed=4, spacing=0.04, length=0.5)
-    s = sim.Simulator(g.cloth(), g.rest_positions, body.collider(query_radius=0.05), dt=1 / 30)
-    for _ in range(10):
-        s.step()
-    assert float((s.x.numpy() - g.rest_positions).__abs__().max()) < 2e-3
+    """Over the first 10 frames with the body still, no vertex of a draped garment moves 2 mm:
+    the user's path, the garment command's stage simulated by the simulate command."""
+    stage = tmp_path / "garment.usda"
+    # knee length: the hem rests on the legs
+    assert main(["garment", "--category", "skirt", "--seed", "4", "--spacing", "0.04",
+                 "--design", "length=0.5", "--out", str(tmp_path / "g"), "--usd", str(stage),
+                 "--quiet"]) == 0
+    anim = tmp_path / "still.usda"
+    assert main(["simulate", "--stage", str(stage), "--motion", "still", "--frames", "10",
+                 "--out", str(anim), "--quiet"]) == 0
+    g, b = usd_export.read_stage(anim)
+    assert float(np.abs(b.points - b.points[0]).max()) == 0.0  # the body is still
+    motion = np.linalg.norm(g.points - g.points[0], axis=-1).max()
+    assert motion < 2e-3
 
 
 def test_missing_stage_is_status_2(tmp_path, capsys):

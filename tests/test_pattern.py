@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import sim
 from warpgarment.body.measure import measure
-from warpgarment.garment import _merge, drape, sew
+from warpgarment.garment import COARSE_SPACING, _merge, _transfer, drape, sew
 from warpgarment.io import write_ply
 from warpgarment.pattern import (CATEGORIES, DESIGN_RANGES, FREE, make_pattern, mesh_panel,
                                  triangle_angles)
@@ -87,6 +87,46 @@ def test_drape_closes_seams_without_penetration(category, anny_rest_body, measur
     assert cloth.vertex_count == garment.vertex_count
     assert triangle_angles(garment.face_uv.reshape(-1, 2),
                            np.arange(3 * len(garment.faces)).reshape(-1, 3)).max() < 130
+    # it is at rest: the simulator it is animated with moves nothing by 2 mm in 10 frames
+    assert _motion_over_frames(garment, anny_rest_body, 10) < 2e-3
+
+
+def _motion_over_frames(garment, body, frames):
+    """Largest vertex motion [m] over ``frames`` frames at 30 fps from rest, the body still."""
+    s = sim.Simulator(garment.cloth(), garment.rest_positions, body.collider(query_radius=0.05),
+                      dt=1 / 30)
+    for _ in range(frames):
+        s.step()
+    return float(np.linalg.norm(s.x.numpy() - garment.rest_positions, axis=1).max())
+
+
+def test_fine_drape_starts_from_the_coarse_one(anny_rest_body, measurements):
+    """A mesh finer than COARSE_SPACING is draped at COARSE_SPACING first and placed from it."""
+    pattern = make_pattern("skirt", measurements, seed=2, length=0.45)
+    fine = drape(pattern, anny_rest_body, spacing=0.03)
+    r = fine.report
+    coarse_sewing = sew(pattern, COARSE_SPACING)
+    assert r["coarse_vertices"] == len(_merge(coarse_sewing, np.zeros((len(coarse_sewing.points),
+                                                                       3)))[3])
+    assert r["coarse_vertices"] < fine.vertex_count
+    assert r["largest_penetration"] < 1e-3 and abs(r["area_ratio"] - 1.0) < 0.05
+    assert _motion_over_frames(fine, anny_rest_body, 10) < 2e-3
+
+
+def test_transfer_reproduces_the_coarse_surface(anny_rest_body, measurements):
+    """Placed by pattern coordinates in the coarse triangles, a mesh lies on the coarse surface:
+    the coarse mesh itself lands exactly on its draped positions, a finer one within a few mm
+    (only its boundary vertices, outside the coarse boundary's chords, are extrapolated)."""
+    pattern = make_pattern("skirt", measurements, seed=3)
+    coarse = drape(pattern, anny_rest_body, spacing=COARSE_SPACING)
+    same = _transfer(coarse, coarse.faces, coarse.face_uv, coarse.panel_ids)
+    assert float(np.abs(same - coarse.rest_positions).max()) < 1e-9
+    sewing = sew(pattern, 0.02)
+    _, faces, face_uv, _, _ = _merge(sewing, np.zeros((len(sewing.points), 3)))
+    pos = _transfer(coarse, faces, face_uv, sewing.panel_ids)
+    surface = sim.Collider(coarse.rest_positions, coarse.faces, query_radius=0.05)
+    dist = np.abs(surface.signed_distance(pos).numpy())
+    assert float(np.percentile(dist, 99)) < 2e-3 and float(dist.max()) < 1e-2
 
 
 def test_same_seed_same_bytes(tmp_path, anny_rest_body, measurements):

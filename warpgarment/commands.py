@@ -28,12 +28,19 @@ def garment_command(category: str, out: Path, *, seed: int | None = None, spacin
     out = Path(out)
     t0 = time.perf_counter()
     body = body_model("anny").body(shape=shape)
-    bar = tqdm(total=None, desc="sewing", unit="it", disable=quiet)
+    bar = tqdm(total=None, desc="sewing", unit="step", disable=quiet)
 
-    def progress(i, n, gap):
+    current = ["sewing"]
+
+    def progress(stage, i, n, value):
+        if stage != current[0]:  # a new stage: restart the bar
+            current[0] = stage
+            bar.reset(total=n)
+            bar.set_description(stage)
         bar.total = n
         bar.update(1)
-        bar.set_postfix(seam_gap=f"{gap * 1e3:.2f} mm")
+        name = "seam_gap" if stage == "sewing" else "motion_10_frames"
+        bar.set_postfix({name: f"{value * 1e3:.2f} mm"})
 
     garment = make_garment(category, body, seed=seed, spacing=spacing, progress=progress,
                            **(design or {}))

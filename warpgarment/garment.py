@@ -166,50 +166,92 @@ def _merge(sewing: _Sewing, x: np.ndarray):
     return pos, faces, sewing.points[sewing.faces], sewing.points[keep], edges
 
 
+COARSE_SPACING = 0.04
+"""Mesh spacing [m] of the coarse drape that finer drapes start from."""
+
+
 def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
-          max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 60,
-          settle_damping: float = 2.0,
-          progress=None) -> Garment:
-    """Sew a pattern around a rest-pose body and let it settle: the rest Garment.
+          max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 150,
+          settle_damping: float = 3.0, still: float = 1e-3, progress=None) -> Garment:
+    """Sew a pattern around a rest-pose body and let it come to rest: the rest Garment.
 
     The panels start flat in front of and behind the body; seam springs close the seams with
-    gravity off, the seams are welded, and the sewn garment settles under gravity.
+    gravity off, the seams are welded, and a frictionless static solve takes the sewn garment
+    down onto the body. It then settles in the simulator it will be animated with (friction on):
+    first with extra damping (``settle_damping`` [1/s]), then with the simulator's own, each
+    until no vertex moves more than ``still`` [m] over 10 frames (or for ``settle_frames``
+    frames). The second phase catches what the extra damping only slows down (a fold about to
+    snap onto the body), so that animating the result from rest, nothing moves until the body
+    does.
+
+    A mesh finer than :data:`COARSE_SPACING` is not sewn from flat panels: the garment is draped
+    at that spacing first (to ``still / 2``), and the fine mesh starts from it, each vertex placed
+    by its pattern coordinates in the coarse panel's triangles, so that most of the slow,
+    garment-wide settling (sliding and swinging) is done on a few hundred vertices.
+
+    ``progress(stage, i, n, value)`` is called with stage "sewing" (value: the largest seam gap
+    [m]) and "settling" (value: the largest motion over the last 10 frames [m]); stages of the
+    coarse drape end in " (coarse)".
     """
     material = material or sim.Material.snug()
-    sewing = sew(pattern, spacing)
-    x0 = place(sewing, body)
     collider = body.collider(query_radius=0.05)
-    cloth = sim.Cloth.from_pattern(sewing.points, sewing.faces, material=material)
-    s = sim.Simulator(cloth, x0, collider, seams=sewing.seams, gravity=0.0, seam_stiffness=2e3,
-                      friction=0.0)
-    gap, it = float("inf"), 0
-    for it in range(1, max_iters + 1):
-        s.solve_static(max_iters=1, sweeps=8, step=0.05)
-        gap = float(s.seam_gaps().max())
-        if progress is not None:
-            progress(it, max_iters, gap)
-        if gap < 5e-4:
-            break
-    pos, faces, face_uv, uv, seam_edges = _merge(sewing, s.x.numpy())
+    sewing = sew(pattern, spacing)
+    coarse = None
+    if spacing < COARSE_SPACING * 0.99:
+        coarse = drape(pattern, body, spacing=COARSE_SPACING, material=material,
+                       max_iters=max_iters, settle_iterations=settle_iterations,
+                       settle_frames=settle_frames, settle_damping=settle_damping,
+                       still=still / 2,
+                       progress=None if progress is None else
+                       (lambda stage, *args: progress(f"{stage} (coarse)", *args)))
+        pos, faces, face_uv, uv, seam_edges = _merge(sewing, np.zeros((len(sewing.points), 3)))
+        pos = _transfer(coarse, faces, face_uv, sewing.panel_ids)
+        it, gap = 0, coarse.report["largest_seam_gap_before_welding"]
+    else:
+        x0 = place(sewing, body)
+        cloth = sim.Cloth.from_pattern(sewing.points, sewing.faces, material=material)
+        s = sim.Simulator(cloth, x0, collider, seams=sewing.seams, gravity=0.0,
+                          seam_stiffness=2e3, friction=0.0)
+        gap, it = float("inf"), 0
+        for it in range(1, max_iters + 1):
+            s.solve_static(max_iters=1, sweeps=8, step=0.05)
+            gap = float(s.seam_gaps().max())
+            if progress is not None:
+                progress("sewing", it, max_iters, gap)
+            if gap < 5e-4:
+                break
+        pos, faces, face_uv, uv, seam_edges = _merge(sewing, s.x.numpy())
     garment_cloth = sim.Cloth.from_pattern(uv, faces, material=material, face_uv=face_uv)
-    # settle: first the potential alone (frictionless, so that it is a fast descent), then the
-    # heavily damped dynamics of the simulator the garment will be animated with, friction on,
-    # until nothing moves
-    static = sim.Simulator(garment_cloth, pos, collider, friction=0.0)
-    static.solve_static(max_iters=settle_iterations, sweeps=8, tol=1e-5)
-    settle = sim.Simulator(garment_cloth, static.x, collider, dt=1.0 / 30.0, damping=settle_damping)
-    still = 0
-    for _ in range(settle_frames):
-        still = still + 1 if settle.step().max_speed < 3e-3 else 0
-        if still >= 3:
-            break
-    settle.solve_static(max_iters=30, sweeps=8, tol=1e-6)  # resolve contact to within tolerance
+    static_iterations = 0
+    if coarse is None:  # the coarse drape's positions are already on the body
+        static = sim.Simulator(garment_cloth, pos, collider, friction=0.0)
+        static.solve_static(max_iters=settle_iterations, sweeps=8, tol=1e-5)
+        pos, static_iterations = static.x, static.static_iterations
+    frames, windows = [], []
+    for damping in (settle_damping, None):
+        settle = sim.Simulator(garment_cloth, pos, collider, dt=1.0 / 30.0,
+                               **({} if damping is None else {"damping": damping}))
+        recent = [settle.x.numpy().copy()]
+        window = float("inf")
+        for frame in range(1, settle_frames + 1):
+            settle.step()
+            recent = recent[-9:] + [settle.x.numpy().copy()]
+            if frame >= 10:
+                window = float(np.linalg.norm(recent[-1] - recent[0], axis=1).max())
+            if progress is not None:
+                progress("settling", frame, settle_frames, window)
+            if window < still:
+                break
+        pos = settle.x
+        frames.append(settle.frame)
+        windows.append(window)
     rest = settle.x.numpy().copy()
     report = {
         "sewing_iterations": it, "largest_seam_gap_before_welding": gap,
-        "settle_iterations": static.static_iterations,
-        "settle_frames": settle.frame,
-        "settle_final_speed_m_s": settle.history[-1].max_speed if settle.history else 0.0,
+        "coarse_vertices": coarse.vertex_count if coarse is not None else None,
+        "settle_iterations": static_iterations,
+        "settle_frames": frames,
+        "settle_motion_last_10_frames_m": windows[-1],
         "vertices": len(rest), "faces": len(faces),
         "largest_penetration": float(settle.penetration().max()),
         "pattern_area": pattern.area,
@@ -222,6 +264,43 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
                    panel_ids=sewing.panel_ids, panel_names=tuple(p.name for p in pattern.panels),
                    seam_edges=seam_edges, rest_positions=rest, positions=rest.copy(),
                    pattern=pattern, report=report)
+
+
+def _transfer(coarse: Garment, faces: np.ndarray, face_uv: np.ndarray,
+              panel_ids: np.ndarray) -> np.ndarray:
+    """3D positions (V, 3) of a finer mesh of the same pattern, from a draped coarse garment.
+
+    Each face corner is located by its pattern coordinates among the coarse triangles of its own
+    panel (the one containing it, or for a point just outside the coarse boundary polygon the
+    nearest by barycentric coordinates, extrapolated linearly) and takes the barycentric blend of
+    that triangle's draped corners; a vertex is the mean of its corners (a welded seam vertex has
+    one on each panel, which agree up to the coarse seam's discretisation).
+    """
+    corners = face_uv.reshape(-1, 2)
+    corner_panel = np.repeat(panel_ids, 3)
+    out = np.zeros((len(corners), 3))
+    for p in np.unique(corner_panel):
+        sel = np.flatnonzero(corner_panel == p)
+        tri = np.flatnonzero(coarse.panel_ids == p)
+        if len(tri) == 0:
+            raise ValueError(f"pattern {coarse.category}: panel {p} has no coarse triangles")
+        a, b, c = (coarse.face_uv[tri, k] for k in range(3))   # (T, 2) each
+        e1, e2 = b - a, c - a
+        det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]        # (T,)
+        xyz = coarse.rest_positions[coarse.faces[tri]]         # (T, 3, 3)
+        for chunk in np.array_split(sel, max(1, len(sel) * len(tri) // 2_000_000 + 1)):
+            d = corners[chunk, None, :] - a[None]              # (n, T, 2)
+            w1 = (d[..., 0] * e2[:, 1] - d[..., 1] * e2[:, 0]) / det
+            w2 = (e1[:, 0] * d[..., 1] - e1[:, 1] * d[..., 0]) / det
+            w0 = 1.0 - w1 - w2
+            best = np.minimum(np.minimum(w0, w1), w2).argmax(axis=1)
+            rows = np.arange(len(chunk))
+            w = np.stack([w0[rows, best], w1[rows, best], w2[rows, best]], axis=1)
+            out[chunk] = np.einsum("nk,nkd->nd", w, xyz[best])
+    n = int(faces.max()) + 1
+    pos = np.zeros((n, 3))
+    np.add.at(pos, faces.reshape(-1), out)
+    return pos / np.bincount(faces.reshape(-1), minlength=n)[:, None]
 
 
 def _area(x, faces):

@@ -12,8 +12,8 @@ from typing import Literal
 
 import numpy as np
 
-MotionName = Literal["idle", "walk", "arm_raise", "twist", "sit"]
-MOTIONS: tuple[str, ...] = ("idle", "walk", "arm_raise", "twist", "sit")
+MotionName = Literal["still", "idle", "walk", "arm_raise", "twist", "sit"]
+MOTIONS: tuple[str, ...] = ("still", "idle", "walk", "arm_raise", "twist", "sit")
 
 
 @dataclass(frozen=True)
@@ -110,10 +110,12 @@ def _keyed(name, times, keys: list[dict], offsets=None, loop=False) -> Motion:
 
 
 def builtin_motion(name: str) -> Motion:
-    """One of :data:`MOTIONS`: ``idle`` (a slow sway, 4 s loop), ``walk`` (in place, 1 s gait
+    """One of :data:`MOTIONS`: ``still`` (the rest pose, held), ``idle`` (a slow sway, 4 s loop), ``walk`` (in place, 1 s gait
     cycle), ``arm_raise`` (both arms up sideways and down, 3 s), ``twist`` (the torso turns left
     and right, 3 s loop) or ``sit`` (down to a seat and hold, 2.5 s)."""
     x, y, z = np.eye(3)
+    if name == "still":
+        return _keyed(name, [0, 1], [{"pelvis": 0 * x}, {"pelvis": 0 * x}], loop=True)
     if name == "idle":
         keys = [{"spine_lower": 0.04 * z * s, "shoulder_l": 0.05 * z * s,
                  "shoulder_r": 0.05 * z * s, "neck": -0.03 * z * s} for s in (0, 1, 0, -1, 0)]
