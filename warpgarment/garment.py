@@ -185,9 +185,9 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
     does.
 
     A mesh finer than :data:`COARSE_SPACING` is not sewn from flat panels: the garment is draped
-    at that spacing first (to ``still / 2``), and the fine mesh starts from it, each vertex placed
-    by its pattern coordinates in the coarse panel's triangles, so that most of the slow,
-    garment-wide settling (sliding and swinging) is done on a few hundred vertices.
+    at that spacing first, and the fine mesh starts from it, each vertex placed by its pattern
+    coordinates in the coarse panel's triangles, so that most of the slow, garment-wide settling
+    (sliding and swinging) is done on a few hundred vertices.
 
     ``progress(stage, i, n, value)`` is called with stage "sewing" (value: the largest seam gap
     [m]) and "settling" (value: the largest motion over the last 10 frames [m]); stages of the
@@ -200,8 +200,7 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
     if spacing < COARSE_SPACING * 0.99:
         coarse = drape(pattern, body, spacing=COARSE_SPACING, material=material,
                        max_iters=max_iters, settle_iterations=settle_iterations,
-                       settle_frames=settle_frames, settle_damping=settle_damping,
-                       still=still / 2,
+                       settle_frames=settle_frames, settle_damping=settle_damping, still=still,
                        progress=None if progress is None else
                        (lambda stage, *args: progress(f"{stage} (coarse)", *args)))
         pos, faces, face_uv, uv, seam_edges = _merge(sewing, np.zeros((len(sewing.points), 3)))

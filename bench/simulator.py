@@ -1,7 +1,7 @@
 """Benchmark of the cloth simulator against Newton 1.8's VBD solver, both on the CPU.
 
     pip install newton==1.8.*        # benchmark-only extra: pip install -e ".[bench]"
-    python bench/sim.py [--frames 60] [--skip-newton]
+    python bench/simulator.py [--frames 60] [--skip-newton]
 
 Newton's shirt mesh (newton/examples/assets/unisex_shirt.usd, Apache-2.0, 6,436 vertices, cm
 converted to m) is dropped 0.3 m onto the ground at 60 fps with 10 substeps. Newton's VBD runs
@@ -22,8 +22,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-# this file is named like the package it measures: keep its folder off the import path
-sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("WARPGARMENT_KERNEL_CACHE", str(ROOT / ".cache" / "warp"))
 
