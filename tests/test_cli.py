@@ -3,7 +3,6 @@
 import json
 
 import numpy as np
-import pytest
 
 import usd_export
 from warpgarment.cli import main
