@@ -46,7 +46,7 @@ def main(*, category: str = "skirt", walk: bool = True) -> dict:
             stage = Path(tmp) / "garment.usda"
             write_garment_stage(stage, garment, body)
             t0 = time.perf_counter()
-            report = simulate_command(stage, Path(tmp) / "walk.usda", motion="walk", frames=120,
+            report = simulate_command(stage, Path(tmp) / "walk.usdc", motion="walk", frames=120,
                                       fps=30, quiet=True)
             walk_seconds = time.perf_counter() - t0
         print(f"walk: 120 frames at 30 fps in {walk_seconds:.1f} s (goal 60 s, including the body "

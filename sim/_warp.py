@@ -43,8 +43,37 @@ def ensure_init() -> None:
         cache.mkdir(parents=True, exist_ok=True)
         wp.config.kernel_cache_dir = str(cache)
         wp.config.log_level = wp.LOG_WARNING
-        wp.init()
+        _quiet_init()  # every kernel of this package runs on the CPU (DEVICE)
         _initialised = True
+
+
+_CUDA_WARNING = b"Could not find or load the NVIDIA CUDA driver"
+
+
+def _quiet_init() -> None:
+    """``wp.init()`` without the "could not load the CUDA driver" line that Warp's native code
+    prints on every CPU-only machine (this package never asks for a GPU); anything else it prints
+    to stderr is passed on."""
+    import sys
+    import tempfile
+
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no real stderr (an embedded interpreter): nothing to filter
+        wp.init()
+        return
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        capture.seek(0)
+        rest = b"".join(line for line in capture.readlines() if _CUDA_WARNING not in line)
+    if rest:
+        os.write(2, rest)
 
 
 def worker_pool() -> ThreadPoolExecutor:

@@ -32,13 +32,13 @@ def test_bad_argument_is_one_line_and_status_2(tmp_path, capsys):
 
 
 def test_render_draws_nearest_surface():
-    from warpgarment.render import PreviewMesh, render
+    from warpgarment.render import PreviewMesh, preview
 
     quad = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
     faces = np.array([[0, 1, 2], [0, 2, 3]])
     near = PreviewMesh(quad * 0.5 + [0, 0, 1], faces, (1.0, 0.0, 0.0))
     far = PreviewMesh(quad, faces, (0.0, 0.0, 1.0))
-    img = render([far, near], size=64, pitch=0.0)
+    img = preview([far, near], size=64, pitch=0.0)
     centre, corner = img[32, 32], img[4, 4]
     assert centre[0] > 150 and centre[2] < 60  # red square in front
     assert corner[2] > 150 and corner[0] < 60  # blue behind, visible around it
@@ -97,3 +97,31 @@ def test_missing_stage_is_status_2(tmp_path, capsys):
     assert main(["simulate", "--stage", str(tmp_path / "none.usda"), "--out",
                  str(tmp_path / "a.usda")]) == 2
     assert "no such stage" in capsys.readouterr().err
+
+
+def test_stage_that_is_not_usd_is_status_2(tmp_path, capsys):
+    bad = tmp_path / "notes.usda"
+    bad.write_text("this is not a stage\n")
+    assert main(["simulate", "--stage", str(bad), "--out", str(tmp_path / "a.usdc")]) == 2
+    err = capsys.readouterr().err
+    assert "not a readable USD stage" in err and err.count("\n") == 1
+
+
+def test_outputs_have_the_usual_mode(tmp_path):
+    import os
+    import stat
+
+    from warpgarment.io import umask, write_json
+
+    write_json(tmp_path / "a.json", {"x": 1})
+    assert stat.S_IMODE(os.stat(tmp_path / "a.json").st_mode) == 0o666 & ~umask()
+
+
+def test_no_cuda_warning_on_a_cpu_machine():
+    import subprocess
+    import sys
+
+    code = "import sim, torch; sim.physics_energy  ; sim.init_warp(); print('ok')"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "ok" in r.stdout
+    assert "CUDA driver" not in r.stderr

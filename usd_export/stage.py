@@ -242,7 +242,12 @@ def read_stage(path) -> list[MeshAsset]:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such stage")
     Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt = _pxr()
-    stage = Usd.Stage.Open(str(path))
+    from pxr import Tf
+
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException:  # pxr raises (rather than returning None) on a non-stage file
+        raise ValueError(f"{path}: not a readable USD stage") from None
     if stage is None:
         raise ValueError(f"{path}: not a readable USD stage")
     out = []

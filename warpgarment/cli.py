@@ -67,6 +67,21 @@ def _simulate(args) -> int:
     return 0
 
 
+def _synth(args) -> int:
+    from .synth import SynthConfig, synthesize
+
+    config = SynthConfig(category=args.category, count=args.count, seed=args.seed,
+                         samples_per_garment=args.samples_per_garment, size=args.size,
+                         shape=tuple(sorted(_key_values(args.shape, "--shape").items())))
+    report = synthesize(config, Path(args.out), workers=args.workers, executor=args.executor,
+                        ray_address=args.ray_address, quiet=args.quiet)
+    print(f"{report['category']}: {report['samples_made']} samples made from "
+          f"{report['garments_run']} garments ({report['rejected']} rejected) in "
+          f"{report['seconds']:.1f} s: {report['samples_per_hour']:.0f} samples/hour; "
+          f"{report['samples_total']} samples of this run in {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -97,9 +112,28 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--motion", default="walk", choices=MOTIONS)
     m.add_argument("--frames", type=int, default=120)
     m.add_argument("--fps", type=float, default=30.0)
-    m.add_argument("--out", required=True, help="animated stage to write (.usda/.usd/.usdc)")
+    m.add_argument("--out", required=True,
+                   help="animated stage to write: .usdc (binary, recommended: about a third of "
+                        "the size of the same stage as .usda text), .usd or .usda")
     m.add_argument("--quiet", action="store_true")
     m.set_defaults(run=_simulate)
+
+    y = sub.add_parser("synth", help="make training data: simulated, rendered garments")
+    y.add_argument("--category", required=True, help=f"one of {', '.join(CATEGORIES)}")
+    y.add_argument("--count", type=int, required=True, help="garments to make")
+    y.add_argument("--seed", type=int, default=0, help="the run's seed (default 0)")
+    y.add_argument("--samples-per-garment", type=int, default=6,
+                   help="deformed states rendered per garment (default 6)")
+    y.add_argument("--size", type=int, default=256, help="image side [px] (default 256)")
+    y.add_argument("--shape", nargs="*", metavar="NAME=VALUE",
+                   help="fixed Anny phenotypes instead of drawn ones (within their ranges)")
+    y.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
+    y.add_argument("--executor", default="local", choices=["local", "ray"])
+    y.add_argument("--ray-address", default=None,
+                   help="Ray cluster address (default $RAY_ADDRESS, else a local Ray)")
+    y.add_argument("--out", required=True, help="dataset folder (created; a rerun resumes)")
+    y.add_argument("--quiet", action="store_true")
+    y.set_defaults(run=_synth)
     return p
 
 

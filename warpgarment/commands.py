@@ -18,7 +18,7 @@ from .export import BODY_COLOR, GARMENT_COLOR, read_garment_stage, write_garment
 from .garment import make_garment
 from .io import atomic_path, write_json, write_ply
 from .pattern import draw_pattern
-from .render import PreviewMesh, contact_sheet, render, save_png
+from .render import PreviewMesh, contact_sheet, preview, save_png
 
 
 def garment_command(category: str, out: Path, *, seed: int | None = None, spacing: float = 0.02,
@@ -28,11 +28,14 @@ def garment_command(category: str, out: Path, *, seed: int | None = None, spacin
     out = Path(out)
     t0 = time.perf_counter()
     body = body_model("anny").body(shape=shape)
-    bar = tqdm(total=None, desc="sewing", unit="step", disable=quiet)
-
-    current = ["sewing"]
+    bars: list = []  # made at the first report, so no empty bar shows before work starts
+    current = [None]
 
     def progress(stage, i, n, value):
+        if not bars:
+            bars.append(tqdm(total=n, desc=stage, unit="step", disable=quiet))
+            current[0] = stage
+        bar = bars[0]
         if stage != current[0]:  # a new stage: restart the bar
             current[0] = stage
             bar.reset(total=n)
@@ -44,14 +47,15 @@ def garment_command(category: str, out: Path, *, seed: int | None = None, spacin
 
     garment = make_garment(category, body, seed=seed, spacing=spacing, progress=progress,
                            **(design or {}))
-    bar.close()
+    for bar in bars:
+        bar.close()
     seconds = time.perf_counter() - t0
     write_ply(out / "garment.ply", garment.rest_positions, garment.faces)
     write_ply(out / "body.ply", body.vertices, body.faces)
     save_png(out / "pattern.png", draw_pattern(garment.pattern))
     meshes = [PreviewMesh(body.vertices, body.faces, BODY_COLOR),
               PreviewMesh(garment.rest_positions, garment.faces, GARMENT_COLOR)]
-    views = [render(meshes, size=420, yaw=yaw, pitch=0.1, title=title)
+    views = [preview(meshes, size=420, yaw=yaw, pitch=0.1, title=title)
              for yaw, title in ((0.0, "front"), (1.2, "side"), (math.pi, "back"))]
     save_png(out / "drape.png", np.concatenate(views, axis=1))
     report = {"category": category, "seed": seed, "design": garment.pattern.design,
@@ -109,7 +113,7 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
             writer.writerows(rows)
     lo = np.minimum(np.stack(garment_frames).min((0, 1)), np.stack(body_frames).min((0, 1)))
     hi = np.maximum(np.stack(garment_frames).max((0, 1)), np.stack(body_frames).max((0, 1)))
-    shots = [render([PreviewMesh(body_frames[k], data["body_faces"], BODY_COLOR),
+    shots = [preview([PreviewMesh(body_frames[k], data["body_faces"], BODY_COLOR),
                      PreviewMesh(garment_frames[k], data["faces"], GARMENT_COLOR)], size=300,
                     yaw=0.5, pitch=0.1, bounds=(lo, hi), title=f"frame {k}")
              for k in np.linspace(0, frames, 8).astype(int)]

@@ -17,7 +17,7 @@ import sim
 import usd_export
 
 from .io import write_json, write_ply
-from .render import PreviewMesh, contact_sheet, render, save_png
+from .render import PreviewMesh, contact_sheet, preview, save_png
 
 
 def grid(n: int, size: float):
@@ -68,7 +68,7 @@ def run_demo(out: Path, *, frames: int = 90, resolution: int = 31, material: str
         fps=fps, body=usd_export.MeshAsset(name="sphere", points=body_v, faces=body_f))
     lo = np.minimum(np.min([f.min(0) for f in frames_x], 0), body_v.min(0))
     hi = np.maximum(np.max([f.max(0) for f in frames_x], 0), body_v.max(0))
-    shots = [render([PreviewMesh(body_v, body_f, (0.85, 0.75, 0.65)),
+    shots = [preview([PreviewMesh(body_v, body_f, (0.85, 0.75, 0.65)),
                      PreviewMesh(frames_x[k], cloth_f, (0.25, 0.45, 0.8))], size=320,
                     bounds=(lo, hi), title=f"frame {k}")
              for k in np.linspace(0, frames, 8).astype(int)]

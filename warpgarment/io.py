@@ -10,6 +10,18 @@ from pathlib import Path
 import numpy as np
 
 
+_umask: list = []
+
+
+def umask() -> int:
+    """The process's file-creation mask (read once)."""
+    if not _umask:
+        current = os.umask(0o022)
+        os.umask(current)
+        _umask.append(current)
+    return _umask[0]
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path`` (same suffix); move it into place on success.
@@ -23,17 +35,16 @@ def atomic_path(path):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~umask())  # mkstemp makes 0600; outputs get the usual mode
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
 
 
-def write_ply(path, vertices, faces) -> None:
-    """Binary little-endian PLY of a triangle mesh (float32 positions), written atomically.
-
-    The bytes depend only on the inputs, so the same mesh always gives the same file.
-    """
+def ply_bytes(vertices, faces) -> bytes:
+    """Binary little-endian PLY of a triangle mesh (float32 positions); the bytes depend only on
+    the inputs, so the same mesh always gives the same file."""
     v = np.ascontiguousarray(vertices, dtype="<f4")
     f = np.asarray(faces, dtype=np.int64)
     header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(v)}\n"
@@ -42,16 +53,24 @@ def write_ply(path, vertices, faces) -> None:
     rows = np.zeros(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
     rows["n"] = 3
     rows["i"] = f
+    return header.encode("ascii") + v.tobytes() + rows.tobytes()
+
+
+def write_ply(path, vertices, faces) -> None:
+    """:func:`ply_bytes` written atomically to ``path``."""
+    data = ply_bytes(vertices, faces)
     with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            fh.write(header.encode("ascii"))
-            fh.write(v.tobytes())
-            fh.write(rows.tobytes())
+        tmp.write_bytes(data)
+
+
+def json_text(data: dict) -> str:
+    """The project's JSON layout: sorted keys, two-space indent, a final newline."""
+    import json
+
+    return json.dumps(data, indent=2, sort_keys=True) + "\n"
 
 
 def write_json(path, data: dict) -> None:
     """JSON file, written atomically."""
-    import json
-
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        tmp.write_text(json_text(data))

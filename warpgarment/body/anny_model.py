@@ -112,16 +112,7 @@ class AnnyModel:
 
         m = self._model
         ph = self._shape(shape)
-        delta = torch.eye(4, dtype=m.dtype)[None, None].repeat(1, len(self.bone_names), 1, 1)
-        for joint, rotvec in (pose or {}).items():
-            if joint not in _JOINTS:
-                raise ValueError(f"pose: unknown joint {joint!r}; expected one of {list(JOINT_NAMES)}")
-            r = np.asarray(rotvec, dtype=np.float64)
-            if r.shape != (3,) or not np.isfinite(r).all():
-                raise ValueError(f"pose: joint {joint!r} needs a finite rotation vector of 3 values")
-            # Anny's 'local-ref' deltas rotate about world-aligned axes of its own (Z-up) frame
-            rot = rotvec_to_matrix(Z_UP_TO_Y_UP.T @ r)
-            delta[0, self.bone_names.index(_JOINTS[joint]), :3, :3] = torch.from_numpy(rot)
+        delta = self._pose_deltas([pose or {}])
         with torch.no_grad():
             out = m(pose_parameters=delta, phenotype_kwargs={k: torch.tensor([v], dtype=m.dtype)
                                                              for k, v in ph.items()})
@@ -141,6 +132,50 @@ class AnnyModel:
                     skin_indices=idx, skin_weights=w, rest_vertices=rest,
                     vertex_transforms=blended, parts=parts,
                     backend=self.backend, shape=ph)
+
+
+    def _pose_deltas(self, poses: list[dict]):
+        """Anny's pose parameters (T, bones, 4, 4) for semantic-joint poses."""
+        import torch
+
+        m = self._model
+        delta = torch.eye(4, dtype=m.dtype)[None, None].repeat(len(poses), len(self.bone_names),
+                                                                1, 1)
+        for t, pose in enumerate(poses):
+            for joint, rotvec in pose.items():
+                if joint not in _JOINTS:
+                    raise ValueError(f"pose: unknown joint {joint!r}; expected one of "
+                                     f"{list(JOINT_NAMES)}")
+                r = np.asarray(rotvec, dtype=np.float64)
+                if r.shape != (3,) or not np.isfinite(r).all():
+                    raise ValueError(f"pose: joint {joint!r} needs a finite rotation vector of 3 "
+                                     "values")
+                # Anny's 'local-ref' deltas rotate about world-aligned axes of its own Z-up frame
+                rot = rotvec_to_matrix(Z_UP_TO_Y_UP.T @ r)
+                delta[t, self.bone_names.index(_JOINTS[joint]), :3, :3] = torch.from_numpy(rot)
+        return delta
+
+    def posed_vertices(self, *, shapes: list[dict], poses: list[dict],
+                       batch: int = 64) -> np.ndarray:
+        """Vertices (T, N, 3) [m] of T bodies at once (one shape and one pose each), as
+        :meth:`body` would give them, in batches of ``batch``: about ten times faster per body
+        than :meth:`body` for an animation."""
+        import torch
+
+        if len(shapes) != len(poses):
+            raise ValueError(f"shapes and poses: expected equal lengths, got {len(shapes)} and "
+                             f"{len(poses)}")
+        m = self._model
+        out = []
+        for start in range(0, len(poses), batch):
+            sh = [self._shape(s) for s in shapes[start:start + batch]]
+            delta = self._pose_deltas(poses[start:start + batch])
+            kwargs = {k: torch.tensor([s[k] for s in sh], dtype=m.dtype)
+                      for k in self.phenotype_names}
+            with torch.no_grad():
+                v = m(pose_parameters=delta, phenotype_kwargs=kwargs)["vertices"].numpy()
+            out.append(v @ Z_UP_TO_Y_UP.T)
+        return np.concatenate(out) if out else np.zeros((0, 0, 3))
 
 
 def _part_of(bone: str) -> int:

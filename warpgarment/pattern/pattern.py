@@ -106,11 +106,11 @@ def _top_half(m: Measurements, d: dict, neck_depth: float, hem_half: float, hem_
     clearance = arm_radius + 0.03 + ease / 8
     joint = np.array([m.shoulder_x, m.shoulder_y])
     shoulder = joint + clearance * up
-    pts, labs = [np.array([0.0, hem_y]), np.array([hem_half, hem_y])], ["hem"]
+    side = [np.array([hem_half, hem_y])]
     if waist is not None:  # a dress: flared skirt up to the hips and the waist
-        pts += [np.array(waist[0]), np.array(waist[1])]
-        labs += ["side_l", "side_l"]
+        side += [np.array(waist[0], float), np.array(waist[1], float)]
     sleeve = d.get("sleeve", 0.0)
+    upper = []
     if sleeve > 0.08:
         # the sleeve is a band of width 2 clearance along the arm: the underarm line runs
         # parallel to the top line, and the armpit is where it meets the side seam
@@ -125,13 +125,32 @@ def _top_half(m: Measurements, d: dict, neck_depth: float, hem_half: float, hem_
             cuff_top = cuff_top + (0.05 - reach) * direction
             reach = 0.05
         cuff_bottom = armpit + reach * direction
-        pts += [armpit, cuff_bottom, cuff_top]
-        labs += ["side_l", "side_l", "cuff_l"]
-        pts.append(shoulder)
-        labs.append("top_l")
+        # the side seam meets the sleeve's underarm line at 35 degrees or more (a sharper
+        # armpit cannot be meshed), so that with a short body or a wide ease the sleeve never
+        # crosses the hem or the hips: side points are moved in to the line through the armpit
+        # at that angle below the underarm line (at most, to the body's own width plus 1 cm)
+        a = np.radians(-35.0)
+        limit = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]) @ direction
+        outward = np.array([-limit[1], limit[0]])
+        outward = outward if outward[0] > 0 else -outward
+        for k, p in enumerate(side):
+            if p[1] < armpit[1]:
+                over = float(np.dot(p - armpit, outward))
+                if over > 0:
+                    body_half = (m.hip_girth if p[1] < m.waist_y else m.chest_girth) / 4 + 0.01
+                    side[k] = np.array([max(p[0] - over / outward[0], min(p[0], body_half)),
+                                        p[1]])
+        upper += [(armpit, "side_l"), (cuff_bottom, "side_l"), (cuff_top, "cuff_l"),
+                  (shoulder, "top_l")]
     else:
-        pts += [armpit, shoulder - [0.03, 0.0]]
-        labs += ["side_l", "armhole_l"]
+        upper += [(armpit, "side_l"), (shoulder - [0.03, 0.0], "armhole_l")]
+    pts, labs = [np.array([0.0, hem_y]), side[0]], ["hem"]
+    for p in side[1:]:
+        pts.append(p)
+        labs.append("side_l")
+    for p, lab in upper:
+        pts.append(p)
+        labs.append(lab)
     pts.append(neck)
     labs.append("top_l")
     # the neckline: a quarter ellipse from the neck point down to the centre
@@ -198,6 +217,7 @@ def _panels_trousers(m, d):
     hem_y = m.crotch_y - leg_len
     centre_x = 0.02 + thigh_half + direction[0] / max(-direction[1], 1e-3) * leg_len * 0.6
     hem_half = thigh_half * (1.0 - 0.35 * d["leg"]) + d["width"] / 4
+    hem_half = min(hem_half, centre_x - 0.03)  # short wide legs must not meet at the centre
     crotch = [0.0, m.crotch_y]
     half = [crotch, [centre_x - hem_half, hem_y], [centre_x + hem_half, hem_y],
             [hip_half, m.hip_y - 0.04], [waist_half, top], [0.0, top]]

@@ -46,7 +46,7 @@ def _cast_rays(mesh: wp.uint64, lo_x: float, lo_y: float, pixel: float, width: i
     face[tid] = wp.where(q.result, q.face, -1)
 
 
-def render(meshes: list[PreviewMesh], *, size: int = 512, yaw: float = 0.0, pitch: float = 0.25,
+def preview(meshes: list[PreviewMesh], *, size: int = 512, yaw: float = 0.0, pitch: float = 0.25,
            bounds: tuple[np.ndarray, np.ndarray] | None = None, background=(1.0, 1.0, 1.0),
            title: str | None = None, supersample: int = 2) -> np.ndarray:
     """Draw meshes into an (H, W, 3) uint8 RGB image by ray casting (Warp BVH), lit from the

@@ -1,0 +1,165 @@
+"""The data factory: a tiny dataset's layout and contents, byte-identical reruns (in this process
+and in worker processes), resuming, Ray, bad input, drape checks, estimated-normal imitation."""
+
+import hashlib
+import json
+import os
+import stat
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warpgarment.cli import main
+from warpgarment.pattern import CATEGORIES
+from warpgarment.synth import (SAMPLE_KEYS, SynthConfig, check_drape, corrupt_normals,
+                               read_manifest, read_sample, synthesize)
+
+TINY = dict(category="skirt", count=2, seed=5, samples_per_garment=2, size=64, spacing=0.05)
+
+
+def _digests(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file() and p.parent != folder}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("synth")
+    report = synthesize(SynthConfig(**TINY), out, quiet=True)
+    return out, report
+
+
+def test_tiny_dataset_layout(tiny):
+    out, report = tiny
+    assert report["samples_made"] == 4 and report["rejected"] == 0
+    rows = read_manifest(out)
+    assert len(rows) == 4
+    for sid, row in rows.items():
+        folder = out / sid
+        assert sorted(p.name for p in folder.iterdir()) == ["body.json", "garment.ply",
+                                                             "mask.png", "normal.png",
+                                                             "sample.npz"]
+        assert stat.S_IMODE(os.stat(folder / "sample.npz").st_mode) & 0o044  # readable by others
+        s = read_sample(folder)
+        assert set(SAMPLE_KEYS) <= set(s)
+        v, f = s["positions"], s["faces"]
+        assert v.shape == s["rest_positions"].shape and f.max() < len(v)
+        assert s["face_uv"].shape == (len(f), 3, 2) and s["uv"].shape == (len(v), 2)
+        assert s["mask"].shape == (64, 64) and s["mask"].any()
+        assert np.allclose(np.linalg.norm(s["normals"][s["mask"]], axis=-1), 1, atol=1e-4)
+        assert (s["normals"][~s["mask"]] == 0).all()
+        assert s["front_parts"].max() <= 16 and s["front_xyz"].dtype == np.float16
+        assert s["body"]["backend"] == "anny" and s["body"]["camera"]["width"] == 64
+        assert row["split"] in ("train", "val", "test") and row["motion"]
+        # the garment moved with the body: the deformed state is not the rest state
+        assert np.abs(s["positions"] - s["rest_positions"]).max() > 0.01
+        # the body.json's body, rebuilt, is the stored one
+    first = read_sample(out / sorted(rows)[0])
+    from warpgarment.body import body_model
+
+    b = first["body"]
+    rebuilt = body_model("anny").body(shape=b["shape"], pose=b["pose"]).vertices + b["offset"]
+    assert np.abs(rebuilt - first["body_vertices"]).max() < 1e-5
+    # a garment's samples share its split
+    by_garment = {}
+    for row in rows.values():
+        by_garment.setdefault(row["garment"], set()).add(row["split"])
+    assert all(len(s) == 1 for s in by_garment.values())
+    assert (out / "preview.png").is_file()
+
+
+def test_rerun_in_workers_is_byte_identical_and_resumes(tiny, tmp_path):
+    out, _ = tiny
+    again = tmp_path / "again"
+    report = synthesize(SynthConfig(**TINY), again, workers=2, quiet=True)
+    assert report["samples_made"] == 4
+    assert _digests(again) == _digests(out)
+    # resume: a finished run does nothing; a lost sample is made again, the same
+    assert synthesize(SynthConfig(**TINY), again, quiet=True)["garments_run"] == 0
+    lost = sorted(read_manifest(again))[1]
+    for p in (again / lost).iterdir():
+        p.unlink()
+    (again / lost).rmdir()
+    report = synthesize(SynthConfig(**TINY), again, quiet=True)
+    assert report["garments_run"] == 1 and report["samples_made"] == 1
+    assert _digests(again) == _digests(out)
+    assert not [p for p in again.iterdir() if p.name.startswith(".") and p.name != ".lock"]
+
+
+def test_ray_executor_matches_local(tiny, tmp_path):
+    pytest.importorskip("ray")
+    out, _ = tiny
+    report = synthesize(SynthConfig(**TINY), tmp_path / "ray", executor="ray", quiet=True)
+    assert report["samples_made"] == 4
+    assert _digests(tmp_path / "ray") == _digests(out)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--category", "hat", "--count", "1"], "--category 'hat'"),
+    (["--category", "skirt", "--count", "0"], "--count 0"),
+    (["--category", "skirt", "--count", "1", "--shape", "height=0.95"], "height=0.95"),
+    (["--category", "skirt", "--count", "1", "--shape", "wings=0.5"], "unknown phenotype"),
+    (["--category", "skirt", "--count", "1", "--samples-per-garment", "0"],
+     "--samples-per-garment"),
+])
+def test_bad_synth_arguments(args, message, tmp_path, capsys):
+    assert main(["synth", *args, "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_synth_out_is_a_file(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["synth", "--category", "skirt", "--count", "1", "--out", str(f)]) == 2
+    assert "is a file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_drapes_of_other_seeds_pass_the_factory_checks(category, anny_rest_body):
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import drape
+    from warpgarment.pattern import make_pattern
+
+    for seed in (17, 23):
+        g = drape(make_pattern(category, measure(anny_rest_body), seed=seed), anny_rest_body,
+                  spacing=0.04)
+        assert check_drape(g, anny_rest_body) == "", (category, seed)
+
+
+def _sphere_normals(size=96):
+    y, x = (np.mgrid[:size, :size] + 0.5 - size / 2) / (size * 0.4)
+    r2 = x**2 + y**2
+    mask = r2 < 1
+    n = np.stack([x, -y, np.sqrt(np.clip(1 - r2, 0, 1))], -1)
+    n[~mask] = 0
+    return n.astype(np.float32), mask
+
+
+def test_corrupt_normals():
+    n, mask = _sphere_normals()
+    a, ma = corrupt_normals(n, mask, np.random.default_rng(3))
+    b, mb = corrupt_normals(n, mask, np.random.default_rng(3))
+    assert np.array_equal(a, b) and np.array_equal(ma, mb)            # seeded
+    assert np.allclose(np.linalg.norm(a[ma], axis=-1), 1, atol=1e-4)
+    assert (a[~ma] == 0).all()
+    both = ma & mask
+    angle = np.degrees(np.arccos(np.clip((a[both] * n[both]).sum(-1), -1, 1)))
+    assert 1.0 < angle.mean() < 15.0                                   # visibly, not wildly off
+    iou = (ma & mask).sum() / (ma | mask).sum()
+    assert 0.85 < iou < 1.0                                            # boundary moved a little
+    c, mc = corrupt_normals(n, mask, np.random.default_rng(3), strength=0.0)
+    assert np.array_equal(c, n) and np.array_equal(mc, mask)
+    with pytest.raises(ValueError, match="mask"):
+        corrupt_normals(n, mask[:10], np.random.default_rng(0))
+
+
+def test_split_is_a_function_of_the_garment_seed():
+    from warpgarment.synth import split_of
+
+    splits = [split_of(s) for s in range(2000)]
+    assert splits == [split_of(s) for s in range(2000)]
+    share = {k: splits.count(k) / len(splits) for k in ("train", "val", "test")}
+    assert 0.07 < share["test"] < 0.13 and 0.03 < share["val"] < 0.07
+    assert json.dumps(share)
