@@ -72,6 +72,7 @@ def _synth(args) -> int:
 
     config = SynthConfig(category=args.category, count=args.count, seed=args.seed,
                          samples_per_garment=args.samples_per_garment, size=args.size,
+                         spacing=args.spacing,
                          shape=tuple(sorted(_key_values(args.shape, "--shape").items())))
     report = synthesize(config, Path(args.out), workers=args.workers, executor=args.executor,
                         ray_address=args.ray_address, quiet=args.quiet)
@@ -125,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     y.add_argument("--samples-per-garment", type=int, default=6,
                    help="deformed states rendered per garment (default 6)")
     y.add_argument("--size", type=int, default=256, help="image side [px] (default 256)")
+    y.add_argument("--spacing", type=float, default=0.035,
+                   help="garment mesh spacing [m] (default 0.035: 600-1,100 vertices)")
     y.add_argument("--shape", nargs="*", metavar="NAME=VALUE",
                    help="fixed Anny phenotypes instead of drawn ones (within their ranges)")
     y.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
