@@ -33,14 +33,29 @@ def main(*, category: str = "skirt", walk: bool = True) -> dict:
     model = body_model("anny")
     body = model.body()
     make_garment(category, body, seed=0, spacing=0.05)  # warm-up: kernel compilation
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import drape
+    from warpgarment.pattern import make_pattern
+
+    design = {"length": 0.5} if category == "skirt" else {}
     t0 = time.perf_counter()
-    garment = make_garment(category, body, seed=0, spacing=SPACING, length=0.5)
+    garment = make_garment(category, body, seed=0, spacing=SPACING, **design)
     seconds = time.perf_counter() - t0
     r = garment.report
     print(f"{category}: {garment.vertex_count} vertices designed, meshed, sewn and draped in "
           f"{seconds:.1f} s (goal 20 s); seam gap {r['largest_seam_gap_before_welding']*1e3:.2f} mm, "
-          f"penetration {r['largest_penetration']*1e3:.2f} mm, area ratio {r['area_ratio']:.3f}")
-    result = {"garment_seconds": seconds, "vertices": garment.vertex_count}
+          f"penetration {r['largest_penetration']*1e3:.2f} mm, area ratio {r['area_ratio']:.3f}, "
+          f"settle frames {r['settle_frames']}")
+    # the same drape with the damped settling at the animation's 30 fps (the earlier default)
+    t0 = time.perf_counter()
+    before = drape(make_pattern(category, measure(body), seed=0, **design), body,
+                   spacing=SPACING, settle_dt=1.0 / 30.0)
+    before_seconds = time.perf_counter() - t0
+    print(f"  with damped settling at 30 fps: {before_seconds:.1f} s, settle frames "
+          f"{before.report['settle_frames']}; x{before_seconds / seconds:.2f} the time of the "
+          "default")
+    result = {"garment_seconds": seconds, "vertices": garment.vertex_count,
+              "garment_seconds_settle_30fps": before_seconds}
     if walk:
         with tempfile.TemporaryDirectory() as tmp:
             stage = Path(tmp) / "garment.usda"

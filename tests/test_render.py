@@ -74,6 +74,8 @@ def test_visibility_behind_and_in_front_of_the_body():
     behind = (pv + [0.0, 1.0, -0.6], pf)
     in_front = (pv + [0.0, 1.0, 0.6], pf)
     assert not visible_faces(behind, body, cam).any()
+    r = render([behind, body], cam)
+    assert r.masks.shape == (2, 128, 128) and not r.masks[0].any() and r.masks[1].any()
     seen = visible_faces(in_front, body, cam)
     # the patch's front and back faces are the front two layers; its edge faces are edge-on
     tri = in_front[0][pf]

@@ -172,17 +172,19 @@ COARSE_SPACING = 0.04
 
 def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
           max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 150,
-          settle_damping: float = 3.0, still: float = 1e-3, progress=None) -> Garment:
+          settle_damping: float = 3.0, settle_dt: float = 1.0 / 15.0, still: float = 1e-3,
+          progress=None) -> Garment:
     """Sew a pattern around a rest-pose body and let it come to rest: the rest Garment.
 
     The panels start flat in front of and behind the body; seam springs close the seams with
     gravity off, the seams are welded, and a frictionless static solve takes the sewn garment
     down onto the body. It then settles in the simulator it will be animated with (friction on):
-    first with extra damping (``settle_damping`` [1/s]), then with the simulator's own, each
-    until no vertex moves more than ``still`` [m] over 10 frames (or for ``settle_frames``
-    frames). The second phase catches what the extra damping only slows down (a fold about to
-    snap onto the body), so that animating the result from rest, nothing moves until the body
-    does.
+    first with extra damping (``settle_damping`` [1/s]) and frames of ``settle_dt`` [s] (twice the
+    animation's by default: implicit Euler is stable there, and the settling takes fewer
+    frames), then with the simulator's own damping at 30 fps, each until no vertex moves more
+    than ``still`` [m] over 10 frames (or for ``settle_frames`` frames). The second phase
+    catches what the extra damping only slows down (a fold about to snap onto the body), so that
+    animating the result from rest, nothing moves until the body does.
 
     A mesh finer than :data:`COARSE_SPACING` is not sewn from flat panels: the garment is draped
     at that spacing first, and the fine mesh starts from it, each vertex placed by its pattern
@@ -200,7 +202,8 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
     if spacing < COARSE_SPACING * 0.99:
         coarse = drape(pattern, body, spacing=COARSE_SPACING, material=material,
                        max_iters=max_iters, settle_iterations=settle_iterations,
-                       settle_frames=settle_frames, settle_damping=settle_damping, still=still,
+                       settle_frames=settle_frames, settle_damping=settle_damping,
+                       settle_dt=settle_dt, still=still,
                        progress=None if progress is None else
                        (lambda stage, *args: progress(f"{stage} (coarse)", *args)))
         pos, faces, face_uv, uv, seam_edges = _merge(sewing, np.zeros((len(sewing.points), 3)))
@@ -228,7 +231,8 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
         pos, static_iterations = static.x, static.static_iterations
     frames, windows = [], []
     for damping in (settle_damping, None):
-        settle = sim.Simulator(garment_cloth, pos, collider, dt=1.0 / 30.0,
+        settle = sim.Simulator(garment_cloth, pos, collider,
+                               dt=1.0 / 30.0 if damping is None else settle_dt,
                                **({} if damping is None else {"damping": damping}))
         recent = [settle.x.numpy().copy()]
         window = float("inf")

@@ -39,12 +39,13 @@ class Render:
     """Index of the mesh (in the list rendered) per layer, -1 where empty, (2, H, W) int32."""
     bary: np.ndarray
     """Barycentric weights of the front face's corners, (H, W, 3) float32."""
+    mesh_count: int
+    """How many meshes were rendered (M)."""
 
     @property
     def masks(self) -> np.ndarray:
         """Where each mesh is the front surface, (M, H, W) bool."""
-        count = int(self.mesh_id.max()) + 1 if (self.mesh_id >= 0).any() else 0
-        return np.stack([self.mesh_id[0] == k for k in range(max(count, 1))])
+        return np.stack([self.mesh_id[0] == k for k in range(self.mesh_count)])
 
     def mask(self, mesh: int) -> np.ndarray:
         """(H, W) bool: pixels whose front surface is mesh number ``mesh``."""
@@ -86,7 +87,7 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-20)
 
 
-def _scene(meshes, camera: Camera):
+def _scene(meshes):
     arrays = [_mesh_arrays(m, f"meshes[{k}]") for k, m in enumerate(meshes)]
     if not arrays:
         raise ValueError("meshes: nothing to render")
@@ -108,7 +109,7 @@ def render(meshes, camera: Camera, *, depth_offsets=None) -> Render:
             pokes through its flat triangles between vertices (collision keeps vertices, not
             faces, outside the body).
     """
-    arrays, verts, faces, f_off = _scene(meshes, camera)
+    arrays, verts, faces, f_off = _scene(meshes)
     bias = None
     if depth_offsets is not None:
         if len(depth_offsets) != len(arrays):
@@ -138,7 +139,7 @@ def render(meshes, camera: Camera, *, depth_offsets=None) -> Render:
     position[hit] = x_world
     return Render(camera=camera, normals=normal_map, position=position, depth=frags.depth,
                   face_id=face_id.astype(np.int32), mesh_id=mesh_id.astype(np.int32),
-                  bary=frags.bary[0])
+                  bary=frags.bary[0], mesh_count=len(arrays))
 
 
 def visible_faces(garment, body, camera: Camera) -> np.ndarray:

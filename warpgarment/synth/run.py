@@ -89,9 +89,21 @@ def _local_tasks(config, out, indices, workers):
 
 
 def _worker_init() -> None:
+    """A worker uses one torch thread and, on Linux, ends when the run's process does (an
+    interrupted run must not leave workers computing for nobody)."""
+    import signal
+    import sys
+
     import torch
 
     torch.set_num_threads(1)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
 
 
 def _ray_tasks(config, out, indices, address):
