@@ -63,7 +63,8 @@ class Camera:
                 raise ValueError(f"camera {name}: expected a positive whole number of pixels, "
                                  f"got {value!r}")
         if not (self.distance > 0 and math.isfinite(self.distance)):
-            raise ValueError(f"camera distance: expected a positive distance, got {self.distance!r}")
+            raise ValueError(f"camera distance: expected a positive distance, got "
+                             f"{self.distance!r}")
         if not (self.extent > 0 and math.isfinite(self.extent)):
             raise ValueError(f"camera extent: expected a positive size, got {self.extent!r}")
         if not 0.0 < self.fov < 180.0:

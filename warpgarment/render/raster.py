@@ -1,4 +1,5 @@
-"""Triangle rasterisation in Warp: the front two surface layers per pixel, by depth-keyed atomic min.
+"""Triangle rasterisation in Warp: the front two surface layers per pixel, by depth-keyed
+atomic min.
 
 Dimensions: V vertices, F faces, L layers (1 or 2), H x W image.
 

@@ -6,8 +6,8 @@ Dimensions: V vertices, F faces, M meshes, H x W image.
 Normal maps are in the camera frame (x right, y up, z toward the viewer), unit length, from the
 meshes' vertex normals interpolated across each face. A surface seen from its inside (the inner
 side of a garment through an opening) shows the normal facing the camera, as a photo-based normal
-estimator would. Stored as PNG they use the usual encoding ``rgb = round((n + 1) / 2 * 255)`` (R = x,
-G = y, B = z) with black (0, 0, 0) for the background (see :func:`encode_normals`).
+estimator would. Stored as PNG they use the usual encoding ``rgb = round((n + 1) / 2 * 255)``
+(R = x, G = y, B = z) with black (0, 0, 0) for the background (see :func:`encode_normals`).
 """
 
 from __future__ import annotations

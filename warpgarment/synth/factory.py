@@ -57,10 +57,11 @@ class SynthConfig:
             raise ValueError(f"--category {self.category!r}: expected one of {list(CATEGORIES)}")
         if int(self.count) != self.count or self.count < 1:
             raise ValueError(f"--count {self.count!r}: expected at least 1 garment")
+        most = ranges.MOTION_FRAMES - int(round(0.5 * ranges.FPS))
         if int(self.samples_per_garment) != self.samples_per_garment or \
-                self.samples_per_garment < 1:
-            raise ValueError(f"--samples-per-garment {self.samples_per_garment!r}: expected at "
-                             "least 1")
+                not 1 <= self.samples_per_garment <= most:
+            raise ValueError(f"--samples-per-garment {self.samples_per_garment!r}: expected 1 to "
+                             f"{most} (frames of the motion after its ease-in)")
         if int(self.size) != self.size or not 32 <= self.size <= 2048:
             raise ValueError(f"--size {self.size!r}: expected an image side in [32, 2048] px")
         if not 0.01 <= self.spacing <= 0.1:
@@ -228,7 +229,8 @@ def garment_task(config: SynthConfig, index: int,
         body_v = bodies[k]
         camera = Camera.framing(body_v, size=config.size, yaw=yaw, pitch=pitch)
         x = states[k].astype(np.float64)
-        r = render([(x, faces), (body_v, canonical.faces)], camera, depth_offsets=(GARMENT_DEPTH_OFFSET, 0.0))
+        r = render([(x, faces), (body_v, canonical.faces)], camera,
+                   depth_offsets=(GARMENT_DEPTH_OFFSET, 0.0))
         mask = r.mask(0)
         body_obj = _BodyView(body_v, canonical.faces, canonical.parts)
         maps = body_maps(body_obj, camera)

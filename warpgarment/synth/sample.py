@@ -56,7 +56,8 @@ SAMPLE_KEYS: dict[str, str] = {
     "back_parts": "(H, W) uint8: the same seen from behind (camera turned pi about the up axis)",
     "back_xyz": "(H, W, 3) float16 [m]: back view positions, in the front camera's frame",
     "camera": "() str: the camera as JSON (Camera.to_dict)",
-    "frame": "() int64: the simulated frame the state was taken at (30 fps, from the morph's start)",
+    "frame": "() int64: the simulated frame the state was taken at (30 fps, from the morph's "
+             "start)",
 }
 """Every array in ``sample.npz``, with shape, type and units."""
 
