@@ -1,6 +1,7 @@
 """The data factory: a tiny dataset's layout and contents, byte-identical reruns (in this process
 and in worker processes), resuming, Ray, bad input, drape checks, estimated-normal imitation."""
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -126,6 +127,11 @@ def test_drapes_of_other_seeds_pass_the_factory_checks(category, anny_rest_body)
         g = drape(make_pattern(category, measure(anny_rest_body), seed=seed), anny_rest_body,
                   spacing=0.04)
         assert check_drape(g, anny_rest_body) == "", (category, seed)
+    # a garment that slid down the body (a snug waistband at the hips' widest girth did) is not
+    # kept
+    fallen = dataclasses.replace(g, rest_positions=g.rest_positions - [0.0, 0.35, 0.0])
+    drop = float(np.median(g.uv[:, 1] - g.rest_positions[:, 1])) + 0.35
+    assert check_drape(fallen, anny_rest_body) == f"slid {drop * 100:.0f} cm down the body"
 
 
 def _sphere_normals(size=96):

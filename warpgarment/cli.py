@@ -83,6 +83,50 @@ def _synth(args) -> int:
     return 0
 
 
+def _train_isp(args) -> int:
+    from .isp.model import ISPConfig
+    from .isp.train import TrainSettings, train_isp
+
+    data = Path(args.data)
+    if not data.is_dir():
+        raise ValueError(f"--data {data}: not a folder")
+    settings = TrainSettings(epochs=args.epochs, seed=args.seed, threads=args.threads)
+    card = train_isp(args.category, data, out=args.out, workdir=args.workdir, settings=settings,
+                     config=ISPConfig(width=args.width), resume=args.resume,
+                     progress=not args.quiet, command=_command_line(args))
+    losses = card["final_losses"] or {}
+    print(f"{args.category}: {card['train_garments']} garments, {card['epochs']} epochs in "
+          f"{card['training_seconds_this_run']:.0f} s; signed distance L1 "
+          f"{losses.get('sdf', float('nan')) * 1e3:.2f} mm, rest L1 "
+          f"{losses.get('atlas', float('nan')) * 1e3:.2f} mm; wrote {card['weights']}")
+    return 0
+
+
+def _command_line(args) -> str:
+    """The command that is running, as a user would type it."""
+    import shlex
+
+    return "warpgarment " + " ".join(shlex.quote(a) for a in args.argv)
+
+
+def _eval_isp(args) -> int:
+    import json
+
+    from .isp.train import eval_isp
+
+    data = Path(args.data)
+    if not data.is_dir():
+        raise ValueError(f"--data {data}: not a folder")
+    result = eval_isp(args.category, data, weights=args.weights, limit=args.limit,
+                      split=args.split, progress=not args.quiet)
+    if args.card:
+        from .isp.train import record_eval
+
+        record_eval(args.category, args.weights, result, _command_line(args))
+    print(json.dumps(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -137,13 +181,46 @@ def build_parser() -> argparse.ArgumentParser:
     y.add_argument("--out", required=True, help="dataset folder (created; a rerun resumes)")
     y.add_argument("--quiet", action="store_true")
     y.set_defaults(run=_synth)
+
+    t = sub.add_parser("train-isp", help="train a category's ISP shape prior on a synth folder")
+    t.add_argument("--category", required=True, choices=CATEGORIES)
+    t.add_argument("--data", required=True, help="a folder made by 'warpgarment synth'")
+    t.add_argument("--epochs", type=int, default=400)
+    t.add_argument("--width", type=int, default=128, help="MLP width (default 128)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    t.add_argument("--out", default=None,
+                   help="weights to write (default: the package's isp/weights/C.safetensors)")
+    t.add_argument("--workdir", default=None,
+                   help="checkpoints and the sample table (default DATA/isp_C)")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(run=_train_isp)
+
+    e = sub.add_parser("eval-isp", help="panel IoU and rest Chamfer of an ISP prior; one JSON "
+                                        "line")
+    e.add_argument("--category", required=True, choices=CATEGORIES)
+    e.add_argument("--data", required=True,
+                   help="a synth folder: its test split, or every garment if it has no train "
+                        "split")
+    e.add_argument("--weights", default=None, help="weights file (default: the shipped ones)")
+    e.add_argument("--split", default="test", choices=["test", "val", "all"],
+                   help="garments to evaluate (default test; 'all' for a folder made with a new "
+                        "--seed, whose garments the prior never saw)")
+    e.add_argument("--limit", type=int, default=None, help="evaluate the first N garments")
+    e.add_argument("--card", action="store_true",
+                   help="also record the result and this command in the weights' card")
+    e.add_argument("--quiet", action="store_true")
+    e.set_defaults(run=_eval_isp)
     return p
 
 
 def main(argv=None) -> int:
     os.environ.setdefault("WARPGARMENT_KERNEL_CACHE",
                           str(Path.home() / ".cache" / "warpgarment" / "warp"))
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         return args.run(args)
     except (ValueError, FileNotFoundError) as exc:

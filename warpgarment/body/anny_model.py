@@ -131,7 +131,7 @@ class AnnyModel:
                     joint_names=self.bone_names, parents=np.asarray(m.bone_parents, np.int64),
                     skin_indices=idx, skin_weights=w, rest_vertices=rest,
                     vertex_transforms=blended, parts=parts,
-                    backend=self.backend, shape=ph)
+                    backend=self.backend, shape=ph, joint_transforms=transforms)
 
 
     def _pose_deltas(self, poses: list[dict]):

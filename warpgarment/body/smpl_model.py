@@ -189,4 +189,4 @@ class SMPLModel:
                     joint_names=SMPL_JOINTS, parents=d["parents"],
                     skin_indices=self._skin_indices, skin_weights=self._skin_weights,
                     rest_vertices=v_shaped, vertex_transforms=blended, parts=parts, backend=self.backend,
-                    shape={"betas": betas.tolist()})
+                    shape={"betas": betas.tolist()}, joint_transforms=transforms)

@@ -54,6 +54,9 @@ class Body:
     """"anny" or "smpl"."""
     shape: dict = field(default_factory=dict)
     """The shape parameters that made it (phenotypes or betas)."""
+    joint_transforms: np.ndarray | None = None
+    """Skinning transform of each joint, rest space -> posed, (J, 4, 4) float64 (what
+    ``vertex_transforms`` blends)."""
 
     @property
     def vertex_count(self) -> int:

@@ -30,16 +30,18 @@ DESIGN_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.35), "ease": (0.12, 0.3),
                "neckline": (0.06, 0.2)},
     "skirt": {"length": (0.28, 0.85), "flare": (0.0, 1.0), "ease": (0.01, 0.08),
-              "waistline": (0.0, 0.08)},
+              "waistline": (0.0, 0.035)},
     "trousers": {"leg": (0.15, 1.0), "width": (0.04, 0.2), "ease": (0.01, 0.08),
-                 "waistline": (0.0, 0.06)},
+                 "waistline": (0.0, 0.035)},
     "dress": {"sleeve": (0.0, 0.8), "length": (0.3, 0.85), "flare": (0.0, 1.0),
               "ease": (0.06, 0.2), "neckline": (0.04, 0.15)},
 }
 """Documented ranges of the design parameters (lengths in metres, fractions in [0, 1]):
 sleeve: fraction of the arm covered (0 = sleeveless); length: hem below the waist; ease: extra
-girth (for skirts and trousers at the hips; their waistband is snug); neckline: front neckline depth; flare: 0 pencil to 1 very full; waistline: how far below
-the natural waist the waistband sits; leg: fraction of the leg covered (shorts to long); width:
+girth (for skirts and trousers at the hips; their waistband is snug); neckline: front neckline
+depth; flare: 0 pencil to 1 very full; waistline: how far below the natural waist the waistband
+sits (at most 3.5 cm: a snug band lower down, near the hips' widest girth, has nothing below it
+to hold it, and slides down the legs when draped); leg: fraction of the leg covered (shorts to long); width:
 extra leg girth."""
 
 

@@ -33,6 +33,10 @@ GARMENT_DEPTH_OFFSET = 0.01
 """The garment wins depth ties with the body it rests on by this much [m] (see ``render``)."""
 MAX_SEAM_GAP = 1e-3
 """Largest seam gap before welding a kept garment may have had [m]."""
+MAX_DROP = 0.2
+"""Farthest a kept garment may have slid down from where its pattern puts it [m] (the median over
+its vertices of pattern height minus draped height). Drapes that settle sit up to about 11 cm low
+(trousers on a soft waistband); skirts that slid off the hips sat 35-50 cm low."""
 
 
 @dataclass(frozen=True)
@@ -91,12 +95,16 @@ def garment_seed(config: SynthConfig, index: int, attempt: int) -> int:
 
 def check_drape(garment, body) -> str:
     """Why a draped garment may not be kept ('' when it may): manifold (the simulator's cloth
-    builds), seams closed, no vertex inside the body, no collapsed triangle."""
+    builds), seams closed, still where its pattern puts it (not slid down the body), no vertex
+    inside the body, no collapsed triangle."""
     from ..pattern import triangle_angles
 
     r = garment.report
     if r["largest_seam_gap_before_welding"] > MAX_SEAM_GAP:
         return f"seam gap {r['largest_seam_gap_before_welding'] * 1e3:.2f} mm"
+    drop = float(np.median(garment.uv[:, 1] - garment.rest_positions[:, 1]))
+    if drop > MAX_DROP:
+        return f"slid {drop * 100:.0f} cm down the body"
     depth = float(-body.collider(query_radius=0.05).signed_distance(garment.rest_positions).max())
     if depth > MAX_PENETRATION:
         return f"a vertex {depth * 1e3:.2f} mm inside the body"

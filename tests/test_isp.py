@@ -1,0 +1,203 @@
+"""The ISP shape prior: shapes of every stage, a tiny model overfitting two garments, weights round
+trip, fit_latent, meshing into a sewn garment that drapes and simulates, the commands."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from warpgarment.isp.data import (
+    GarmentRecord,
+    build_table,
+    coverage_maps,
+    labels_of,
+    lattice,
+    occupancy,
+    side_panels,
+    signed_distance,
+)
+from warpgarment.isp.model import ISPConfig, ISPNet
+from warpgarment.isp.prior import ShapePrior
+from warpgarment.isp.train import TrainSettings, _step, chamfer_x1e3
+
+
+def _record(body, seed, spacing=0.05):
+    """A skirt's record with quick rest positions (sewn, placed, welded; not draped)."""
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import _merge, place, sew
+    from warpgarment.pattern import make_pattern
+
+    pattern = make_pattern("skirt", measure(body), seed=seed)
+    sewing = sew(pattern, spacing)
+    pos, faces, face_uv, _, _ = _merge(sewing, place(sewing, body))
+    return GarmentRecord(f"skirt_{seed}", "train", pattern, pos, faces, face_uv,
+                         sewing.panel_ids)
+
+
+@pytest.fixture(scope="module")
+def records(anny_rest_body):
+    return [_record(anny_rest_body, 3), _record(anny_rest_body, 11)]
+
+
+@pytest.fixture(scope="module")
+def tiny_prior(records):
+    """A small prior overfitted to two skirts (a few hundred steps)."""
+    torch.manual_seed(0)
+    labels = labels_of(records)
+    table = build_table(records, labels, sdf_points=2048, atlas_points=1024)
+    config = ISPConfig(latent=8, width=64, shared=2, sdf_layers=2, label_layers=1,
+                       atlas_layers=4)
+    net = ISPNet(config, len(labels))
+    latents = torch.nn.Parameter(torch.randn(2, 8) * 0.01)
+    opt = torch.optim.Adam([{"params": net.parameters(), "lr": 2e-3},
+                            {"params": [latents], "lr": 2e-3}])
+    t = {k: torch.from_numpy(np.asarray(getattr(table, k))) for k in
+         ("sdf_uv", "sdf", "label", "atlas_uv", "atlas_xyz")}
+    gen = torch.Generator().manual_seed(0)
+    settings = TrainSettings(sdf_points=512, atlas_points=256)
+    for it in range(500):
+        if it == 350:
+            for g in opt.param_groups:
+                g["lr"] *= 0.3
+        losses = _step(net, latents, t, torch.arange(2), settings, gen)
+        opt.zero_grad()
+        losses["total"].backward()
+        opt.step()
+    proto, count = coverage_maps(records, table.domain, 32)
+    return ShapePrior("skirt", net, latents.detach(), labels, table.domain, proto, count)
+
+
+def _iou(prior, z, record, res=128):
+    grid = prior.lattice(res)
+    truth = np.stack([occupancy(side_panels(record.pattern, s), grid) for s in (1, -1)])
+    pred = prior.panels(z, res).occupancy
+    return (pred & truth).sum() / (pred | truth).sum(), truth
+
+
+def test_table_shapes_and_signs(records):
+    labels = labels_of(records)
+    assert labels == ("hem", "side_l", "side_r", "waist")
+    t = build_table(records, labels, sdf_points=64, atlas_points=32)
+    assert t.sdf_uv.shape == (2, 2, 64, 2) and t.sdf.shape == (2, 2, 64)
+    assert t.label.shape == (2, 2, 64) and t.atlas_xyz.shape == (2, 2, 32, 3)
+    # the signed distance is negative inside the panel, zero on its outline
+    panel = side_panels(records[0].pattern, 1)
+    centre = panel[0].outline.mean(0, keepdims=True)
+    assert signed_distance(centre, panel)[0] < 0
+    assert abs(signed_distance(panel[0].outline[:1], panel)[0]) < 1e-12
+    grid = lattice(t.domain, 16)
+    assert grid.shape == (16, 16, 2) and grid[0, 0, 1] > grid[-1, 0, 1]  # row 0 at the top
+
+
+def test_tiny_model_overfits_two_garments(tiny_prior, records):
+    for g, rec in enumerate(records):
+        iou, _ = _iou(tiny_prior, tiny_prior.latents[g], rec)
+        assert iou > 0.95, (g, iou)
+    p = tiny_prior.panels(tiny_prior.latents[0], 64)
+    assert p.sdf.shape == (2, 64, 64) and p.labels.shape == (2, 64, 64)
+    proto, grid = tiny_prior.prototype()
+    assert proto.shape == (2, 32, 32, 3) and grid.shape == (32, 32, 2)
+
+
+def test_weights_round_trip(tiny_prior, tmp_path):
+    path = tmp_path / "skirt.safetensors"
+    tiny_prior.save(path)
+    back = ShapePrior.load("skirt", path)
+    z = tiny_prior.latents[1]
+    assert np.array_equal(back.latents, tiny_prior.latents)
+    assert np.allclose(back.panels(z, 32).sdf, tiny_prior.panels(z, 32).sdf)
+    assert back.labels == tiny_prior.labels and np.allclose(back.domain, tiny_prior.domain)
+    with pytest.raises(ValueError, match="holds the 'skirt' prior"):
+        ShapePrior.load("shirt", path)
+    with pytest.raises(FileNotFoundError, match="train-isp"):
+        ShapePrior.load("skirt", tmp_path / "missing.safetensors")
+
+
+def test_fit_latent_recovers_a_training_garment(tiny_prior, records):
+    _, truth = _iou(tiny_prior, tiny_prior.latents[1], records[1])
+    z = tiny_prior.fit_latent(truth[0], truth[1], iterations=100)
+    iou, _ = _iou(tiny_prior, z, records[1])
+    assert iou > 0.95
+    with pytest.raises(ValueError, match="occupancy"):
+        tiny_prior.fit_latent(truth[0], truth[1][:10])
+
+
+def test_meshed_prior_garment_is_sewn_and_simulates(tiny_prior, records, anny_rest_body):
+    import sim
+    from warpgarment.garment import MAX_ANGLE, drape
+    from warpgarment.pattern import triangle_angles
+
+    g = tiny_prior.mesh(tiny_prior.latents[0], resolution=96, spacing=0.05)
+    assert g.panel_names == ("front", "back")
+    corners = np.arange(3 * len(g.faces)).reshape(-1, 3)
+    assert triangle_angles(g.face_uv.reshape(-1, 2), corners).max() <= MAX_ANGLE
+    g.cloth()  # manifold: the simulator's cloth builds
+    edges = np.sort(np.concatenate([g.faces[:, [0, 1]], g.faces[:, [1, 2]], g.faces[:, [2, 0]]]), 1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert counts.max() == 2
+    # every seam joins the front to the back
+    seams = {lab for p in g.pattern.panels for lab in p.labels if lab.startswith("side")}
+    assert seams == {"side_l", "side_r"}
+    for p in g.pattern.panels:
+        assert {"side_l", "side_r"} <= set(p.labels)
+    # the rest shape is near the true one
+    assert chamfer_x1e3(g.rest_positions, g.faces, records[0].rest_positions,
+                        records[0].faces, points=2000) < 1.0
+    # the pattern drapes, and the garment simulates, with sim unchanged
+    s = sim.Simulator(g.cloth(), g.rest_positions, anny_rest_body.collider(query_radius=0.05))
+    for _ in range(3):
+        s.step()
+    assert np.isfinite(s.x.numpy()).all()
+    draped = drape(g.pattern, anny_rest_body, spacing=0.06, settle_frames=5, max_iters=60,
+                   settle_iterations=20)
+    assert draped.vertex_count > 50 and np.isfinite(draped.rest_positions).all()
+
+
+def test_chamfer_is_the_papers():
+    # two parallel unit squares 10 cm apart: each direction's mean squared distance is 1e-2 m^2
+    # (plus the samples' own spacing, about 1% of it)
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    cd = chamfer_x1e3(v, f, v + [0, 0, 0.1], f, points=4000)
+    assert 20.0 <= cd < 20.0 * 1.05
+
+
+def test_train_and_eval_commands(tmp_path, capsys):
+    from warpgarment.cli import main
+    from warpgarment.synth import SynthConfig, synthesize
+
+    data = tmp_path / "data"
+    synthesize(SynthConfig(category="skirt", count=4, seed=2, samples_per_garment=1, size=64,
+                           spacing=0.05), data, quiet=True)
+    out = tmp_path / "w" / "skirt.safetensors"
+    assert main(["train-isp", "--category", "skirt", "--data", str(data), "--epochs", "3",
+                 "--width", "32", "--out", str(out), "--quiet"]) == 0
+    assert out.is_file() and (tmp_path / "w" / "skirt_training.png").is_file()
+    card = json.loads(out.with_suffix(".json").read_text())
+    assert card["epochs"] == 3 and card["training_command"].startswith("warpgarment train-isp")
+    capsys.readouterr()
+    assert main(["eval-isp", "--category", "skirt", "--data", str(data), "--weights", str(out),
+                 "--limit", "1", "--quiet", "--card"]) == 0
+    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(line) >= {"category", "count", "panel_iou", "rest_cd_x1e3", "seconds"}
+    assert json.loads(out.with_suffix(".json").read_text())["eval"][-1]["count"] == line["count"]
+    assert main(["train-isp", "--category", "skirt", "--data", str(tmp_path / "nope")]) == 2
+
+
+def test_shipped_shirt_prior():
+    from warpgarment.isp.prior import WEIGHTS_DIR
+
+    path = WEIGHTS_DIR / "shirt.safetensors"
+    assert path.stat().st_size < 5e6
+    prior = ShapePrior.load("shirt")
+    assert prior.card["category"] == "shirt" and prior.card["training_command"]
+    z = prior.latents[5]
+    g = prior.mesh(z)
+    g.cloth()  # manifold
+    names = {lab for p in g.pattern.panels for lab in p.labels}
+    assert {"side_l", "side_r", "top_l", "top_r", "hem", "neck"} <= names
+    # fitting a code to a training garment's own panels gives those panels back
+    occ = prior.panels(z, 128).occupancy
+    fitted = prior.panels(prior.fit_latent(occ[0], occ[1], iterations=50), 128).occupancy
+    assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97

@@ -1,0 +1,273 @@
+"""ISP training data from a ``warpgarment synth`` folder: per garment, its true panels (the pattern
+regenerated from the sample's design on the canonical body), signed distances and seam labels at
+sample points of UV space, and rest positions at points on its panels.
+
+UV space is the pattern space of :mod:`warpgarment.pattern` (metres, the front view, the body's own
+heights); the front side holds the panels with ``side`` +1, the back side those with -1.
+
+Dimensions: G garments, S = 2 sides (front, back), Q sample points, L seam labels.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+SIDES = (1, -1)
+"""Front, back."""
+
+
+@dataclass(frozen=True)
+class GarmentRecord:
+    """One training garment: its pattern and rest mesh (from its first sample)."""
+
+    id: str
+    split: str
+    pattern: object
+    rest_positions: np.ndarray
+    faces: np.ndarray
+    face_uv: np.ndarray
+    panel_ids: np.ndarray
+
+
+def labels_of(records) -> tuple[str, ...]:
+    """The seam and boundary labels of the records' patterns (sorted)."""
+    return tuple(sorted({lab for r in records for p in r.pattern.panels for lab in p.labels}))
+
+
+_CANON: dict = {}
+
+
+def _canonical():
+    if "body" not in _CANON:
+        from ..body import body_model
+
+        _CANON["body"] = body_model("anny").body()
+    return _CANON["body"]
+
+
+def read_garments(data: Path, category: str, splits=("train",)) -> list[GarmentRecord]:
+    """The garments of ``category`` in a synth folder, one record each, in id order.
+
+    ``splits`` selects by the manifest's split; ``None`` takes every garment.
+    """
+    from ..body.measure import measure
+    from ..pattern import make_pattern
+    from ..synth import read_manifest
+
+    data = Path(data)
+    rows = read_manifest(data)
+    if not rows:
+        raise ValueError(f"--data {data}: no manifest.jsonl with samples (not a synth folder?)")
+    firsts: dict[str, dict] = {}
+    for row in sorted(rows.values(), key=lambda r: r["id"]):
+        if row.get("category") != category or "rejected" in row:
+            continue
+        if splits is not None and row.get("split") not in splits:
+            continue
+        firsts.setdefault(row["garment"], row)
+    m = measure(_canonical())
+    out = []
+    for gid, row in sorted(firsts.items()):
+        path = data / row["id"] / "sample.npz"
+        if not path.is_file():
+            continue
+        with np.load(path, allow_pickle=False) as d:
+            design = json.loads(str(d["design"]))
+            pattern = make_pattern(category, m, **design)
+            out.append(GarmentRecord(gid, row["split"], pattern,
+                                     d["rest_positions"].astype(np.float64),
+                                     d["faces"].astype(np.int64),
+                                     d["face_uv"].astype(np.float64),
+                                     d["panel_ids"].astype(np.int64)))
+    return out
+
+
+def side_panels(pattern, side: int):
+    return [p for p in pattern.panels if p.side == side]
+
+
+def signed_distance(points: np.ndarray, panels) -> np.ndarray:
+    """Signed distance [m] of points (Q, 2) to the union of panels (negative inside), (Q,)."""
+    from ..pattern.mesh import _distance_to_outline, _inside
+
+    inside = np.zeros(len(points), bool)
+    dist = np.full(len(points), np.inf)
+    for p in panels:
+        inside |= _inside(points, p.outline)
+        dist = np.minimum(dist, _distance_to_outline(points, p.outline))
+    return np.where(inside, -dist, dist)
+
+
+def nearest_label(points: np.ndarray, panels, labels: tuple[str, ...]) -> np.ndarray:
+    """Index into ``labels`` of the nearest outline segment's label of each point, (Q,)."""
+    best = np.full(len(points), np.inf)
+    out = np.zeros(len(points), np.int64)
+    for p in panels:
+        a, b = p.outline, np.roll(p.outline, -1, axis=0)
+        d = b - a
+        t = np.clip(((points[:, None] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300),
+                    0, 1)
+        dist = np.linalg.norm(points[:, None] - (a + t[..., None] * d), axis=-1)   # (Q, P)
+        k = dist.argmin(1)
+        near = dist[np.arange(len(points)), k]
+        seg = np.array([labels.index(lab) for lab in p.labels])
+        better = near < best
+        out[better] = seg[k[better]]
+        best = np.minimum(best, near)
+    return out
+
+
+def occupancy(panels, lattice: np.ndarray) -> np.ndarray:
+    """Whether each lattice point (..., 2) is inside the panels, (...) bool."""
+    from ..pattern.mesh import _inside
+
+    flat = lattice.reshape(-1, 2)
+    inside = np.zeros(len(flat), bool)
+    for p in panels:
+        inside |= _inside(flat, p.outline)
+    return inside.reshape(lattice.shape[:-1])
+
+
+def surface_points(record: GarmentRecord, side: int, count: int, rng) -> tuple[np.ndarray,
+                                                                              np.ndarray]:
+    """Points on a side's panels, uniform by pattern area: (uv (count, 2), rest xyz (count, 3))."""
+    sides = np.array([p.side for p in record.pattern.panels])
+    faces = np.flatnonzero(sides[record.panel_ids] == side)
+    uv = record.face_uv[faces]
+    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    pick = rng.choice(len(faces), size=count, p=area / area.sum())
+    r = rng.random((count, 2))
+    flip = r.sum(1) > 1
+    r[flip] = 1 - r[flip]
+    w = np.stack([1 - r.sum(1), r[:, 0], r[:, 1]], 1)
+    xyz = record.rest_positions[record.faces[faces[pick]]]
+    return (np.einsum("qk,qkd->qd", w, uv[pick]), np.einsum("qk,qkd->qd", w, xyz))
+
+
+@dataclass(frozen=True)
+class Table:
+    """Training samples of G garments: signed distance / label points and rest-position points."""
+
+    ids: tuple[str, ...]
+    labels: tuple[str, ...]
+    sdf_uv: np.ndarray       # (G, S, Q, 2)
+    sdf: np.ndarray          # (G, S, Q)
+    label: np.ndarray        # (G, S, Q) int64
+    atlas_uv: np.ndarray     # (G, S, Q2, 2)
+    atlas_xyz: np.ndarray    # (G, S, Q2, 3)
+    domain: np.ndarray       # (2, 2): lattice lower and upper corners [m]
+
+
+def build_table(records: list[GarmentRecord], labels: tuple[str, ...], *, domain=None,
+                sdf_points: int = 4096, atlas_points: int = 2048, seed: int = 0) -> Table:
+    """Sample every garment: half the signed-distance points uniform over the domain, half near
+    the panel outlines (1 cm Gaussian jitter); rest positions uniform on the panels."""
+    rng = np.random.default_rng(seed)
+    if domain is None:
+        domain = uv_domain(records)
+    lo, hi = domain
+    G, S = len(records), len(SIDES)
+    sdf_uv = np.zeros((G, S, sdf_points, 2), np.float32)
+    sdf = np.zeros((G, S, sdf_points), np.float32)
+    label = np.zeros((G, S, sdf_points), np.int64)
+    atlas_uv = np.zeros((G, S, atlas_points, 2), np.float32)
+    atlas_xyz = np.zeros((G, S, atlas_points, 3), np.float32)
+    for g, rec in enumerate(records):
+        for s, side in enumerate(SIDES):
+            panels = side_panels(rec.pattern, side)
+            half = sdf_points // 2
+            uniform = lo + rng.random((half, 2)) * (hi - lo)
+            outline = np.concatenate([_resample(p.outline, 0.005) for p in panels])
+            near = outline[rng.integers(len(outline), size=sdf_points - half)] + \
+                rng.normal(scale=0.01, size=(sdf_points - half, 2))
+            pts = np.concatenate([uniform, near])
+            sdf_uv[g, s] = pts
+            sdf[g, s] = signed_distance(pts, panels)
+            label[g, s] = nearest_label(pts, panels, labels)
+            atlas_uv[g, s], atlas_xyz[g, s] = surface_points(rec, side, atlas_points, rng)
+    return Table(tuple(r.id for r in records), labels, sdf_uv, sdf, label, atlas_uv, atlas_xyz,
+                 np.asarray(domain, np.float64))
+
+
+def uv_domain(records: list[GarmentRecord], margin: float = 0.05) -> np.ndarray:
+    """The UV box holding every panel of the records, with a margin [m], (2, 2)."""
+    pts = np.concatenate([p.outline for r in records for p in r.pattern.panels])
+    return np.stack([pts.min(0) - margin, pts.max(0) + margin])
+
+
+def _resample(outline: np.ndarray, step: float) -> np.ndarray:
+    a, b = outline, np.roll(outline, -1, axis=0)
+    out = []
+    for p, q in zip(a, b):
+        n = max(1, int(np.ceil(np.linalg.norm(q - p) / step)))
+        out.append(p + (q - p) * (np.arange(n) / n)[:, None])
+    return np.concatenate(out)
+
+
+def lattice(domain: np.ndarray, resolution: int) -> np.ndarray:
+    """Cell centres of a resolution x resolution lattice over the domain, (R, R, 2): [i, j] is
+    row i from the top (highest v), column j from the left (lowest u)."""
+    lo, hi = np.asarray(domain, float)
+    u = lo[0] + (np.arange(resolution) + 0.5) / resolution * (hi[0] - lo[0])
+    v = hi[1] - (np.arange(resolution) + 0.5) / resolution * (hi[1] - lo[1])
+    uu, vv = np.meshgrid(u, v)
+    return np.stack([uu, vv], -1)
+
+
+def coverage_maps(records: list[GarmentRecord], domain: np.ndarray, resolution: int):
+    """The maximum-coverage map (paper Eq. 5) per side: the mean rest position (S, R, R, 3) over
+    the garments whose panels cover each lattice point, and the count of those garments
+    (S, R, R). Points no garment covers take the nearest covered point's mean."""
+    from scipy.ndimage import distance_transform_edt
+
+    grid = lattice(domain, resolution).reshape(-1, 2)
+    total = np.zeros((len(SIDES), len(grid), 3))
+    count = np.zeros((len(SIDES), len(grid)))
+    for rec in records:
+        sides = np.array([p.side for p in rec.pattern.panels])
+        for s, side in enumerate(SIDES):
+            faces = np.flatnonzero(sides[rec.panel_ids] == side)
+            xyz, hit = interpolate_in_faces(grid, rec.face_uv[faces],
+                                            rec.rest_positions[rec.faces[faces]])
+            total[s, hit] += xyz[hit]
+            count[s, hit] += 1
+    mean = total / np.maximum(count, 1)[..., None]
+    mean = mean.reshape(len(SIDES), resolution, resolution, 3)
+    count = count.reshape(len(SIDES), resolution, resolution)
+    for s in range(len(SIDES)):
+        if (count[s] == 0).any() and (count[s] > 0).any():
+            _, (ii, jj) = distance_transform_edt(count[s] == 0, return_indices=True)
+            mean[s] = mean[s][ii, jj]
+    return mean.astype(np.float32), count.astype(np.int32)
+
+
+def interpolate_in_faces(points: np.ndarray, face_uv: np.ndarray, face_xyz: np.ndarray):
+    """Barycentric interpolation of face corner values at UV points: (values (Q, 3), inside (Q,)).
+    Points outside every face get zeros."""
+    out = np.zeros((len(points), face_xyz.shape[-1]))
+    hit = np.zeros(len(points), bool)
+    a, b, c = face_uv[:, 0], face_uv[:, 1], face_uv[:, 2]
+    lo = np.minimum(np.minimum(a, b), c)
+    hi = np.maximum(np.maximum(a, b), c)
+    e1, e2 = b - a, c - a
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    ok = np.abs(det) > 1e-14
+    for f in np.flatnonzero(ok):
+        sel = np.flatnonzero((points[:, 0] >= lo[f, 0]) & (points[:, 0] <= hi[f, 0]) &
+                             (points[:, 1] >= lo[f, 1]) & (points[:, 1] <= hi[f, 1]) & ~hit)
+        if len(sel) == 0:
+            continue
+        d = points[sel] - a[f]
+        w1 = (d[:, 0] * e2[f, 1] - d[:, 1] * e2[f, 0]) / det[f]
+        w2 = (e1[f, 0] * d[:, 1] - e1[f, 1] * d[:, 0]) / det[f]
+        w0 = 1 - w1 - w2
+        inside = (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9)
+        sel, w = sel[inside], np.stack([w0, w1, w2], 1)[inside]
+        out[sel] = w @ face_xyz[f]
+        hit[sel] = True
+    return out, hit

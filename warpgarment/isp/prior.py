@@ -1,0 +1,286 @@
+"""ShapePrior: a trained ISP model of one category, loaded from the package's weights.
+
+Dimensions: S = 2 sides (front, back), R lattice resolution, G training garments, Z latent size.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .data import SIDES, lattice
+from .model import ISPConfig, ISPNet
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+
+
+@dataclass(frozen=True)
+class Panels:
+    """A latent code's panels on a lattice."""
+
+    lattice: np.ndarray
+    """UV of each lattice cell [m], (R, R, 2) (row 0 at the top)."""
+    sdf: np.ndarray
+    """Signed distance to the panel outline [m], negative inside, (S, R, R)."""
+    labels: np.ndarray
+    """Arg-max seam label, index into ``names``, (S, R, R)."""
+    names: tuple[str, ...]
+
+    @property
+    def occupancy(self) -> np.ndarray:
+        """(S, R, R) bool."""
+        return self.sdf < 0
+
+
+class ShapePrior:
+    """The shape prior of a category: panels, rest shape, latent fitting, prototype."""
+
+    def __init__(self, category: str, net: ISPNet, latents: torch.Tensor, labels, domain,
+                 prototype: np.ndarray, coverage: np.ndarray, card: dict | None = None) -> None:
+        self.category = category
+        self.net = net.eval()
+        self._latents = latents.detach().clone()
+        self.labels = tuple(labels)
+        self.domain = np.asarray(domain, np.float64)
+        self._prototype = np.asarray(prototype, np.float32)
+        self.coverage = np.asarray(coverage)
+        self.card = dict(card or {})
+
+    # -- weights ------------------------------------------------------------------------------
+
+    @classmethod
+    def load(cls, category: str, path=None) -> ShapePrior:
+        """The shipped prior of ``category`` (or the weights file at ``path``)."""
+        from safetensors import safe_open
+        from safetensors.torch import load_file
+
+        path = Path(path) if path is not None else WEIGHTS_DIR / f"{category}.safetensors"
+        if not path.is_file():
+            shipped = sorted(p.stem for p in WEIGHTS_DIR.glob("*.safetensors"))
+            raise FileNotFoundError(f"ISP weights for {category!r}: {path} does not exist "
+                                    f"(shipped: {shipped}; train them with warpgarment "
+                                    "train-isp)")
+        tensors = load_file(str(path))
+        with safe_open(str(path), framework="pt") as f:
+            meta = json.loads((f.metadata() or {}).get("isp", "null"))
+        if not isinstance(meta, dict):
+            raise ValueError(f"{path}: not an ISP weights file (no 'isp' metadata)")
+        if meta["category"] != category:
+            raise ValueError(f"{path}: holds the {meta['category']!r} prior, not {category!r}")
+        net = ISPNet(ISPConfig(**meta["config"]), len(meta["labels"]))
+        net.load_state_dict({k[4:]: v.float() for k, v in tensors.items() if k.startswith("net.")})
+        card_path = path.with_suffix(".json")
+        card = json.loads(card_path.read_text()) if card_path.is_file() else {}
+        return cls(category, net, tensors["latents"].float(), meta["labels"], meta["domain"],
+                   tensors["prototype"].float().numpy(), tensors["coverage"].numpy(), card)
+
+    def save(self, path) -> None:
+        """Write the weights (safetensors, atomically) to ``path``."""
+        from safetensors.torch import save_file
+
+        from ..io import atomic_path
+
+        tensors = {f"net.{k}": v.detach().contiguous() for k, v in self.net.state_dict().items()}
+        tensors["latents"] = self._latents.contiguous()
+        tensors["prototype"] = torch.from_numpy(np.ascontiguousarray(self._prototype))
+        tensors["coverage"] = torch.from_numpy(np.ascontiguousarray(self.coverage))
+        meta = {"category": self.category, "config": self.net.config.to_dict(),
+                "labels": list(self.labels), "domain": self.domain.tolist()}
+        with atomic_path(Path(path)) as tmp:
+            save_file(tensors, str(tmp), metadata={"isp": json.dumps(meta)})
+
+    # -- the model ------------------------------------------------------------------------------
+
+    @property
+    def latents(self) -> np.ndarray:
+        """The training garments' codes, (G, Z)."""
+        return self._latents.numpy().copy()
+
+    @property
+    def latent_size(self) -> int:
+        return int(self._latents.shape[1])
+
+    def lattice(self, resolution: int) -> np.ndarray:
+        """UV of a resolution x resolution lattice over the prior's domain, (R, R, 2)."""
+        return lattice(self.domain, resolution)
+
+    def _z(self, z) -> torch.Tensor:
+        z = torch.as_tensor(np.asarray(z, np.float32) if not torch.is_tensor(z) else z).float()
+        if z.shape != (self.latent_size,):
+            raise ValueError(f"z: expected a ({self.latent_size},) latent code, got "
+                             f"{tuple(z.shape)}")
+        return z
+
+    def sdf(self, side: int, uv: torch.Tensor, z: torch.Tensor):
+        """Signed distance (Q,) [m] and label logits (Q, L) of UV points (Q, 2) on a side (0
+        front, 1 back); differentiable in z."""
+        s, logits = self.net.pattern[side](uv[None], z[None])
+        return s[0], logits[0]
+
+    def atlas(self, side: int, uv: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """Rest positions (Q, 3) [m] of UV points (Q, 2) on a side."""
+        return self.net.atlas[side](uv[None], z[None])[0]
+
+    def panels(self, z, resolution: int = 256) -> Panels:
+        """Signed distance and labels of both sides on a lattice."""
+        z = self._z(z)
+        grid = self.lattice(resolution)
+        uv = torch.from_numpy(grid.reshape(-1, 2)).float()
+        sdf, lab = [], []
+        with torch.no_grad():
+            for side in range(len(SIDES)):
+                s, logits = zip(*[self.sdf(side, chunk, z) for chunk in torch.split(uv, 16384)])
+                sdf.append(torch.cat(s).numpy().reshape(resolution, resolution))
+                lab.append(torch.cat(logits).argmax(-1).numpy().reshape(resolution, resolution))
+        return Panels(grid, np.stack(sdf), np.stack(lab), self.labels)
+
+    def pattern(self, z, resolution: int = 128, *, tolerance: float = 0.0015,
+                min_edge: float = 0.01):
+        """The sewing pattern (front and back panels with seam labels) of a latent code: outlines
+        simplified to within ``tolerance`` [m], with edges of at least ``min_edge`` [m] next to
+        the corners."""
+        from .mesh import outlines, pattern_from_outlines, trace
+
+        z = self._z(z)
+        p = self.panels(z, resolution)
+        contours, point_labels = [], []
+        for side in range(len(SIDES)):
+            pts = self._project(side, trace(p.occupancy[side], p.lattice), z)
+            with torch.no_grad():
+                _, logits = self.sdf(side, torch.from_numpy(pts).float(), z)
+            contours.append(pts)
+            point_labels.append(logits.argmax(-1).numpy())
+        free = "hem" if "hem" in self.labels else next(l for l in self.labels if l.startswith("hem"))
+        return pattern_from_outlines(self.category, outlines(
+            contours, point_labels, self.labels, free, tolerance=tolerance, min_edge=min_edge))
+
+    def _project(self, side: int, pts: np.ndarray, z: torch.Tensor, steps: int = 4) -> np.ndarray:
+        """Newton steps of points (C, 2) onto the zero level of a side's signed distance."""
+        x = torch.from_numpy(pts).float()
+        for _ in range(steps):
+            x = x.detach().requires_grad_(True)
+            s, _ = self.sdf(side, x, z)
+            (g,) = torch.autograd.grad(s.sum(), x)
+            x = x - (s / (g * g).sum(1).clamp_min(1e-6))[:, None] * g
+        return x.detach().double().numpy()
+
+    def mesh(self, z, resolution: int = 128, spacing: float = 0.035):
+        """The sewn garment of a latent code: panels traced at ``resolution``, meshed at
+        ``spacing`` [m], sewn by their labels, rest positions from the atlas (a seam vertex
+        takes the mean of its two sides'). A :class:`warpgarment.garment.Garment`."""
+        from ..garment import Garment, _merge, sew
+        from ..pattern.mesh import triangle_angles
+
+        z = self._z(z)
+        problems = []
+        # a traced outline can hold a kink that the mesher cannot mesh within 130 degrees:
+        # simplify more coarsely until it sews
+        for tolerance, min_edge in ((0.0015, 0.3), (0.003, 0.5), (0.006, 0.7)):
+            pattern = self.pattern(z, resolution, tolerance=tolerance,
+                                   min_edge=min_edge * spacing)
+            try:
+                sewing = sew(pattern, spacing)
+                break
+            except ValueError as exc:
+                problems.append(str(exc))
+        else:
+            raise ValueError(f"ISP {self.category}: the predicted panels could not be sewn: "
+                             f"{problems[-1]}")
+        x = np.zeros((len(sewing.points), 3))
+        with torch.no_grad():
+            for s, side in enumerate(SIDES):
+                sel = sewing.sides == side
+                x[sel] = self.atlas(s, torch.from_numpy(sewing.points[sel]).float(), z).numpy()
+        pos, faces, face_uv, uv, seam_edges = _merge(sewing, x)
+        report = {"source": "isp", "vertices": len(pos), "faces": len(faces),
+                  "largest_angle_pattern_deg": float(triangle_angles(
+                      face_uv.reshape(-1, 2), np.arange(3 * len(faces)).reshape(-1, 3)).max())}
+        return Garment(category=self.category, faces=faces, uv=uv, face_uv=face_uv,
+                       panel_ids=sewing.panel_ids, panel_names=("front", "back"),
+                       seam_edges=seam_edges, rest_positions=pos, positions=pos.copy(),
+                       pattern=pattern, report=report)
+
+    # -- fitting and the prototype --------------------------------------------------------------
+
+    def fit_latent(self, occupancy_front, occupancy_back, *, iterations: int = 100,
+                   lr: float = 1e-2, points: int = 2048, seed: int = 0) -> np.ndarray:
+        """The latent code whose panels match occupancy maps (paper Eq. 9).
+
+        Args:
+            occupancy_front, occupancy_back: (R, R) bool (or probabilities) on
+                :meth:`lattice` (R) of this prior.
+
+        Starts from the training code whose panels agree best with the maps, then minimises a
+        hinge on the signed distance's sign (inside cells pushed below -1 mm, outside cells above
+        +1 mm) plus a small norm penalty, with Adam, on ``points`` cells per side and iteration
+        (half of them within 2 cells of the maps' outlines).
+        """
+        occ = [np.asarray(o, np.float32) for o in (occupancy_front, occupancy_back)]
+        if occ[0].ndim != 2 or occ[0].shape[0] != occ[0].shape[1] or occ[0].shape != occ[1].shape:
+            raise ValueError(f"occupancy: expected two (R, R) maps, got {occ[0].shape} and "
+                             f"{occ[1].shape}")
+        res = occ[0].shape[0]
+        grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
+        target = [torch.from_numpy(o.reshape(-1) > 0.5) for o in occ]
+        z = self._best_training_code(occ).clone().requires_grad_(True)
+        opt = torch.optim.Adam([z], lr=lr)
+        gen = torch.Generator().manual_seed(seed)
+        bands = [torch.from_numpy(np.flatnonzero(_band(o > 0.5, 2).reshape(-1))) for o in occ]
+        margin = 1e-3
+        for _ in range(iterations):
+            loss = 1e-4 * (z * z).sum()
+            for side in range(len(SIDES)):
+                idx = torch.randint(len(grid), (points // 2,), generator=gen)
+                if len(bands[side]):
+                    idx = torch.cat([idx, bands[side][torch.randint(len(bands[side]),
+                                                                    (points // 2,),
+                                                                    generator=gen)]])
+                s, _ = self.sdf(side, grid[idx], z)
+                sign = torch.where(target[side][idx], 1.0, -1.0)
+                loss = loss + torch.relu(sign * s + margin).mean() * 10
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        return z.detach().numpy()
+
+    def _best_training_code(self, occ) -> torch.Tensor:
+        """The training code whose panels (on a 40 x 40 lattice) agree best with the maps."""
+        res = 40
+        small = [torch.from_numpy(cv2_resize(o, res).reshape(-1) > 0.5) for o in occ]
+        grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
+        best, best_iou = 0, -1.0
+        with torch.no_grad():
+            for g, z in enumerate(self._latents):
+                inter = union = 0
+                for side in range(len(SIDES)):
+                    pred = self.sdf(side, grid, z)[0] < 0
+                    inter += int((pred & small[side]).sum())
+                    union += int((pred | small[side]).sum())
+                if inter / max(union, 1) > best_iou:
+                    best, best_iou = g, inter / max(union, 1)
+        return self._latents[best]
+
+    def prototype(self) -> tuple[np.ndarray, np.ndarray]:
+        """The maximum-coverage map (paper Eq. 5): per lattice point and side, the mean rest
+        position over the training garments whose panels cover it, (S, R, R, 3) [m], with the
+        lattice (R, R, 2). Points no garment covers take the nearest covered point's value."""
+        return self._prototype.copy(), self.lattice(self._prototype.shape[1])
+
+
+def _band(mask: np.ndarray, width: int) -> np.ndarray:
+    """Cells within ``width`` cells of a mask's outline."""
+    import cv2
+
+    m = mask.astype(np.uint8)
+    k = np.ones((2 * width + 1, 2 * width + 1), np.uint8)
+    return cv2.dilate(m, k).astype(bool) & ~cv2.erode(m, k).astype(bool)
+
+
+def cv2_resize(image: np.ndarray, size: int) -> np.ndarray:
+    import cv2
+
+    return cv2.resize(np.asarray(image, np.float32), (size, size), interpolation=cv2.INTER_AREA)

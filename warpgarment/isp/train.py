@@ -1,0 +1,321 @@
+"""Training and evaluating a category's ISP prior (``warpgarment train-isp`` / ``eval-isp``).
+
+Training is an auto-decoder: the networks and one latent code per training garment are optimised
+together (Adam) on the signed distance (L1), the seam labels near the outline (cross-entropy), the
+rest positions on the panels (L1) and the codes' squared norm. It checkpoints every few epochs
+and resumes from the checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .data import SIDES, build_table, coverage_maps, labels_of, read_garments
+from .model import ISPConfig, ISPNet
+from .prior import WEIGHTS_DIR, ShapePrior
+
+PROTOTYPE_RESOLUTION = 128
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    epochs: int = 400
+    batch: int = 16
+    sdf_points: int = 384
+    atlas_points: int = 192
+    lr: float = 1e-3
+    latent_lr: float = 1e-3
+    latent_penalty: float = 1e-3
+    label_weight: float = 0.1
+    atlas_weight: float = 1.0
+    seed: int = 0
+    threads: int = 2
+    checkpoint_every: int = 10
+
+
+def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSettings = None,
+              config: ISPConfig = None, resume: bool = False, progress: bool = True,
+              command: str | None = None, log=print) -> dict:
+    """Train a category's prior on the train split of a synth folder.
+
+    Writes ``out`` (default: the package's ``weights/<category>.safetensors``) with its card
+    (``.json`` beside it) and a training-curve PNG; checkpoints in ``workdir`` (default
+    ``<data>/isp_<category>``). Returns the card.
+    """
+    from tqdm import tqdm
+
+    settings = settings or TrainSettings()
+    config = config or ISPConfig()
+    torch.set_num_threads(settings.threads)
+    data = Path(data)
+    out = Path(out) if out is not None else WEIGHTS_DIR / f"{category}.safetensors"
+    workdir = Path(workdir) if workdir is not None else data / f"isp_{category}"
+    workdir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    records = read_garments(data, category, ("train",))
+    if len(records) < 2:
+        raise ValueError(f"--data {data}: {len(records)} train garment(s) of {category}; "
+                         "need at least 2")
+    for rec in records[:1]:
+        for side in SIDES:
+            count = sum(p.side == side for p in rec.pattern.panels)
+            if count != 1:
+                raise ValueError(f"--category {category}: {count} panels on one side (an open "
+                                 "front); the prior models one panel per side, so it would "
+                                 "close the opening: not supported yet")
+    labels = labels_of(records)
+    table_path = workdir / "table.npz"
+    table = None
+    if resume and table_path.is_file():
+        with np.load(table_path) as t:
+            if tuple(str(i) for i in t["ids"]) == tuple(r.id for r in records):
+                from .data import Table
+
+                table = Table(tuple(str(i) for i in t["ids"]), labels, t["sdf_uv"], t["sdf"],
+                              t["label"], t["atlas_uv"], t["atlas_xyz"], t["domain"])
+    if table is None:
+        log(f"sampling {len(records)} garments ...")
+        table = build_table(records, labels, seed=settings.seed)
+        np.savez(table_path, ids=np.array(table.ids), sdf_uv=table.sdf_uv, sdf=table.sdf,
+                 label=table.label, atlas_uv=table.atlas_uv, atlas_xyz=table.atlas_xyz,
+                 domain=table.domain)
+    torch.manual_seed(settings.seed)
+    net = ISPNet(config, len(labels))
+    latents = torch.nn.Parameter(torch.randn(len(records), config.latent) * 0.01)
+    opt = torch.optim.Adam([{"params": net.parameters(), "lr": settings.lr},
+                            {"params": [latents], "lr": settings.latent_lr}])
+    history: list[dict] = []
+    start_epoch = 0
+    ckpt = workdir / "checkpoint.pt"
+    if resume and ckpt.is_file():
+        state = torch.load(ckpt, weights_only=False)
+        if state["ids"] == list(table.ids) and state["config"] == config.to_dict():
+            net.load_state_dict(state["net"])
+            latents.data.copy_(state["latents"])
+            opt.load_state_dict(state["opt"])
+            history, start_epoch = state["history"], state["epoch"]
+            log(f"resumed at epoch {start_epoch}")
+    tensors = {k: torch.from_numpy(np.asarray(getattr(table, k))) for k in
+               ("sdf_uv", "sdf", "label", "atlas_uv", "atlas_xyz")}
+    gen = torch.Generator().manual_seed(settings.seed + start_epoch)
+    G = len(records)
+    bar = tqdm(total=settings.epochs, initial=start_epoch, desc=f"train-isp {category}",
+               unit="epoch", disable=not progress)
+    for epoch in range(start_epoch, settings.epochs):
+        _set_lr(opt, settings, epoch)
+        order = torch.randperm(G, generator=gen)
+        sums = np.zeros(4)
+        for batch in torch.split(order, settings.batch):
+            losses = _step(net, latents, tensors, batch, settings, gen)
+            opt.zero_grad()
+            losses["total"].backward()
+            opt.step()
+            sums += np.array([float(losses[k]) for k in ("sdf", "label", "atlas", "total")]) \
+                * len(batch)
+        sums /= G
+        history.append({"epoch": epoch + 1, "sdf": sums[0], "label": sums[1], "atlas": sums[2],
+                        "total": sums[3]})
+        bar.update(1)
+        bar.set_postfix(sdf_mm=f"{sums[0] * 1e3:.2f}", atlas_mm=f"{sums[2] * 1e3:.2f}")
+        if (epoch + 1) % settings.checkpoint_every == 0 or epoch + 1 == settings.epochs:
+            _save_checkpoint(ckpt, net, latents, opt, history, epoch + 1, table, config)
+    bar.close()
+    seconds = time.perf_counter() - t0
+    proto, count = coverage_maps(records, table.domain, PROTOTYPE_RESOLUTION)
+    prior = ShapePrior(category, net, latents.detach(), labels, table.domain, proto, count)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    prior.save(out)
+    curve = out.with_name(f"{category}_training.png")
+    plot_history(history, curve, f"ISP {category}")
+    card = {
+        "category": category, "weights": out.name,
+        "training_command": command,
+        "data": str(data), "train_garments": len(records),
+        "train_ids_first_last": [records[0].id, records[-1].id],
+        "config": config.to_dict(), "settings": asdict(settings),
+        "labels": list(labels), "domain": table.domain.tolist(),
+        "final_losses": history[-1] if history else None,
+        "training_seconds_this_run": round(seconds, 1),
+        "epochs": settings.epochs, "curve": curve.name,
+    }
+    card["data_command"] = data_command(data, category)
+    prev = out.with_suffix(".json")
+    if prev.is_file():  # keep what an earlier run (or eval-isp) recorded
+        old = json.loads(prev.read_text())
+        for key in ("data_commands", "eval"):
+            if key in old:
+                card.setdefault(key, old[key])
+    from ..io import write_json
+
+    write_json(prev, card)
+    return card
+
+
+def _set_lr(opt, settings: TrainSettings, epoch: int) -> None:
+    """Halve the learning rates at 50%, 75% and 90% of the epochs."""
+    f = 0.5 ** sum(epoch >= settings.epochs * q for q in (0.5, 0.75, 0.9))
+    opt.param_groups[0]["lr"] = settings.lr * f
+    opt.param_groups[1]["lr"] = settings.latent_lr * f
+
+
+def _step(net, latents, t, batch, s: TrainSettings, gen) -> dict:
+    B = len(batch)
+    z = latents[batch]
+    sdf_loss = label_loss = atlas_loss = 0.0
+    for side in range(len(SIDES)):
+        q = torch.randint(t["sdf_uv"].shape[2], (B, s.sdf_points), generator=gen)
+        uv = torch.gather(t["sdf_uv"][batch, side], 1, q[..., None].expand(-1, -1, 2))
+        true = torch.gather(t["sdf"][batch, side], 1, q)
+        lab = torch.gather(t["label"][batch, side], 1, q)
+        pred, logits = net.pattern[side](uv, z)
+        sdf_loss = sdf_loss + (pred - true.clamp(-0.1, 0.1)).abs().mean()
+        near = true.abs() < 0.03
+        if near.any():
+            label_loss = label_loss + torch.nn.functional.cross_entropy(logits[near], lab[near])
+        qa = torch.randint(t["atlas_uv"].shape[2], (B, s.atlas_points), generator=gen)
+        auv = torch.gather(t["atlas_uv"][batch, side], 1, qa[..., None].expand(-1, -1, 2))
+        axyz = torch.gather(t["atlas_xyz"][batch, side], 1, qa[..., None].expand(-1, -1, 3))
+        atlas_loss = atlas_loss + (net.atlas[side](auv, z) - axyz).norm(dim=-1).mean()
+    sdf_loss, label_loss, atlas_loss = sdf_loss / 2, label_loss / 2, atlas_loss / 2
+    total = 10 * sdf_loss + s.label_weight * label_loss + 10 * s.atlas_weight * atlas_loss + \
+        s.latent_penalty * (z * z).sum(1).mean()
+    return {"sdf": sdf_loss, "label": label_loss, "atlas": atlas_loss, "total": total}
+
+
+def _save_checkpoint(path, net, latents, opt, history, epoch, table, config) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save({"net": net.state_dict(), "latents": latents.detach(), "opt": opt.state_dict(),
+                "history": history, "epoch": epoch, "ids": list(table.ids),
+                "config": config.to_dict()}, tmp)
+    tmp.replace(path)
+
+
+def plot_history(history: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io import atomic_path
+
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    ep = [h["epoch"] for h in history]
+    ax.semilogy(ep, [h["sdf"] * 1e3 for h in history], label="signed distance L1 [mm]")
+    ax.semilogy(ep, [h["atlas"] * 1e3 for h in history], label="rest position L1 [mm]")
+    ax.semilogy(ep, [max(h["label"], 1e-6) for h in history], label="seam label CE")
+    ax.set_xlabel("epoch")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+# -- evaluation --------------------------------------------------------------------------------
+
+EVAL_RESOLUTION = 256
+CD_POINTS = 10_000
+
+
+def chamfer_x1e3(a_vertices, a_faces, b_vertices, b_faces, points: int = CD_POINTS,
+                 seed: int = 0) -> float:
+    """The paper's Chamfer distance x 10^3: ``points`` samples uniform on each surface, the mean
+    squared distance to the nearest sample of the other set, both directions summed [m^2]."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    pa = _sample_surface(a_vertices, a_faces, points, rng)
+    pb = _sample_surface(b_vertices, b_faces, points, rng)
+    da, _ = cKDTree(pb).query(pa)
+    db, _ = cKDTree(pa).query(pb)
+    return float(((da ** 2).mean() + (db ** 2).mean()) * 1e3)
+
+
+def _sample_surface(v, f, n, rng):
+    tri = v[f]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    pick = rng.choice(len(f), size=n, p=area / area.sum())
+    r = rng.random((n, 2))
+    flip = r.sum(1) > 1
+    r[flip] = 1 - r[flip]
+    t = tri[pick]
+    return t[:, 0] + r[:, :1] * (t[:, 1] - t[:, 0]) + r[:, 1:] * (t[:, 2] - t[:, 0])
+
+
+def eval_isp(category: str, data, *, weights=None, limit: int | None = None, split: str = "test",
+             progress: bool = True) -> dict:
+    """Panel IoU and rest Chamfer of the prior on a synth folder's garments of ``split`` ("test",
+    "val", or "all": every garment, for a folder made with a new ``--seed``, whose garments the
+    prior never saw; a folder without a train split is evaluated whole): for each garment,
+    ``fit_latent`` on its true occupancy, then IoU of the predicted against the true panels on a
+    256 x 256 lattice and the Chamfer distance between the sewn rest mesh and the true one."""
+    if split not in ("test", "val", "all"):
+        raise ValueError(f"--split {split!r}: expected test, val or all")
+    from tqdm import tqdm
+
+    from .data import occupancy, side_panels
+
+    t0 = time.perf_counter()
+    prior = ShapePrior.load(category, weights)
+    everything = read_garments(data, category, None)
+    if not everything:
+        raise ValueError(f"--data {data}: no {category} garments")
+    has_train = any(r.split == "train" for r in everything)
+    records = [r for r in everything if r.split == split] if has_train and split != "all" \
+        else everything
+    records = records[:limit] if limit else records
+    grid = prior.lattice(EVAL_RESOLUTION)
+    ious, cds, failures = [], [], []
+    for rec in tqdm(records, desc=f"eval-isp {category}", unit="garment", disable=not progress):
+        truth = [occupancy(side_panels(rec.pattern, side), grid) for side in SIDES]
+        z = prior.fit_latent(truth[0], truth[1])
+        pred = prior.panels(z, EVAL_RESOLUTION).occupancy
+        inter = sum((p & t).sum() for p, t in zip(pred, truth))
+        union = sum((p | t).sum() for p, t in zip(pred, truth))
+        ious.append(inter / max(union, 1))
+        try:
+            g = prior.mesh(z)
+            cds.append(chamfer_x1e3(g.rest_positions, g.faces, rec.rest_positions, rec.faces))
+        except ValueError as exc:
+            failures.append(f"{rec.id}: {exc}")
+    return {"category": category, "count": len(records),
+            "split": split if has_train else "all",
+            "panel_iou": round(float(np.mean(ious)), 4) if ious else None,
+            "rest_cd_x1e3": round(float(np.mean(cds)), 4) if cds else None,
+            "mesh_failures": len(failures),
+            "seconds": round(time.perf_counter() - t0, 1)}
+
+
+def record_eval(category: str, weights, result: dict, command: str) -> None:
+    """Add an eval-isp result and its command to the card beside the weights."""
+    from ..io import write_json
+
+    path = (Path(weights) if weights is not None else
+            WEIGHTS_DIR / f"{category}.safetensors").with_suffix(".json")
+    card = json.loads(path.read_text()) if path.is_file() else {"category": category}
+    card.setdefault("eval", []).append({**result, "command": command})
+    write_json(path, card)
+
+
+def data_command(data, category: str) -> str:
+    """The ``warpgarment synth`` command that made a folder's garments of a category, read back
+    from its manifest (run seed, garment count, samples per garment, image size)."""
+    from ..synth import read_manifest
+
+    rows = [r for r in read_manifest(Path(data)).values() if r.get("category") == category]
+    kept = [r for r in rows if "rejected" not in r]
+    if not kept:
+        return ""
+    seeds = sorted({r["body_seed"][0] for r in kept})
+    count = max(r["body_seed"][1] for r in kept) + 1
+    per = max(int(r["id"].rsplit("_", 1)[1]) for r in kept) + 1
+    return (f"warpgarment synth --category {category} --count {count} --seed "
+            f"{','.join(map(str, seeds))} --samples-per-garment {per} --out {data}")
