@@ -185,7 +185,7 @@ def test_train_and_eval_commands(tmp_path, capsys):
     assert main(["train-isp", "--category", "skirt", "--data", str(tmp_path / "nope")]) == 2
 
 
-def test_shipped_shirt_prior():
+def test_shipped_shirt_prior(anny_rest_body):
     from warpgarment.isp.prior import WEIGHTS_DIR
 
     path = WEIGHTS_DIR / "shirt.safetensors"
@@ -195,6 +195,10 @@ def test_shipped_shirt_prior():
     z = prior.latents[5]
     g = prior.mesh(z)
     g.cloth()  # manifold
+    # pushed out of the canonical body, no rest vertex starts inside it
+    clear = prior.mesh(z, clear_of=anny_rest_body)
+    depth = anny_rest_body.collider(query_radius=0.1).signed_distance(clear.rest_positions)
+    assert float(depth.min()) > 0 and np.array_equal(clear.faces, g.faces)
     names = {lab for p in g.pattern.panels for lab in p.labels}
     assert {"side_l", "side_r", "top_l", "top_r", "hem", "neck"} <= names
     # fitting a code to a training garment's own panels gives those panels back

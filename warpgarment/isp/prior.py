@@ -168,10 +168,15 @@ class ShapePrior:
             x = x - (s / (g * g).sum(1).clamp_min(1e-6))[:, None] * g
         return x.detach().double().numpy()
 
-    def mesh(self, z, resolution: int = 128, spacing: float = 0.035):
+    def mesh(self, z, resolution: int = 128, spacing: float = 0.035, *, clear_of=None,
+             clearance: float = 0.002):
         """The sewn garment of a latent code: panels traced at ``resolution``, meshed at
         ``spacing`` [m], sewn by their labels, rest positions from the atlas (a seam vertex
-        takes the mean of its two sides'). A :class:`warpgarment.garment.Garment`."""
+        takes the mean of its two sides'). A :class:`warpgarment.garment.Garment`.
+
+        ``clear_of``: a body (the canonical one) the rest positions are pushed out of, to
+        ``clearance`` [m] along the body's distance gradient (the atlas is a few mm off where
+        the garment touches the body, so without this some vertices start inside it)."""
         from ..garment import Garment, _merge, sew
         from ..pattern.mesh import triangle_angles
 
@@ -196,7 +201,11 @@ class ShapePrior:
                 sel = sewing.sides == side
                 x[sel] = self.atlas(s, torch.from_numpy(sewing.points[sel]).float(), z).numpy()
         pos, faces, face_uv, uv, seam_edges = _merge(sewing, x)
+        pushed = 0
+        if clear_of is not None:
+            pos, pushed = push_out(pos, clear_of, clearance)
         report = {"source": "isp", "vertices": len(pos), "faces": len(faces),
+                  "pushed_out_of_body": pushed,
                   "largest_angle_pattern_deg": float(triangle_angles(
                       face_uv.reshape(-1, 2), np.arange(3 * len(faces)).reshape(-1, 3)).max())}
         return Garment(category=self.category, faces=faces, uv=uv, face_uv=face_uv,
@@ -269,6 +278,30 @@ class ShapePrior:
         position over the training garments whose panels cover it, (S, R, R, 3) [m], with the
         lattice (R, R, 2). Points no garment covers take the nearest covered point's value."""
         return self._prototype.copy(), self.lattice(self._prototype.shape[1])
+
+
+def push_out(points: np.ndarray, body, clearance: float = 0.002, steps: int = 3):
+    """Points (P, 3) moved out of a body to ``clearance`` [m] along the gradient of its signed
+    distance (central differences, 1 mm): (points, how many moved)."""
+    collider = body.collider(query_radius=0.1)
+    x = np.asarray(points, np.float64).copy()
+    moved = np.zeros(len(x), bool)
+    h = 1e-3
+    for _ in range(steps):
+        d = np.asarray(collider.signed_distance(x), np.float64)
+        near = np.flatnonzero(d < clearance - 1e-5)
+        if len(near) == 0:
+            break
+        grad = np.zeros((len(near), 3))
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = h
+            grad[:, k] = (np.asarray(collider.signed_distance(x[near] + e)) -
+                          np.asarray(collider.signed_distance(x[near] - e))) / (2 * h)
+        grad /= np.maximum(np.linalg.norm(grad, axis=1, keepdims=True), 1e-9)
+        x[near] += (clearance - d[near])[:, None] * grad
+        moved[near] = True
+    return x, int(moved.sum())
 
 
 def _band(mask: np.ndarray, width: int) -> np.ndarray:
