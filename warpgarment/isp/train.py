@@ -116,8 +116,8 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
             opt.zero_grad()
             losses["total"].backward()
             opt.step()
-            sums += np.array([float(losses[k]) for k in ("sdf", "label", "atlas", "total")]) \
-                * len(batch)
+            sums += np.array([float(torch.as_tensor(losses[k]).detach())
+                              for k in ("sdf", "label", "atlas", "total")]) * len(batch)
         sums /= G
         history.append({"epoch": epoch + 1, "sdf": sums[0], "label": sums[1], "atlas": sums[2],
                         "total": sums[3]})
