@@ -183,6 +183,9 @@ def test_train_and_eval_commands(tmp_path, capsys):
     assert set(line) >= {"category", "count", "panel_iou", "rest_cd_x1e3", "seconds"}
     assert json.loads(out.with_suffix(".json").read_text())["eval"][-1]["count"] == line["count"]
     assert main(["train-isp", "--category", "skirt", "--data", str(tmp_path / "nope")]) == 2
+    assert main(["train-isp", "--category", "skirt", "--data", str(data), "--epochs", "0",
+                 "--out", str(out)]) == 2
+    assert "--epochs 0" in capsys.readouterr().err
 
 
 def test_shipped_shirt_prior(anny_rest_body):

@@ -52,6 +52,10 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
 
     settings = settings or TrainSettings()
     config = config or ISPConfig()
+    if int(settings.epochs) != settings.epochs or settings.epochs < 1:
+        raise ValueError(f"--epochs {settings.epochs!r}: expected at least 1")
+    if not 8 <= config.width <= 1024:
+        raise ValueError(f"--width {config.width!r}: expected 8 to 1024")
     torch.set_num_threads(settings.threads)
     data = Path(data)
     out = Path(out) if out is not None else WEIGHTS_DIR / f"{category}.safetensors"
