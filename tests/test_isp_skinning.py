@@ -113,3 +113,12 @@ def test_bad_inputs(field, anny_rest_body):
 
     with pytest.raises(ValueError, match="joint_transforms"):
         field.pose(np.zeros((3, 3)), dataclasses.replace(anny_rest_body, joint_transforms=None))
+
+
+def test_bound_points_pose_as_the_field_does(field, stride, skirt):
+    """``bind(x).pose(body)`` is ``pose(x, body)`` (it only reorders the work)."""
+    x = np.concatenate([skirt.rest_positions, skirt.rest_positions[:50] + [0.0, 0.0, 0.15]])
+    want = field.pose(x, stride)
+    got = field.bind(x).pose(stride)
+    assert np.abs(got - want).max() < 1e-6
+    assert len(field.bind(x[:7])) == 7

@@ -127,6 +127,56 @@ def _eval_isp(args) -> int:
     return 0
 
 
+def _train_deform(args) -> int:
+    from .deform.model import DeformConfig
+    from .deform.train import DeformSettings, train_deform
+
+    data = Path(args.data)
+    if not data.is_dir():
+        raise ValueError(f"--data {data}: not a folder")
+    if args.width is not None and not 8 <= args.width <= 1024:
+        raise ValueError(f"--width {args.width!r}: expected 8 to 1024")
+    settings = DeformSettings(epochs=args.epochs, seed=args.seed, threads=args.threads,
+                              batch=args.batch, limit=args.limit)
+    config = DeformConfig(normal_encoder=args.encoder, body_encoder=args.body_encoder,
+                          width=args.width)
+    card = train_deform(args.category, data, out=args.out, workdir=args.workdir,
+                        settings=settings, config=config, resume=args.resume,
+                        progress=not args.quiet, command=_command_line(args),
+                        prior=_prior(args.category, args.isp))
+    print(f"{args.category}: {card['train_samples']} samples, best epoch {card['best_epoch']} "
+          f"of {len(card['history'])}: validation position error "
+          f"{card['best_val_error_mm']:.1f} mm; wrote {card['weights']}")
+    return 0
+
+
+def _prior(category: str, path):
+    from .isp import ShapePrior
+
+    return ShapePrior.load(category, path)
+
+
+def _eval_deform(args) -> int:
+    import json
+
+    from .deform.predict import DeformationModel
+    from .deform.train import eval_deform
+
+    data = Path(args.data)
+    if not data.is_dir():
+        raise ValueError(f"--data {data}: not a folder")
+    model = DeformationModel.load(args.category, args.weights,
+                                  prior=_prior(args.category, args.isp))
+    result = eval_deform(args.category, data, split=args.split, limit=args.limit,
+                         progress=not args.quiet, model=model)
+    if args.card:
+        from .deform.train import record_eval
+
+        record_eval(args.category, args.weights, result, _command_line(args))
+    print(json.dumps(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -212,6 +262,46 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also record the result and this command in the weights' card")
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(run=_eval_isp)
+
+    encoders = ["convnext_zepto_rms", "convnext_atto", "convnext_femto", "convnext_pico"]
+    t = sub.add_parser("train-deform", help="train a category's deformation model D on a synth "
+                                            "folder")
+    t.add_argument("--category", required=True, choices=CATEGORIES)
+    t.add_argument("--data", required=True, help="a folder made by 'warpgarment synth'")
+    t.add_argument("--epochs", type=int, default=12)
+    t.add_argument("--batch", type=int, default=8)
+    t.add_argument("--encoder", default="convnext_atto", choices=encoders,
+                   help="normal-map encoder (default convnext_atto)")
+    t.add_argument("--body-encoder", default="convnext_zepto_rms", choices=encoders,
+                   help="body-map encoder (default convnext_zepto_rms)")
+    t.add_argument("--width", type=int, default=256, help="point MLP width (default 256)")
+    t.add_argument("--isp", default=None, help="ISP weights (default: the shipped prior)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    t.add_argument("--limit", type=int, default=None, help="use the first N samples only")
+    t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    t.add_argument("--out", default=None,
+                   help="weights to write (default: the package's deform/weights/C.safetensors)")
+    t.add_argument("--workdir", default=None,
+                   help="checkpoints and the sample table (default DATA/deform_C)")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(run=_train_deform)
+
+    e = sub.add_parser("eval-deform", help="raw inference of D (IoU, Chamfer, seconds per "
+                                           "image, with true and estimated normals); one JSON "
+                                           "line")
+    e.add_argument("--category", required=True, choices=CATEGORIES)
+    e.add_argument("--data", required=True,
+                   help="a synth folder: its test split, or every sample if it has no train "
+                        "split")
+    e.add_argument("--weights", default=None, help="weights file (default: the shipped ones)")
+    e.add_argument("--isp", default=None, help="ISP weights (default: the shipped prior)")
+    e.add_argument("--split", default="test", choices=["test", "val", "all"])
+    e.add_argument("--limit", type=int, default=None, help="evaluate the first N samples")
+    e.add_argument("--card", action="store_true",
+                   help="also record the result and this command in the weights' card")
+    e.add_argument("--quiet", action="store_true")
+    e.set_defaults(run=_eval_deform)
     return p
 
 

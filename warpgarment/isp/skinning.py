@@ -136,6 +136,19 @@ class SkinningField:
             out = [self._pose(chunk, *target) for chunk in torch.split(x, _CHUNK)]
         return torch.cat(out).numpy() if out else np.zeros((0, 3))
 
+    def bind(self, points) -> Binding:
+        """The parts of :meth:`pose` that depend only on the canonical points (P, 3): posing a
+        fixed set of points (a prototype lattice, a garment's vertices) onto many bodies then
+        costs two small matrix products per body."""
+        x = _points(points)
+        with torch.no_grad():
+            k = torch.cat([self._kernel(c) for c in torch.split(x, _CHUNK)]) if len(x) else \
+                torch.zeros((0, len(self.anchor_index)), dtype=torch.float64)
+            w = k @ self.anchor_weights
+            mc = torch.einsum("pj,jab->pab", w, self._canonical_joints)
+            rest = torch.linalg.solve(mc[:, :, :3], (x - mc[:, :, 3])[..., None])[..., 0]
+        return Binding(self, w, k.float(), rest)
+
     def unpose(self, points, body: Body, *, tol: float = 1e-9, iterations: int = 30) -> np.ndarray:
         """The canonical points x (P, 3) with ``pose(x, body)`` = points (P, 3) [m]: Newton's
         method from the inverse transform of each point's nearest posed body vertex, with step
@@ -219,6 +232,28 @@ class SkinningField:
         shift = np.tile(np.eye(4), (len(index), 1, 1))
         shift[:, :3, 3] = -(body.rest_vertices[index] - self.canonical.rest_vertices[index])
         return torch.from_numpy(ac @ shift @ np.linalg.inv(at))
+
+
+class Binding:
+    """Canonical points bound to a :class:`SkinningField` (:meth:`SkinningField.bind`):
+    ``binding.pose(body)`` equals ``field.pose(points, body)``."""
+
+    def __init__(self, field: SkinningField, weights, kernel, rest) -> None:
+        self.field = field
+        self._w = weights              # (P, J) bone weights
+        self._k = kernel               # (P, A) anchor kernel (float32)
+        self._rest = rest              # (P, 3) the points in the canonical rest space
+
+    def __len__(self) -> int:
+        return len(self._rest)
+
+    def pose(self, body: Body) -> np.ndarray:
+        """The bound points carried onto ``body``, (P, 3) [m]."""
+        joints_t, offsets = self.field._target(body)
+        with torch.no_grad():
+            mt = torch.einsum("pj,jab->pab", self._w, joints_t)
+            rest = self._rest + (self._k @ offsets.float()).double()
+            return (torch.einsum("pab,pb->pa", mt[:, :, :3], rest) + mt[:, :, 3]).numpy()
 
 
 def _points(points) -> torch.Tensor:

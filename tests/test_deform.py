@@ -1,0 +1,223 @@
+"""The deformation model D: shapes and dtypes of every stage, pixel-aligned sampling against a
+direct bilinear lookup, a tiny model overfitting two samples, weights round trip, deterministic
+inference through the whole chain (lattice -> latent -> mesh -> deformed garment), the
+commands."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from warpgarment.deform import DeformationModel, DeformConfig, DeformNet
+from warpgarment.deform.data import CHANNELS, bilinear_map, build_table, sample_body
+from warpgarment.deform.model import sample_features
+from warpgarment.deform.predict import save_weights
+from warpgarment.deform.train import DeformSettings, _batch, _load, _losses
+
+TINY = DeformConfig(normal_encoder="convnext_zepto_rms", body_encoder="convnext_zepto_rms",
+                    feature=32, embed=16, width=64, layers=4, image_size=64)
+GRID = 16
+
+
+@pytest.fixture(scope="module")
+def shirts(tmp_path_factory):
+    """Two shirts, two deformed states each, 64 px."""
+    from warpgarment.synth import SynthConfig, synthesize
+
+    out = tmp_path_factory.mktemp("shirts")
+    synthesize(SynthConfig(category="shirt", count=2, seed=3, samples_per_garment=2, size=64,
+                           spacing=0.05), out, quiet=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def prior():
+    from warpgarment.isp import ShapePrior
+
+    return ShapePrior.load("shirt")
+
+
+@pytest.fixture(scope="module")
+def table(shirts, prior, tmp_path_factory):
+    work = tmp_path_factory.mktemp("work")
+    return _load(build_table(shirts, "shirt", prior, work, grid=GRID, image_size=64,
+                             progress=False))
+
+
+@pytest.fixture(scope="module")
+def overfit(table):
+    """A tiny D trained on two samples (one per garment) with their true normals."""
+    torch.manual_seed(0)
+    net = DeformNet(TINY)
+    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    settings = DeformSettings(points=128)
+    idx = np.array([0, 2])
+    rng = np.random.default_rng(0)
+    history = []
+    for step in range(300):
+        if step == 200:
+            for g in opt.param_groups:
+                g["lr"] = 5e-4
+        images, t = _batch(table, idx, rng, settings, augment=False, estimated=np.zeros(2, bool))
+        loss, parts = _losses(net, images, t, settings)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        history.append(parts)
+    return net.eval(), history
+
+
+def test_table_shapes_and_truth(table, shirts):
+    from warpgarment.synth.sample import read_sample
+
+    n, q = 4, GRID * GRID
+    assert len(table) == n and table.images.shape == (n, CHANNELS, 64, 64)
+    assert table.images.dtype == np.float16 and table.estimated.shape == (n, 4, 64, 64)
+    assert table.skin.shape == (n, 2, q, 3) and table.positions.shape == (n, 2, q, 3)
+    assert table.pix_front.shape == table.pix_back.shape == (n, 2, q, 2)
+    assert table.occupied.dtype == np.bool_ and table.uv.shape == (2, q, 2)
+    # both sides of every sample are covered somewhere, not everywhere
+    cover = table.occupied.mean(-1)
+    assert (cover > 0.05).all() and (cover < 0.9).all()
+    # the true positions lie on the deformed garment (within a lattice cell of a vertex)
+    s = read_sample(shirts / table.ids[0])
+    from warpgarment.render import Camera
+
+    cam = Camera.from_dict(s["camera"])
+    x = cam.to_camera(s["positions"].astype(np.float64))
+    pos = table.positions[0][table.occupied[0]]
+    d = np.linalg.norm(pos[:, None] - x[None], axis=-1).min(1)
+    assert d.max() < 0.08
+    # the skinned prototype projects inside the image near the garment's mask
+    pix = table.pix_front[0][table.occupied[0]]
+    assert (np.abs(pix) < 1).mean() > 0.95
+
+
+def test_body_of_a_sample_is_its_body(shirts):
+    from warpgarment.synth.sample import read_sample
+
+    s = read_sample(shirts / min(p.name for p in shirts.iterdir() if p.is_dir()))
+    body = sample_body(s)
+    assert np.abs(body.vertices - s["body_vertices"]).max() < 1e-5
+
+
+def test_bilinear_map_is_exact_on_linear_fields():
+    from warpgarment.isp.data import lattice
+
+    domain = np.array([[-0.5, 0.2], [0.7, 1.4]])
+    grid = lattice(domain, 12)
+    values = np.stack([grid[..., 0] * 2 + grid[..., 1], 3 - grid[..., 1]], -1)
+    uv = np.random.default_rng(0).uniform([-0.4, 0.3], [0.6, 1.3], (50, 2))
+    got = bilinear_map(values, domain, uv)
+    np.testing.assert_allclose(got, np.stack([uv[:, 0] * 2 + uv[:, 1], 3 - uv[:, 1]], -1),
+                               atol=1e-12)
+
+
+def test_sampled_features_equal_a_direct_bilinear_lookup():
+    rng = np.random.default_rng(1)
+    levels = [torch.from_numpy(rng.normal(size=(2, c, h, h))).float()
+              for c, h in ((3, 16), (5, 8))]
+    pix = torch.from_numpy(rng.uniform(-0.9, 0.9, (2, 7, 2))).float()
+    got = sample_features(levels, pix).numpy()
+    assert got.shape == (2, 7, 8)
+    for b in range(2):
+        for q in range(7):
+            want = []
+            for f in levels:
+                f = f[b].numpy()
+                h, w = f.shape[1:]
+                x = (pix[b, q, 0].item() + 1) / 2 * w - 0.5   # pixel centres at half-integers
+                y = (pix[b, q, 1].item() + 1) / 2 * h - 0.5
+                x0, y0 = int(np.floor(x)), int(np.floor(y))
+                fx, fy = x - x0, y - y0
+                want.append((1 - fy) * ((1 - fx) * f[:, y0, x0] + fx * f[:, y0, x0 + 1]) +
+                            fy * ((1 - fx) * f[:, y0 + 1, x0] + fx * f[:, y0 + 1, x0 + 1]))
+            np.testing.assert_allclose(got[b, q], np.concatenate(want), atol=1e-5)
+
+
+def test_network_shapes_and_dtypes():
+    torch.manual_seed(0)
+    net = DeformNet(TINY)
+    images = torch.randn(2, CHANNELS, 64, 64)
+    normal, front, back = net.encode(images)
+    assert len(normal) == len(front) == len(back) == 4
+    assert [f.shape[-1] for f in normal] == [16, 8, 4, 2]
+    pf, pb = torch.rand(2, 10, 2) * 2 - 1, torch.rand(2, 10, 2) * 2 - 1
+    feats = net.point_features((normal, front, back), pf, pb)
+    assert feats.shape == (2, 10, 3 * TINY.feature) and feats.dtype == torch.float32
+    uvs = torch.cat([torch.rand(2, 10, 2), torch.ones(2, 10, 1)], -1)
+    skin = torch.randn(2, 10, 3) * 0.3
+    logit, pos = net(images, uvs, skin, pf, pb)
+    assert logit.shape == (2, 10) and pos.shape == (2, 10, 3)
+    # the head starts near the prototype
+    assert float((pos - skin).abs().max()) < 0.2
+    with pytest.raises(ValueError, match="images"):
+        net.encode(torch.randn(1, 3, 64, 64))
+
+
+def test_tiny_model_overfits_two_samples(overfit):
+    _, history = overfit
+    first, last = history[0], history[-1]
+    assert last["error_mm"] < 0.25 * first["error_mm"] and last["error_mm"] < 8.0
+    assert last["occupancy_acc"] > 0.9 and last["bce"] < 0.3
+
+
+def test_weights_round_trip_and_deterministic_prediction(overfit, prior, shirts, table, tmp_path):
+    from warpgarment.render import Camera
+    from warpgarment.synth.sample import read_sample
+
+    net, _ = overfit
+    path = tmp_path / "shirt.safetensors"
+    save_weights(net, "shirt", path)
+    model = DeformationModel.load("shirt", path, prior=prior)
+    for (k, a), b in zip(net.state_dict().items(), model.net.state_dict().values()):
+        assert torch.equal(a.half().float(), b), k
+    with pytest.raises(ValueError, match="holds the 'shirt'"):
+        DeformationModel.load("skirt", path, prior=prior)
+    with pytest.raises(FileNotFoundError, match="train-deform"):
+        DeformationModel.load("shirt", tmp_path / "nope.safetensors", prior=prior)
+
+    s = read_sample(shirts / table.ids[0])
+    body, cam = sample_body(s), Camera.from_dict(s["camera"])
+    a = model.predict(s["normals"], s["mask"], body, cam, resolution=GRID * 2)
+    b = model.predict(s["normals"], s["mask"], body, cam, resolution=GRID * 2)
+    assert a.occupancy.shape == (2, 2 * GRID, 2 * GRID) and a.positions.shape[-1] == 3
+    np.testing.assert_array_equal(a.occupancy, b.occupancy)
+    np.testing.assert_array_equal(a.garment.positions, b.garment.positions)
+    g = a.garment
+    assert g.positions.shape == g.rest_positions.shape and np.isfinite(g.positions).all()
+    g.cloth()  # a sewn, manifold mesh
+    # the deformed garment is where the sample's garment is (a training sample)
+    from warpgarment.isp.train import chamfer_x1e3
+
+    cd = chamfer_x1e3(g.positions, g.faces, s["positions"].astype(np.float64), s["faces"])
+    assert cd < 5.0
+    with pytest.raises(ValueError, match="mask"):
+        model.predict(s["normals"], s["mask"][:10], body, cam)
+
+
+def test_train_and_eval_commands(shirts, tmp_path, capsys):
+    from warpgarment.cli import main
+
+    out = tmp_path / "w" / "shirt.safetensors"
+    args = ["train-deform", "--category", "shirt", "--data", str(shirts), "--epochs", "2",
+            "--batch", "2", "--encoder", "convnext_zepto_rms", "--width", "32",
+            "--workdir", str(tmp_path / "work"), "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    card = json.loads(out.with_suffix(".json").read_text())
+    assert card["training_command"].startswith("warpgarment train-deform")
+    assert len(card["history"]) == 2 and (tmp_path / "w" / "shirt_training.png").is_file()
+    # resuming a finished run trains no further
+    assert main(args + ["--resume", "--epochs", "2"]) == 0
+    assert len(json.loads(out.with_suffix(".json").read_text())["history"]) == 2
+    capsys.readouterr()
+    assert main(["eval-deform", "--category", "shirt", "--data", str(shirts), "--weights",
+                 str(out), "--split", "all", "--limit", "1", "--quiet", "--card"]) == 0
+    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert set(line) >= {"category", "count", "gt", "estimated", "seconds_per_image"}
+    assert set(line["gt"]) == {"iou", "cd_x1e3"} and line["count"] == 1
+    assert json.loads(out.with_suffix(".json").read_text())["eval"][-1]["count"] == 1
+    assert main(["train-deform", "--category", "shirt", "--data", str(tmp_path / "nope")]) == 2
+    assert main(args[:-3] + ["--epochs", "0", "--out", str(out)]) == 2
+    assert "--epochs 0" in capsys.readouterr().err

@@ -1,0 +1,234 @@
+"""DeformationModel: a trained D of one category with its shape prior, and what it predicts from
+one image.
+
+``predict`` runs the whole chain of the published method's initialisation: encode the images,
+evaluate D over the prior's UV lattice at the skinned prototype, fit the ISP latent to the
+predicted occupancy, mesh and sew those panels, and evaluate D again at the mesh's vertices for
+the deformed garment (rest and deformed share the topology). The fitter fine-tunes ``net.head``
+on the cached point features of :meth:`garment_points`.
+
+Dimensions: S = 2 sides, R lattice resolution, Q points, V garment vertices.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..isp.data import SIDES
+from .data import GRID, bilinear_map, canonical_field, input_images, normalised_pixels
+from .model import DeformConfig, DeformNet
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+
+
+@dataclass
+class Points:
+    """UV points of a garment (or a lattice) ready for D: per point its vertex (or -1), its UV
+    and side, its skinned prototype position in the camera frame and its projections."""
+
+    vertex: np.ndarray          # (Q,) int64
+    uvs: torch.Tensor           # (1, Q, 3): u, v [m], side +-1
+    skin: torch.Tensor          # (1, Q, 3) [m], camera frame
+    pix_front: torch.Tensor     # (1, Q, 2) normalised pixels
+    pix_back: torch.Tensor      # (1, Q, 2)
+
+
+@dataclass
+class Prediction:
+    """What D predicts from one image."""
+
+    lattice: np.ndarray
+    """UV of the lattice [m], (R, R, 2)."""
+    occupancy: np.ndarray
+    """Probability that the garment covers each lattice point, (S, R, R)."""
+    positions: np.ndarray
+    """Predicted 3D point at each lattice point, world frame [m], (S, R, R, 3)."""
+    latent: np.ndarray
+    """The ISP latent fitted to the occupancy, (Z,)."""
+    garment: object
+    """The sewn garment (:class:`warpgarment.garment.Garment`): rest state from ISP, deformed
+    positions from D."""
+    points: Points
+    """The garment's points (for fine-tuning the head)."""
+    features: torch.Tensor = field(repr=False)
+    """Cached point features of ``points`` (1, Q, 3F), no gradient."""
+    seconds: dict = field(default_factory=dict)
+
+
+class DeformationModel:
+    """A trained D with its category's shape prior."""
+
+    def __init__(self, category: str, net: DeformNet, prior, card: dict | None = None) -> None:
+        self.category = category
+        self.net = net.eval()
+        self.prior = prior
+        self.card = dict(card or {})
+        self._lattice_bindings: dict[int, object] = {}
+
+    # -- weights ------------------------------------------------------------------------------
+
+    @classmethod
+    def load(cls, category: str, path=None, *, prior=None) -> DeformationModel:
+        """The shipped D of ``category`` (or the weights at ``path``) with the category's shipped
+        shape prior (or ``prior``)."""
+        from safetensors import safe_open
+        from safetensors.torch import load_file
+
+        from ..isp import ShapePrior
+
+        path = Path(path) if path is not None else WEIGHTS_DIR / f"{category}.safetensors"
+        if not path.is_file():
+            shipped = sorted(p.stem for p in WEIGHTS_DIR.glob("*.safetensors"))
+            raise FileNotFoundError(f"D weights for {category!r}: {path} does not exist "
+                                    f"(shipped: {shipped}; train them with warpgarment "
+                                    "train-deform)")
+        with safe_open(str(path), framework="pt") as f:
+            meta = json.loads((f.metadata() or {}).get("deform", "null"))
+        if not isinstance(meta, dict):
+            raise ValueError(f"{path}: not a D weights file (no 'deform' metadata)")
+        if meta["category"] != category:
+            raise ValueError(f"{path}: holds the {meta['category']!r} model, not {category!r}")
+        net = DeformNet(DeformConfig(**meta["config"]))
+        net.load_state_dict({k: v.float() for k, v in load_file(str(path)).items()})
+        card_path = path.with_suffix(".json")
+        card = json.loads(card_path.read_text()) if card_path.is_file() else {}
+        return cls(category, net, prior if prior is not None else ShapePrior.load(category), card)
+
+    def save(self, path) -> None:
+        """The weights (half precision, safetensors, atomically) at ``path``."""
+        save_weights(self.net, self.category, path)
+
+    # -- points -------------------------------------------------------------------------------
+
+    def lattice_points(self, body, camera, resolution: int = GRID) -> Points:
+        """Both sides' lattice points of the prior's domain, at the skinned prototype."""
+        if resolution not in self._lattice_bindings:
+            from .data import prototype_binding
+
+            self._lattice_bindings[resolution] = prototype_binding(self.prior, resolution)
+        uv = self.prior.lattice(resolution).reshape(-1, 2)
+        q = len(uv)
+        uvs = np.concatenate([np.c_[uv, np.full(q, s)] for s in SIDES])
+        posed = self._lattice_bindings[resolution].pose(body)
+        return _points(np.full(2 * q, -1), uvs, posed, camera)
+
+    def garment_points(self, garment, body, camera) -> Points:
+        """One point per (vertex, side) of a garment's face corners: a seam vertex is on both
+        sides and gets both sides' predictions averaged."""
+        proto, _ = self.prior.prototype()
+        sides = np.array([SIDES[0] if n.startswith("front") else SIDES[1]
+                          for n in garment.panel_names])
+        corner_side = np.repeat(sides[garment.panel_ids], 3)
+        corner_vertex = garment.faces.reshape(-1)
+        corner_uv = garment.face_uv.reshape(-1, 2)
+        key = corner_vertex * 2 + (corner_side < 0)
+        _, first = np.unique(key, return_index=True)
+        vertex, side, uv = corner_vertex[first], corner_side[first], corner_uv[first]
+        rest = np.zeros((len(first), 3))
+        for s, sd in enumerate(SIDES):
+            sel = side == sd
+            rest[sel] = bilinear_map(proto[s], self.prior.domain, uv[sel])
+        posed = canonical_field().bind(rest).pose(body)
+        return _points(vertex, np.c_[uv, side], posed, camera)
+
+    # -- prediction ---------------------------------------------------------------------------
+
+    def encode(self, normal_map, mask, body, camera):
+        """Feature pyramids of one image (no gradient)."""
+        from ..render import body_maps
+
+        maps = body_maps(body, camera).stacked()
+        images = input_images(np.asarray(normal_map, np.float32), np.asarray(mask, bool), maps,
+                              self.net.config.image_size)
+        with torch.no_grad():
+            return self.net.encode(torch.from_numpy(images)[None])
+
+    def features(self, pyramids, points: Points) -> torch.Tensor:
+        with torch.no_grad():
+            return self.net.point_features(pyramids, points.pix_front, points.pix_back)
+
+    def evaluate(self, features, points: Points):
+        """(occupancy logit (Q,), position (Q, 3), camera frame) of points; differentiable in the
+        head's parameters."""
+        logit, disp = self.net.head(features, points.uvs, points.skin)
+        return logit[0], (points.skin + disp)[0]
+
+    def predict(self, normal_map, mask, body, camera, *, resolution: int = GRID,
+                latent_iterations: int = 100) -> Prediction:
+        """D's prediction from one image: ``normal_map`` (H, W, 3) camera-frame normals,
+        ``mask`` (H, W) bool, the posed ``body`` and the ``camera``."""
+        import time
+
+        from ..render import Camera
+
+        if not isinstance(camera, Camera):
+            raise ValueError(f"camera: expected a Camera, got {type(camera).__name__}")
+        n = np.asarray(normal_map)
+        m = np.asarray(mask)
+        if n.ndim != 3 or n.shape[2] != 3 or m.shape != n.shape[:2]:
+            raise ValueError(f"normal_map {n.shape} and mask {m.shape}: expected (H, W, 3) and "
+                             "(H, W)")
+        if m.shape != (camera.height, camera.width):
+            raise ValueError(f"mask {m.shape}: the camera is {camera.height} x {camera.width}")
+        t = {"start": time.perf_counter()}
+        pyramids = self.encode(n, m, body, camera)
+        t["encode"] = time.perf_counter()
+        lat = self.lattice_points(body, camera, resolution)
+        with torch.no_grad():
+            logit, pos = self.evaluate(self.features(pyramids, lat), lat)
+        occ = torch.sigmoid(logit).numpy().reshape(len(SIDES), resolution, resolution)
+        world = _to_world(camera, pos.numpy()).reshape(len(SIDES), resolution, resolution, 3)
+        t["lattice"] = time.perf_counter()
+        z = self.prior.fit_latent(occ[0], occ[1], iterations=latent_iterations)
+        t["latent"] = time.perf_counter()
+        garment = self.prior.mesh(z)
+        t["mesh"] = time.perf_counter()
+        pts = self.garment_points(garment, body, camera)
+        feats = self.features(pyramids, pts)
+        with torch.no_grad():
+            _, gpos = self.evaluate(feats, pts)
+        garment = replace(garment, positions=vertex_positions(
+            pts, _to_world(camera, gpos.numpy()), garment.vertex_count))
+        t["garment"] = time.perf_counter()
+        names = list(t)
+        seconds = {names[k]: round(t[names[k]] - t[names[k - 1]], 3) for k in range(1, len(t))}
+        seconds["total"] = round(t[names[-1]] - t["start"], 3)
+        return Prediction(self.prior.lattice(resolution), occ, world, z, garment, pts, feats,
+                          seconds)
+
+
+def vertex_positions(points: Points, positions: np.ndarray, vertex_count: int) -> np.ndarray:
+    """Per-vertex mean of the points' positions (Q, 3) -> (V, 3)."""
+    out = np.zeros((vertex_count, 3))
+    count = np.zeros(vertex_count)
+    np.add.at(out, points.vertex, positions)
+    np.add.at(count, points.vertex, 1)
+    return out / np.maximum(count, 1)[:, None]
+
+
+def _to_world(camera, x_cam: np.ndarray) -> np.ndarray:
+    return np.asarray(x_cam, np.float64) @ camera.rotation.T + np.asarray(camera.target)
+
+
+def _points(vertex, uvs, posed, camera) -> Points:
+    back = camera.turned()
+    f = lambda a: torch.from_numpy(np.asarray(a, np.float32))[None]
+    return Points(np.asarray(vertex, np.int64), f(uvs), f(camera.to_camera(posed)),
+                  f(normalised_pixels(camera, posed)), f(normalised_pixels(back, posed)))
+
+
+def save_weights(net: DeformNet, category: str, path) -> None:
+    """D's weights in half precision (safetensors, written atomically)."""
+    from safetensors.torch import save_file
+
+    from ..io import atomic_path
+
+    tensors = {k: v.detach().half().contiguous() for k, v in net.state_dict().items()}
+    meta = {"category": category, "config": net.config.to_dict()}
+    with atomic_path(Path(path)) as tmp:
+        save_file(tensors, str(tmp), metadata={"deform": json.dumps(meta)})
