@@ -177,6 +177,19 @@ def _eval_deform(args) -> int:
     return 0
 
 
+def _fit(args) -> int:
+    import json
+
+    from .fit.run import fit_command
+
+    report = fit_command(args.normal, args.mask, args.body, args.category, args.out,
+                         truth=args.truth, weights=args.weights, quiet=args.quiet)
+    last = report["stages"]["vertex"]
+    print(json.dumps({"out": str(args.out), "iou": last["iou"],
+                      "cd_x1e3": last.get("cd_x1e3"), "seconds": report["seconds"]["total"]}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -302,6 +315,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also record the result and this command in the weights' card")
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(run=_eval_deform)
+
+    f = sub.add_parser("fit", help="recover the garment of one image (normal map, mask, body)")
+    f.add_argument("--normal", required=True, help="normal-map PNG (the renderer's encoding)")
+    f.add_argument("--mask", required=True, help="garment mask PNG")
+    f.add_argument("--body", required=True, help="body.json (body shape, pose and camera)")
+    f.add_argument("--category", required=True, choices=CATEGORIES)
+    f.add_argument("--out", required=True, help="output folder (replaced when the fit is done)")
+    f.add_argument("--truth", default=None,
+                   help="the sample's sample.npz: also report CD and IoU against it")
+    f.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
+    f.add_argument("--quiet", action="store_true")
+    f.set_defaults(run=_fit)
     return p
 
 

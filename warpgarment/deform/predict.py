@@ -57,6 +57,10 @@ class Prediction:
     """The garment's points (for fine-tuning the head)."""
     features: torch.Tensor = field(repr=False)
     """Cached point features of ``points`` (1, Q, 3F), no gradient."""
+    lattice_points: Points = field(repr=False)
+    """Both sides' lattice points (the occupancy maps' points)."""
+    lattice_features: torch.Tensor = field(repr=False)
+    """Their cached features (1, 2 R^2, 3F)."""
     seconds: dict = field(default_factory=dict)
 
 
@@ -159,7 +163,7 @@ class DeformationModel:
         return logit[0], (points.skin + disp)[0]
 
     def predict(self, normal_map, mask, body, camera, *, resolution: int = GRID,
-                latent_iterations: int = 100) -> Prediction:
+                latent_iterations: int = 50, latent_points: int = 1024) -> Prediction:
         """D's prediction from one image: ``normal_map`` (H, W, 3) camera-frame normals,
         ``mask`` (H, W) bool, the posed ``body`` and the ``camera``."""
         import time
@@ -179,12 +183,14 @@ class DeformationModel:
         pyramids = self.encode(n, m, body, camera)
         t["encode"] = time.perf_counter()
         lat = self.lattice_points(body, camera, resolution)
+        lat_feats = self.features(pyramids, lat)
         with torch.no_grad():
-            logit, pos = self.evaluate(self.features(pyramids, lat), lat)
+            logit, pos = self.evaluate(lat_feats, lat)
         occ = torch.sigmoid(logit).numpy().reshape(len(SIDES), resolution, resolution)
         world = _to_world(camera, pos.numpy()).reshape(len(SIDES), resolution, resolution, 3)
         t["lattice"] = time.perf_counter()
-        z = self.prior.fit_latent(occ[0], occ[1], iterations=latent_iterations)
+        z = self.prior.fit_latent(occ[0], occ[1], iterations=latent_iterations,
+                                  points=latent_points)
         t["latent"] = time.perf_counter()
         garment = self.prior.mesh(z)
         t["mesh"] = time.perf_counter()
@@ -199,7 +205,7 @@ class DeformationModel:
         seconds = {names[k]: round(t[names[k]] - t[names[k - 1]], 3) for k in range(1, len(t))}
         seconds["total"] = round(t[names[-1]] - t["start"], 3)
         return Prediction(self.prior.lattice(resolution), occ, world, z, garment, pts, feats,
-                          seconds)
+                          lat, lat_feats, seconds)
 
 
 def vertex_positions(points: Points, positions: np.ndarray, vertex_count: int) -> np.ndarray:

@@ -16,6 +16,8 @@ from .data import SIDES, lattice
 from .model import ISPConfig, ISPNet
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+BEST_CODE_RESOLUTION = 40
+"""Lattice on which fit_latent compares the maps with every training code's panels."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,7 @@ class ShapePrior:
         self._prototype = np.asarray(prototype, np.float32)
         self.coverage = np.asarray(coverage)
         self.card = dict(card or {})
+        self._code_occupancy = None
 
     # -- weights ------------------------------------------------------------------------------
 
@@ -257,21 +260,19 @@ class ShapePrior:
         return z.detach().numpy()
 
     def _best_training_code(self, occ) -> torch.Tensor:
-        """The training code whose panels (on a 40 x 40 lattice) agree best with the maps."""
-        res = 40
-        small = [torch.from_numpy(cv2_resize(o, res).reshape(-1) > 0.5) for o in occ]
-        grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
-        best, best_iou = 0, -1.0
-        with torch.no_grad():
-            for g, z in enumerate(self._latents):
-                inter = union = 0
-                for side in range(len(SIDES)):
-                    pred = self.sdf(side, grid, z)[0] < 0
-                    inter += int((pred & small[side]).sum())
-                    union += int((pred | small[side]).sum())
-                if inter / max(union, 1) > best_iou:
-                    best, best_iou = g, inter / max(union, 1)
-        return self._latents[best]
+        """The training code whose panels (on a coarse lattice) agree best with the maps."""
+        res = BEST_CODE_RESOLUTION
+        if self._code_occupancy is None:  # once per prior: every training code's panels
+            grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
+            with torch.no_grad():
+                self._code_occupancy = np.stack([
+                    np.stack([(self.sdf(side, grid, z)[0] < 0).numpy()
+                              for side in range(len(SIDES))]) for z in self._latents])
+        small = np.stack([cv2_resize(o, res).reshape(-1) > 0.5 for o in occ])   # (S, res^2)
+        codes = self._code_occupancy                                            # (G, S, res^2)
+        inter = (codes & small[None]).sum((1, 2))
+        union = (codes | small[None]).sum((1, 2))
+        return self._latents[int(np.argmax(inter / np.maximum(union, 1)))]
 
     def prototype(self) -> tuple[np.ndarray, np.ndarray]:
         """The maximum-coverage map (paper Eq. 5): per lattice point and side, the mean rest
