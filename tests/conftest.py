@@ -40,3 +40,73 @@ def anny_rest_body():
     from warpgarment.body import body_model
 
     return body_model("anny").body()
+
+
+# -- a tiny deformation model D (shared by the D and fitter tests) ------------------------------
+
+def _tiny_config():
+    from warpgarment.deform import DeformConfig
+
+    return DeformConfig(normal_encoder="convnext_zepto_rms", body_encoder="convnext_zepto_rms",
+                        feature=32, embed=16, width=64, layers=4, image_size=64)
+
+
+TINY_GRID = 16
+
+
+@pytest.fixture(scope="session")
+def shirts(tmp_path_factory):
+    """Two shirts, two deformed states each, 64 px."""
+    from warpgarment.synth import SynthConfig, synthesize
+
+    out = tmp_path_factory.mktemp("shirts")
+    synthesize(SynthConfig(category="shirt", count=2, seed=3, samples_per_garment=2, size=64,
+                           spacing=0.05), out, quiet=True)
+    return out
+
+
+@pytest.fixture(scope="session")
+def shirt_prior():
+    from warpgarment.isp import ShapePrior
+
+    return ShapePrior.load("shirt")
+
+
+@pytest.fixture(scope="session")
+def tiny_table(shirts, shirt_prior, tmp_path_factory):
+    """D's table of the two shirts (a 16 x 16 lattice, 64 px images)."""
+    from warpgarment.deform.data import build_table
+    from warpgarment.deform.train import _load
+
+    work = tmp_path_factory.mktemp("work")
+    return _load(build_table(shirts, "shirt", shirt_prior, work, grid=TINY_GRID, image_size=64,
+                             progress=False))
+
+
+@pytest.fixture(scope="session")
+def tiny_deform(tiny_table):
+    """A tiny D trained on two samples (one per garment) with their true normals."""
+    torch.manual_seed(0)
+    from warpgarment.deform import DeformNet, DeformSettings
+    from warpgarment.deform.train import _batch, _losses
+
+    net = DeformNet(_tiny_config())
+    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    settings = DeformSettings(points=128)
+    idx = np.array([0, 2])
+    rng = np.random.default_rng(0)
+    history = []
+    for step in range(300):
+        if step == 200:
+            for g in opt.param_groups:
+                g["lr"] = 5e-4
+        images, t = _batch(tiny_table, idx, rng, settings, augment=False,
+                           estimated=np.zeros(2, bool))
+        loss, parts = _losses(net, images, t, settings)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        history.append(parts)
+    return net.eval(), history
+
+

@@ -8,67 +8,19 @@ import json
 import numpy as np
 import pytest
 import torch
+from conftest import TINY_GRID as GRID
+from conftest import _tiny_config
 
-from warpgarment.deform import DeformationModel, DeformConfig, DeformNet
-from warpgarment.deform.data import CHANNELS, bilinear_map, build_table, sample_body
+from warpgarment.deform import DeformationModel, DeformNet
+from warpgarment.deform.data import CHANNELS, bilinear_map, sample_body
 from warpgarment.deform.model import sample_features
 from warpgarment.deform.predict import save_weights
-from warpgarment.deform.train import DeformSettings, _batch, _load, _losses
 
-TINY = DeformConfig(normal_encoder="convnext_zepto_rms", body_encoder="convnext_zepto_rms",
-                    feature=32, embed=16, width=64, layers=4, image_size=64)
-GRID = 16
+TINY = _tiny_config()
 
 
-@pytest.fixture(scope="module")
-def shirts(tmp_path_factory):
-    """Two shirts, two deformed states each, 64 px."""
-    from warpgarment.synth import SynthConfig, synthesize
-
-    out = tmp_path_factory.mktemp("shirts")
-    synthesize(SynthConfig(category="shirt", count=2, seed=3, samples_per_garment=2, size=64,
-                           spacing=0.05), out, quiet=True)
-    return out
-
-
-@pytest.fixture(scope="module")
-def prior():
-    from warpgarment.isp import ShapePrior
-
-    return ShapePrior.load("shirt")
-
-
-@pytest.fixture(scope="module")
-def table(shirts, prior, tmp_path_factory):
-    work = tmp_path_factory.mktemp("work")
-    return _load(build_table(shirts, "shirt", prior, work, grid=GRID, image_size=64,
-                             progress=False))
-
-
-@pytest.fixture(scope="module")
-def overfit(table):
-    """A tiny D trained on two samples (one per garment) with their true normals."""
-    torch.manual_seed(0)
-    net = DeformNet(TINY)
-    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
-    settings = DeformSettings(points=128)
-    idx = np.array([0, 2])
-    rng = np.random.default_rng(0)
-    history = []
-    for step in range(300):
-        if step == 200:
-            for g in opt.param_groups:
-                g["lr"] = 5e-4
-        images, t = _batch(table, idx, rng, settings, augment=False, estimated=np.zeros(2, bool))
-        loss, parts = _losses(net, images, t, settings)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        history.append(parts)
-    return net.eval(), history
-
-
-def test_table_shapes_and_truth(table, shirts):
+def test_table_shapes_and_truth(tiny_table, shirts):
+    table = tiny_table
     from warpgarment.synth.sample import read_sample
 
     n, q = 4, GRID * GRID
@@ -156,29 +108,30 @@ def test_network_shapes_and_dtypes():
         net.encode(torch.randn(1, 3, 64, 64))
 
 
-def test_tiny_model_overfits_two_samples(overfit):
-    _, history = overfit
+def test_tiny_model_overfits_two_samples(tiny_deform):
+    _, history = tiny_deform
     first, last = history[0], history[-1]
     assert last["error_mm"] < 0.25 * first["error_mm"] and last["error_mm"] < 8.0
     assert last["occupancy_acc"] > 0.9 and last["bce"] < 0.3
 
 
-def test_weights_round_trip_and_deterministic_prediction(overfit, prior, shirts, table, tmp_path):
+def test_weights_round_trip_and_deterministic_prediction(tiny_deform, shirt_prior, shirts,
+                                                         tiny_table, tmp_path):
     from warpgarment.render import Camera
     from warpgarment.synth.sample import read_sample
 
-    net, _ = overfit
+    net, _ = tiny_deform
     path = tmp_path / "shirt.safetensors"
     save_weights(net, "shirt", path)
-    model = DeformationModel.load("shirt", path, prior=prior)
+    model = DeformationModel.load("shirt", path, prior=shirt_prior)
     for (k, a), b in zip(net.state_dict().items(), model.net.state_dict().values()):
         assert torch.equal(a.half().float(), b), k
     with pytest.raises(ValueError, match="holds the 'shirt'"):
-        DeformationModel.load("skirt", path, prior=prior)
+        DeformationModel.load("skirt", path, prior=shirt_prior)
     with pytest.raises(FileNotFoundError, match="train-deform"):
-        DeformationModel.load("shirt", tmp_path / "nope.safetensors", prior=prior)
+        DeformationModel.load("shirt", tmp_path / "nope.safetensors", prior=shirt_prior)
 
-    s = read_sample(shirts / table.ids[0])
+    s = read_sample(shirts / tiny_table.ids[0])
     body, cam = sample_body(s), Camera.from_dict(s["camera"])
     a = model.predict(s["normals"], s["mask"], body, cam, resolution=GRID * 2)
     b = model.predict(s["normals"], s["mask"], body, cam, resolution=GRID * 2)

@@ -1,0 +1,150 @@
+"""The fitter: the image terms against their definitions, gradients only through visible faces, a
+short two-stage fit of a tiny D's sample that lowers its loss stage by stage, the ``fit`` command's
+files, and bad input."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from warpgarment.cli import main
+from warpgarment.fit import STAGE_A, STAGE_B, ImageTarget, Observation, fit, image_losses
+from warpgarment.fit.losses import CD_SCALE, face_centres_normals
+from warpgarment.render import Camera
+
+
+def _square_target(size=32, lo=8, hi=20):
+    mask = np.zeros((size, size), bool)
+    mask[lo:hi, lo:hi] = True
+    normals = np.zeros((size, size, 3), np.float32)
+    normals[mask] = (0.0, 0.0, 1.0)
+    return mask, normals
+
+
+def test_chamfer_matches_brute_force():
+    mask, normals = _square_target()
+    target = ImageTarget.from_maps(normals, mask)
+    pix = torch.tensor([[3.5, 4.5], [14.5, 14.5], [25.0, 10.0], [9.2, 30.0]])
+    rows, cols = np.nonzero(mask)
+    px = np.stack([cols + 0.5, rows + 0.5], 1)
+    d_out = np.array([np.min(np.linalg.norm(px - p, axis=1)) for p in pix.numpy()])
+    got = target.lookup(target.distance, pix)[:, 0].numpy()
+    # the distance transform is exact at pixel centres and bilinear in between
+    np.testing.assert_allclose(got[:2], np.maximum(d_out[:2] - 0.0, 0.0), atol=0.15)
+    assert got[1] == pytest.approx(0.0, abs=1e-6)
+    assert np.all(np.abs(got - d_out) < 1.0)
+
+
+def test_losses_reach_only_visible_faces():
+    mask, normals = _square_target()
+    target = ImageTarget.from_maps(normals, mask)
+    cam = Camera(width=32, height=32, target=(0.0, 0.0, 0.0), extent=2.0)
+    # two triangles facing the camera, one inside the mask and one beside it
+    x = torch.tensor([[-0.3, 0.3, 0.0], [0.0, 0.3, 0.0], [-0.3, 0.0, 0.0],
+                      [0.6, -0.6, 0.0], [0.9, -0.6, 0.0], [0.6, -0.9, 0.0]],
+                     dtype=torch.float64, requires_grad=True)
+    faces = torch.tensor([[0, 2, 1], [3, 5, 4]])
+    _, n = face_centres_normals(x, faces)
+    assert torch.allclose(n[:, 2].abs(), torch.ones(2, dtype=torch.float64))
+    visible = np.array([True, False])
+    out = image_losses(x, faces, visible, cam, target)
+    (out["cd"] + out["normal"]).backward()
+    assert x.grad[:3].abs().sum() > 0 and torch.all(x.grad[3:] == 0)
+    # a face whose normal matches the map pays no forward normal term; CD is the formula's
+    c = x[:3].detach().mean(0, keepdim=True)
+    pix = cam.project(c)
+    rows, cols = np.nonzero(mask)
+    px = torch.from_numpy(np.stack([cols + 0.5, rows + 0.5], 1)).double()
+    back = ((px - pix) ** 2).sum(1).mean()
+    fwd = target.lookup(target.distance, pix.float())[0, 0].double() ** 2
+    assert float(out["cd"]) == pytest.approx(float((back + fwd) / CD_SCALE), rel=1e-4)
+    assert float(out["normal"]) == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tiny_deform, shirt_prior, tmp_path_factory):
+    from warpgarment.deform import DeformationModel
+    from warpgarment.deform.predict import save_weights
+
+    path = tmp_path_factory.mktemp("d") / "shirt.safetensors"
+    save_weights(tiny_deform[0], "shirt", path)
+    return DeformationModel.load("shirt", path, prior=shirt_prior), path
+
+
+def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
+    from warpgarment.deform.data import sample_body
+    from warpgarment.synth.sample import read_sample
+
+    model, _ = tiny_model
+    before = [p.detach().clone() for p in model.net.head.parameters()]
+    s = read_sample(shirts / tiny_table.ids[0])
+    obs = Observation(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
+    r = fit(obs, model, stage_a=replace(STAGE_A, iterations=25),
+            stage_b=replace(STAGE_B, iterations=25), progress=False)
+    a, b = r.stages["finetune"], r.stages["vertex"]
+    assert 1 <= len(a.losses) <= 25 and 1 <= len(b.losses) <= 25
+    assert min(h["total"] for h in a.losses) < a.losses[0]["total"]
+    assert min(h["total"] for h in b.losses) < b.losses[0]["total"]
+    # the best iterate is the one returned
+    assert a.losses[a.best_iteration]["total"] == min(h["total"] for h in a.losses)
+    np.testing.assert_array_equal(r.garment.positions, b.positions)
+    assert r.garment.positions.shape == r.garment.rest_positions.shape
+    # the model's own head is left as it was (stage A fine-tunes a copy)
+    assert all(torch.equal(p, q) for p, q in zip(before, model.net.head.parameters()))
+
+
+def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path, capsys):
+    _, weights = tiny_model
+    folder = shirts / tiny_table.ids[1]
+    out = tmp_path / "fit"
+    args = ["fit", "--normal", str(folder / "normal.png"), "--mask", str(folder / "mask.png"),
+            "--body", str(folder / "body.json"), "--category", "shirt", "--weights",
+            str(weights), "--out", str(out), "--quiet"]
+    from warpgarment.fit.run import fit_command
+
+    report = fit_command(folder / "normal.png", folder / "mask.png", folder / "body.json",
+                         "shirt", out, truth=folder / "sample.npz", weights=weights, quiet=True,
+                         stage_a=replace(STAGE_A, iterations=5),
+                         stage_b=replace(STAGE_B, iterations=5))
+    for name in ("garment.ply", "rest.ply", "pattern.png", "pattern.svg", "overlay_raw.png",
+                 "overlay_finetune.png", "overlay_vertex.png", "losses.png", "fit.json",
+                 "garment.usdc"):
+        assert (out / name).is_file(), name
+    data = json.loads((out / "fit.json").read_text())
+    assert data == json.loads(json.dumps(report))
+    for stage in ("raw", "finetune", "vertex"):
+        assert {"iou", "cd_x1e3", "max_penetration_m"} <= set(data["stages"][stage])
+        assert 0 <= data["stages"][stage]["iou"] <= 1
+    # bad input: exit 2, one line naming the file, nothing left behind
+    bad = tmp_path / "bad"
+    empty = tmp_path / "empty.png"
+    import cv2
+
+    cv2.imwrite(str(empty), np.zeros((64, 64), np.uint8))
+    small = tmp_path / "small.png"
+    cv2.imwrite(str(small), np.full((10, 10), 255, np.uint8))
+    body = json.loads((folder / "body.json").read_text())
+    del body["camera"]
+    no_camera = tmp_path / "body.json"
+    no_camera.write_text(json.dumps(body))
+    not_image = tmp_path / "text.png"
+    not_image.write_text("hello")
+    cases = [("--mask", empty, "empty"), ("--mask", small, "10 x 10"),
+             ("--body", no_camera, "missing key(s) ['camera']"),
+             ("--normal", not_image, "not an image"),
+             ("--normal", tmp_path / "nope.png", "no such file")]
+    for flag, value, message in cases:
+        capsys.readouterr()
+        a = list(args)
+        a[a.index("--out") + 1] = str(bad)
+        a[a.index(flag) + 1] = str(value)
+        assert main(a) == 2, flag
+        err = capsys.readouterr().err
+        assert message in err and str(value) in err, err
+        assert not bad.exists()
+    assert main(args[:args.index("--weights")] + ["--weights", str(tmp_path / "w.safetensors"),
+                                                   "--out", str(bad)]) == 2
+    assert "train-deform" in capsys.readouterr().err and not bad.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".bad")]
