@@ -193,10 +193,12 @@ def prototype_binding(prior, grid: int = GRID):
     return canonical_field().bind(pts)
 
 
-def table_key(data: Path, category: str, prior, grid: int, image_size: int = IMAGE_SIZE) -> str:
-    """What the table depends on: the manifest, the prior's prototype, the lattice."""
+def table_key(rows: list[dict], category: str, prior, grid: int,
+              image_size: int = IMAGE_SIZE) -> str:
+    """What the table depends on: the samples' manifest rows, the prior's prototype, the lattice
+    and the image size (other categories' samples in the same folder do not change it)."""
     h = hashlib.sha256()
-    h.update((Path(data) / "manifest.jsonl").read_bytes())
+    h.update(json.dumps(rows, sort_keys=True).encode())
     h.update(np.ascontiguousarray(prior.prototype()[0]).tobytes())
     h.update(json.dumps([category, grid, image_size, prior.domain.tolist()]).encode())
     return h.hexdigest()[:16]
@@ -231,7 +233,7 @@ def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
     if not rows:
         raise ValueError(f"--data {data}: no {category} samples" +
                          (f" in the {'/'.join(splits)} split" if splits else ""))
-    key = table_key(data, category, prior, grid, image_size) + f"-{len(rows)}"
+    key = table_key(rows, category, prior, grid, image_size) + f"-{len(rows)}"
     folder = workdir / f"table-{key}"
     folder.mkdir(parents=True, exist_ok=True)
     n, q = len(rows), grid * grid
