@@ -208,3 +208,13 @@ def test_shipped_shirt_prior(anny_rest_body):
     occ = prior.panels(z, 128).occupancy
     fitted = prior.panels(prior.fit_latent(occ[0], occ[1], iterations=50), 128).occupancy
     assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
+
+
+def test_shipped_skirt_prior():
+    prior = ShapePrior.load("skirt")
+    assert prior.card["category"] == "skirt" and prior.card["training_command"]
+    assert len(prior.card["eval"]) >= 1
+    g = prior.mesh(prior.latents[7])
+    g.cloth()  # manifold
+    assert {lab for p in g.pattern.panels for lab in p.labels} == {"hem", "side_l", "side_r",
+                                                                  "waist"}
