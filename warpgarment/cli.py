@@ -184,7 +184,7 @@ def _fit(args) -> int:
 
     report = fit_command(args.normal, args.mask, args.body, args.category, args.out,
                          truth=args.truth, weights=args.weights, quiet=args.quiet)
-    last = report["stages"]["vertex"]
+    last = report["stages"]["settle" if "settle" in report["stages"] else "vertex"]
     print(json.dumps({"out": str(args.out), "iou": last["iou"],
                       "cd_x1e3": last.get("cd_x1e3"), "seconds": report["seconds"]["total"]}))
     return 0

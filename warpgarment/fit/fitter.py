@@ -65,7 +65,8 @@ class FitResult:
     garment: object
     """The fitted garment (rest state and pattern from ISP, positions fitted)."""
     stages: dict
-    """``raw`` (D's prediction), ``finetune`` (stage A), ``vertex`` (stage B) -> StageResult."""
+    """``raw`` (D's prediction), ``finetune`` (stage A), ``vertex`` (stage B) and ``settle``
+    (the simulator's equilibrium) -> StageResult."""
     prediction: object
     seconds: dict
 
@@ -121,7 +122,8 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
         value = float(loss.detach())
         if not np.isfinite(value):
             break
-        result.losses.append({**{k: float(v) for k, v in terms.items()}, "total": value})
+        result.losses.append({**{k: float(v.detach()) for k, v in terms.items()},
+                              "total": value})
         if value < best - settings.tol * abs(best):
             since = 0
         else:
@@ -139,9 +141,24 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
     return result
 
 
+def settle(garment, x: np.ndarray, body, *, iterations: int = 200, tol: float = 1e-4):
+    """The simulator's static equilibrium nearest ``x`` (V, 3) with the body fixed: what a
+    simulation started from the result holds at frame 0. Returns (positions, solver stats)."""
+    import sim
+
+    s = sim.Simulator(garment.cloth(), x, body.collider(query_radius=0.05), dt=1.0 / 30.0)
+    stats = s.solve_static(max_iters=iterations, tol=tol)
+    return s.x.numpy().copy(), stats
+
+
 def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
-        stage_b: StageSettings = STAGE_B, progress: bool = True) -> FitResult:
-    """Fit one image with a :class:`warpgarment.deform.DeformationModel`."""
+        stage_b: StageSettings = STAGE_B, settle_iterations: int = 200,
+        progress: bool = True) -> FitResult:
+    """Fit one image with a :class:`warpgarment.deform.DeformationModel`.
+
+    After stage B, ``settle_iterations`` of the simulator's static solve (0: none) bring the
+    garment to an equilibrium of the simulator's own energies with the body fixed, so that a
+    simulation starts from it without a jump (stage ``settle``; its move is reported)."""
     from dataclasses import replace
 
     t = {"start": time.perf_counter()}
@@ -191,8 +208,20 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     b = _run_stage("vertex", [offset], lambda: x0 + offset, problem, stage_b, None, progress)
     t["vertex"] = time.perf_counter()
     final = b.positions if len(b.positions) else x0.numpy()
+    stages = {"raw": raw, "finetune": a, "vertex": b}
+    if settle_iterations > 0:
+        ts = time.perf_counter()
+        settled, stats = settle(garment, final, obs.body, iterations=settle_iterations)
+        with torch.no_grad():
+            terms = problem.terms(torch.from_numpy(settled))
+        move = float(np.linalg.norm(settled - final, axis=1).max())
+        stages["settle"] = StageResult("settle", settled, [{
+            **{k: float(v) for k, v in terms.items()}, "largest_move_m": move,
+            "solver_iterations": int(stats.substeps)}], 0, time.perf_counter() - ts)
+        final = settled
+        t["settle"] = time.perf_counter()
     fitted = replace(garment, positions=final.copy())
     names = list(t)
     seconds = {names[k]: round(t[names[k]] - t[names[k - 1]], 3) for k in range(1, len(t))}
     seconds["total"] = round(t[names[-1]] - t["start"], 3)
-    return FitResult(fitted, {"raw": raw, "finetune": a, "vertex": b}, pred, seconds)
+    return FitResult(fitted, stages, pred, seconds)

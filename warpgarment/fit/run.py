@@ -86,7 +86,7 @@ def metrics(obs: Observation, positions, faces, truth: dict | None) -> dict:
 
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
                 quiet: bool = False, stage_a: StageSettings = STAGE_A,
-                stage_b: StageSettings = STAGE_B) -> dict:
+                stage_b: StageSettings = STAGE_B, settle_iterations: int = 200) -> dict:
     """Fit one image and write its files into ``out``; returns ``fit.json``'s content."""
     from ..deform import DeformationModel
     from ..export import write_garment_stage
@@ -110,7 +110,8 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
             truth_arrays = {k: d[k] for k in ("positions", "faces", "mask")}
     model = DeformationModel.load(category, weights)
     t_load = time.perf_counter()
-    result = fit(obs, model, stage_a=stage_a, stage_b=stage_b, progress=not quiet)
+    result = fit(obs, model, stage_a=stage_a, stage_b=stage_b,
+                 settle_iterations=settle_iterations, progress=not quiet)
     g = result.garment
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
