@@ -174,3 +174,26 @@ def test_train_and_eval_commands(shirts, tmp_path, capsys):
     assert main(["train-deform", "--category", "shirt", "--data", str(tmp_path / "nope")]) == 2
     assert main(args[:-3] + ["--epochs", "0", "--out", str(out)]) == 2
     assert "--epochs 0" in capsys.readouterr().err
+
+
+def test_shipped_shirt_model(shirts, tiny_table):
+    from warpgarment.deform.predict import WEIGHTS_DIR
+    from warpgarment.render import Camera
+    from warpgarment.synth.sample import read_sample
+
+    path = WEIGHTS_DIR / "shirt.safetensors"
+    assert path.stat().st_size < 15e6
+    model = DeformationModel.load("shirt")
+    card = model.card
+    assert card["training_command"].startswith("warpgarment train-deform")
+    assert card["data_command"].startswith("warpgarment synth") and card["eval"]
+    s = read_sample(shirts / tiny_table.ids[3])
+    pred = model.predict(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
+    g = pred.garment
+    assert np.isfinite(g.positions).all() and g.positions.shape == g.rest_positions.shape
+    # D moves the garment onto the sample's body: nearer the true garment than its rest state
+    from warpgarment.isp.train import chamfer_x1e3
+
+    true = (s["positions"].astype(np.float64), s["faces"])
+    assert chamfer_x1e3(g.positions, g.faces, *true) < 0.5 * chamfer_x1e3(g.rest_positions,
+                                                                          g.faces, *true)

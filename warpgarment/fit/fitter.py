@@ -136,7 +136,7 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
         opt.zero_grad()
         loss.backward()
         opt.step()
-        bar.set_postfix(loss=f"{value:.4g}", cd=f"{float(terms['cd']):.3g}")
+        bar.set_postfix(loss=f"{value:.4g}", cd=f"{float(terms['cd'].detach()):.3g}")
     result.seconds = time.perf_counter() - t0
     return result
 
