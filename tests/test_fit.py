@@ -162,3 +162,19 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
                                                    "--out", str(bad)]) == 2
     assert "train-deform" in capsys.readouterr().err and not bad.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".bad")]
+
+
+def test_eval_command(tiny_model, tmp_path, capsys):
+    _, weights = tiny_model
+    out = tmp_path / "eval"
+    args = ["eval", "--category", "shirt", "--count", "1", "--seed", "3", "--normals",
+            "estimated", "--out", str(out), "--weights", str(weights), "--stage-a-iterations",
+            "3", "--stage-b-iterations", "3", "--size", "64", "--quiet"]
+    assert main(args) == 0
+    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert line["count"] == 1 and line["normals"] == "estimated"
+    for row in ("raw", "finetune_only", "vertex_only", "both", "settled"):
+        assert set(line[row]) == {"cd_x1e3", "iou"} and 0 <= line[row]["iou"] <= 1
+    for name in ("eval.md", "eval.json", "samples.jsonl", "best_worst.png"):
+        assert (out / name).is_file(), name
+    assert main(args[:-1] + ["--count", "0"]) == 2

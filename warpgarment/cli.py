@@ -190,6 +190,19 @@ def _fit(args) -> int:
     return 0
 
 
+def _eval(args) -> int:
+    import json
+
+    from .fit.evaluate import eval_fit
+
+    result = eval_fit(args.category, args.count, args.seed, args.out, normals=args.normals,
+                      weights=args.weights, stage_a_iterations=args.stage_a_iterations,
+                      stage_b_iterations=args.stage_b_iterations, size=args.size,
+                      progress=not args.quiet)
+    print(json.dumps(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -327,6 +340,22 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(run=_fit)
+
+    v = sub.add_parser("eval", help="synthesise unseen test samples, fit each, report the "
+                                    "paper's Table 2 rows; one JSON line")
+    v.add_argument("--category", required=True, choices=CATEGORIES)
+    v.add_argument("--count", type=int, required=True, help="test samples (one per garment)")
+    v.add_argument("--seed", type=int, required=True,
+                   help="the factory's seed (not the training data's, 0)")
+    v.add_argument("--normals", default="estimated", choices=["gt", "estimated"])
+    v.add_argument("--out", required=True,
+                   help="folder for the samples, eval.json/.md, samples.jsonl, best_worst.png")
+    v.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
+    v.add_argument("--stage-a-iterations", type=int, default=None)
+    v.add_argument("--stage-b-iterations", type=int, default=None)
+    v.add_argument("--size", type=int, default=256, help="image side [px] (default 256)")
+    v.add_argument("--quiet", action="store_true")
+    v.set_defaults(run=_eval)
     return p
 
 
