@@ -197,3 +197,21 @@ def test_shipped_shirt_model(shirts, tiny_table):
     true = (s["positions"].astype(np.float64), s["faces"])
     assert chamfer_x1e3(g.positions, g.faces, *true) < 0.5 * chamfer_x1e3(g.rest_positions,
                                                                           g.faces, *true)
+
+
+@pytest.mark.parametrize("name, params", [("convnext_atto", 3374520),
+                                          ("convnext_femto", 4832784),
+                                          ("convnext_pico", 8532672),
+                                          ("convnext_zepto_rms", 1898912)])
+def test_convnext_encoders(name, params):
+    """The encoders have timm's architectures: its parameter counts (4 input channels, measured
+    with timm 1.0.31's features_only models, whose outputs matched these to 0.0 on shared
+    weights) and four levels at strides 4 to 32."""
+    from warpgarment.deform.convnext import ConvNeXtFeatures
+
+    m = ConvNeXtFeatures(name, 4)
+    assert sum(p.numel() for p in m.parameters()) == params
+    out = m(torch.randn(1, 4, 64, 64))
+    assert [o.shape[1] for o in out] == m.channels
+    assert [o.shape[-1] for o in out] == [16, 8, 4, 2]
+    assert next(k for k in m.state_dict()).startswith("stem_0")

@@ -289,7 +289,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(run=_eval_isp)
 
-    encoders = ["convnext_zepto_rms", "convnext_atto", "convnext_femto", "convnext_pico"]
+    from .deform.convnext import ARCHITECTURES
+
+    encoders = sorted(ARCHITECTURES)
     t = sub.add_parser("train-deform", help="train a category's deformation model D on a synth "
                                             "folder")
     t.add_argument("--category", required=True, choices=CATEGORIES)

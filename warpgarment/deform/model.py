@@ -1,4 +1,5 @@
-"""The networks of D: two ConvNeXt image encoders (timm, trained from scratch) with multi-scale
+"""The networks of D: two ConvNeXt image encoders (``convnext.py``, timm's architectures and
+parameter names, trained from scratch) with multi-scale
 features, pixel-aligned sampling of those features at the projected skinned prototype, and a
 point MLP with Gaussian activations that predicts, per UV point, an occupancy logit and a
 displacement from the skinned prototype.
@@ -61,9 +62,9 @@ class Gaussian(nn.Module):
 
 
 def _encoder(name: str, channels: int) -> nn.Module:
-    import timm
+    from .convnext import ConvNeXtFeatures
 
-    return timm.create_model(name, pretrained=False, features_only=True, in_chans=channels)
+    return ConvNeXtFeatures(name, channels)
 
 
 def sample_features(levels: list[torch.Tensor], pix: torch.Tensor) -> torch.Tensor:
@@ -131,8 +132,8 @@ class DeformNet(nn.Module):
         self.config = config
         self.normal_encoder = _encoder(config.normal_encoder, 4)
         self.body_encoder = _encoder(config.body_encoder, 4)
-        cn = sum(self.normal_encoder.feature_info.channels())
-        cb = sum(self.body_encoder.feature_info.channels())
+        cn = sum(self.normal_encoder.channels)
+        cb = sum(self.body_encoder.channels)
         self.norms = nn.ModuleList([PointNorm(cn), PointNorm(cb), PointNorm(cb)])
         self.projections = nn.ModuleList([nn.Linear(c, config.feature) for c in (cn, cb, cb)])
         self.head = PointHead(config)
