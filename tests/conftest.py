@@ -110,3 +110,11 @@ def tiny_deform(tiny_table):
     return net.eval(), history
 
 
+
+
+@pytest.fixture(autouse=True)
+def _torch_threads():
+    """Every test starts on the suite's two torch threads (results of the simulator depend on the
+    thread count, and some code under test changes it)."""
+    torch.set_num_threads(2)
+    yield

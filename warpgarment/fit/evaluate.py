@@ -60,7 +60,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         obs = Observation(n, m, body, camera)
         truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
         ts = time.perf_counter()
-        both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, progress=False)
+        both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, settle_iterations=200,
+                   progress=False)
         seconds = time.perf_counter() - ts
         vertex_only = fit(obs, model, stage_a=replace(stage_a, iterations=0), stage_b=stage_b,
                           settle_iterations=0, progress=False)

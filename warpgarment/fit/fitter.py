@@ -152,13 +152,14 @@ def settle(garment, x: np.ndarray, body, *, iterations: int = 200, tol: float = 
 
 
 def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
-        stage_b: StageSettings = STAGE_B, settle_iterations: int = 200,
+        stage_b: StageSettings = STAGE_B, settle_iterations: int = 0,
         progress: bool = True) -> FitResult:
     """Fit one image with a :class:`warpgarment.deform.DeformationModel`.
 
-    After stage B, ``settle_iterations`` of the simulator's static solve (0: none) bring the
-    garment to an equilibrium of the simulator's own energies with the body fixed, so that a
-    simulation starts from it without a jump (stage ``settle``; its move is reported)."""
+    After stage B, ``settle_iterations`` of the simulator's static solve (default 0: off) move
+    the garment toward an equilibrium of the simulator's own energies with the body fixed (stage
+    ``settle``; its move is reported). Off by default: in 200 iterations it does not reach that
+    equilibrium yet, and it gives back part of the image fit (README, Known limits)."""
     from dataclasses import replace
 
     t = {"start": time.perf_counter()}

@@ -86,7 +86,7 @@ def metrics(obs: Observation, positions, faces, truth: dict | None) -> dict:
 
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
                 quiet: bool = False, stage_a: StageSettings = STAGE_A,
-                stage_b: StageSettings = STAGE_B, settle_iterations: int = 200) -> dict:
+                stage_b: StageSettings = STAGE_B, settle_iterations: int = 0) -> dict:
     """Fit one image and write its files into ``out``; returns ``fit.json``'s content."""
     from ..deform import DeformationModel
     from ..export import write_garment_stage

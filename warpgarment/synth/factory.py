@@ -167,7 +167,10 @@ def _motion_poses(config: SynthConfig, index: int):
 
 def garment_task(config: SynthConfig, index: int,
                  skip: frozenset = frozenset()) -> tuple[list[dict], dict]:
-    """Make one garment's samples: (manifest rows, {sample id: {file name: bytes}}). One row
+    """Make one garment's samples, on one torch thread (the factory's results depend on it; the
+    caller's thread count is restored afterwards).
+
+    Returns: (manifest rows, {sample id: {file name: bytes}}). One row
     with ``rejected`` (and no files) when no attempt drapes cleanly; samples whose ids are in
     ``skip`` (already written) get a row but no files. Writes nothing itself, so that any
     executor (a local process, a Ray worker on another machine) can run it.
@@ -181,12 +184,20 @@ def garment_task(config: SynthConfig, index: int,
     """
     import torch
 
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _garment_task(config, index, skip)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _garment_task(config: SynthConfig, index: int, skip: frozenset):
     import sim
 
     from ..body import body_model
     from ..render import Camera, body_maps, encode_normals, render
 
-    torch.set_num_threads(1)
     t0 = time.perf_counter()
     model = body_model("anny")
     canonical = model.body()
