@@ -11,7 +11,8 @@ import torch
 
 from warpgarment.cli import main
 from warpgarment.fit import STAGE_A, STAGE_B, ImageTarget, Observation, fit, image_losses
-from warpgarment.fit.losses import CD_SCALE, face_centres_normals
+from warpgarment.fit.losses import (CD_SCALE, face_centres_normals, subdivision_weights,
+                                   vertex_normals)
 from warpgarment.render import Camera
 
 
@@ -49,7 +50,7 @@ def test_losses_reach_only_visible_faces():
     _, n = face_centres_normals(x, faces)
     assert torch.allclose(n[:, 2].abs(), torch.ones(2, dtype=torch.float64))
     visible = np.array([True, False])
-    out = image_losses(x, faces, visible, cam, target)
+    out = image_losses(x, faces, visible, cam, target, subdivision=1)
     (out["cd"] + out["normal"]).backward()
     assert x.grad[:3].abs().sum() > 0 and torch.all(x.grad[3:] == 0)
     # a face whose normal matches the map pays no forward normal term; CD is the formula's
@@ -61,6 +62,36 @@ def test_losses_reach_only_visible_faces():
     fwd = target.lookup(target.distance, pix.float())[0, 0].double() ** 2
     assert float(out["cd"]) == pytest.approx(float((back + fwd) / CD_SCALE), rel=1e-4)
     assert float(out["normal"]) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_subdivided_samples_match_their_definition():
+    # the n x n subdivision's centres: n^2 distinct points inside the triangle, mean at its centre
+    for n in (1, 2, 3, 4):
+        w = subdivision_weights(n)
+        assert w.shape == (n * n, 3) and np.all(w > 0)
+        np.testing.assert_allclose(w.sum(1), 1.0)
+        np.testing.assert_allclose(w.mean(0), 1 / 3)
+        assert len(np.unique(np.round(w, 9), axis=0)) == n * n
+    # the samples of the visible face, projected, give the formula's Chamfer; a flat face facing
+    # the camera (interpolated normals equal to its own) pays no normal term
+    mask, normals = _square_target()
+    target = ImageTarget.from_maps(normals, mask)
+    cam = Camera(width=32, height=32, target=(0.0, 0.0, 0.0), extent=2.0)
+    x = torch.tensor([[-0.3, 0.3, 0.0], [0.0, 0.3, 0.0], [-0.3, 0.0, 0.0]], dtype=torch.float64)
+    faces = torch.tensor([[0, 2, 1]])
+    np.testing.assert_allclose(vertex_normals(x, faces).abs()[:, 2].numpy(), 1.0)
+    out = image_losses(x, faces, np.array([True]), cam, target, subdivision=3)
+    pts = torch.from_numpy(subdivision_weights(3)) @ x
+    pix = cam.project(pts)
+    rows, cols = np.nonzero(mask)
+    px = torch.from_numpy(np.stack([cols + 0.5, rows + 0.5], 1)).double()
+    back = torch.cdist(px, pix).min(1).values.pow(2).mean()
+    fwd = target.lookup(target.distance, pix.float())[:, 0].double().pow(2).mean()
+    assert float(out["cd"]) == pytest.approx(float((back + fwd) / CD_SCALE), rel=1e-4)
+    assert float(out["normal"]) == pytest.approx(0.0, abs=1e-6)
+    # the face lies inside the mask (no sample -> mask term): finer samples cover it better
+    coarse = image_losses(x, faces, np.array([True]), cam, target, subdivision=1)
+    assert float(out["cd"]) < float(coarse["cd"])
 
 
 @pytest.fixture(scope="module")
@@ -87,6 +118,9 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     assert 1 <= len(a.losses) <= 25 and 1 <= len(b.losses) <= 25
     assert min(h["total"] for h in a.losses) < a.losses[0]["total"]
     assert min(h["total"] for h in b.losses) < b.losses[0]["total"]
+    # the hidden vertices are held at D's prediction: no move at the first iterate of stage A
+    assert a.losses[0]["anchor"] == pytest.approx(0.0, abs=1e-9)
+    assert all(h["anchor"] >= 0 for h in a.losses + b.losses)
     # the best iterate is the one returned
     assert a.losses[a.best_iteration]["total"] == min(h["total"] for h in a.losses)
     # with settling, the result is the settled state, reported with its move
@@ -123,6 +157,22 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
     for stage in ("raw", "finetune", "vertex"):
         assert {"iou", "cd_x1e3", "max_penetration_m"} <= set(data["stages"][stage])
         assert 0 <= data["stages"][stage]["iou"] <= 1
+    # the stage simulates from the image's pose: the body of frame 0 is the fitted one and
+    # ``still`` holds it there
+    from warpgarment.commands import simulate_command
+    from warpgarment.export import read_garment_stage
+
+    stage = read_garment_stage(out / "garment.usdc")
+    spec = json.loads((folder / "body.json").read_text())
+    assert set(stage["pose"]) == set(spec["pose"])
+    anim = tmp_path / "still.usdc"
+    simulate_command(out / "garment.usdc", anim, motion="still", frames=3, quiet=True)
+    import usd_export
+
+    body_frames = {a.name: a for a in usd_export.read_stage(anim)}["body"].points
+    assert body_frames.ndim == 3 and len(body_frames) == 4
+    np.testing.assert_allclose(body_frames[0], stage["body_points"], atol=1e-5)
+    np.testing.assert_allclose(body_frames[-1], stage["body_points"], atol=1e-4)
     # bad input: exit 2, one line naming the file, nothing left behind
     bad = tmp_path / "bad"
     empty = tmp_path / "empty.png"

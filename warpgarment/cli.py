@@ -196,7 +196,7 @@ def _eval(args) -> int:
     from .fit.evaluate import eval_fit
 
     result = eval_fit(args.category, args.count, args.seed, args.out, normals=args.normals,
-                      weights=args.weights, stage_a_iterations=args.stage_a_iterations,
+                      mask=args.mask, weights=args.weights, stage_a_iterations=args.stage_a_iterations,
                       stage_b_iterations=args.stage_b_iterations, size=args.size,
                       progress=not args.quiet)
     print(json.dumps(result))
@@ -350,6 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--seed", type=int, required=True,
                    help="the factory's seed (not the training data's, 0)")
     v.add_argument("--normals", default="estimated", choices=["gt", "estimated"])
+    v.add_argument("--mask", default="true", choices=["true", "estimated"],
+                   help="true: the rendered mask (the paper's evaluation, default); estimated: "
+                        "also eroded or dilated by a pixel or two")
     v.add_argument("--out", required=True,
                    help="folder for the samples, eval.json/.md, samples.jsonl, best_worst.png")
     v.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")

@@ -13,7 +13,7 @@ from tqdm import tqdm
 import sim
 
 from .body import body_model, builtin_motion
-from .body.motion import blend_pose
+from .body.motion import blend_between
 from .export import BODY_COLOR, GARMENT_COLOR, read_garment_stage, write_garment_stage
 from .garment import make_garment
 from .io import atomic_path, write_json, write_ply
@@ -75,7 +75,9 @@ def garment_command(category: str, out: Path, *, seed: int | None = None, spacin
 def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: int = 120,
                      fps: float = 30.0, ramp: float = 0.5, quiet: bool = False) -> dict:
     """Drive a stage's body through a motion and simulate its garment; write an animated stage,
-    a contact sheet and a per-frame diagnostics CSV (``out`` is the stage to write)."""
+    a contact sheet and a per-frame diagnostics CSV (``out`` is the stage to write). A stage
+    whose body records a pose (a fitted image's) starts from that pose and eases from it into
+    the motion; ``still`` holds it."""
     data = read_garment_stage(stage)
     if data["backend"] != "anny":
         raise ValueError(f"{stage}: body backend {data['backend']!r} cannot be re-posed here "
@@ -84,18 +86,25 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
     poses = builtin_motion(motion).poses(fps, frames)
     cloth = sim.Cloth.from_pattern(data["uv"], data["faces"], material=data["material"],
                                    face_uv=data["face_uv"])
-    rest_body = model.body(shape=data["shape"])
-    if not np.allclose(rest_body.vertices, data["body_points"], atol=1e-4):
-        raise ValueError(f"{stage}: its body does not match the Anny body of the recorded shape")
+    start, start_offset = data["pose"], data["offset"]
+    rest_body = model.body(shape=data["shape"], pose=start)
+    if not np.allclose(rest_body.vertices + start_offset, data["body_points"], atol=1e-4):
+        raise ValueError(f"{stage}: its body does not match the Anny body of the recorded shape"
+                         " and pose")
     collider = rest_body.collider(query_radius=0.05)
+    collider.update(rest_body.vertices + start_offset)
     s = sim.Simulator(cloth, data["garment_points"], collider, dt=1.0 / fps)
     ramp_frames = max(1, int(round(ramp * fps)))
-    garment_frames, body_frames, rows = [s.x.numpy().copy()], [rest_body.vertices], []
+    garment_frames, body_frames = [s.x.numpy().copy()], [rest_body.vertices + start_offset]
+    rows = []
     t0 = time.perf_counter()
     for k in tqdm(range(frames), desc=f"simulating {motion}", unit="frame", disable=quiet):
         pose, offset = poses[k]
-        body = model.body(shape=data["shape"], pose=blend_pose(pose, (k + 1) / ramp_frames))
-        verts = body.vertices + offset * min(1.0, (k + 1) / ramp_frames)
+        if motion == "still":
+            pose = start
+        body = model.body(shape=data["shape"],
+                          pose=blend_between(start, pose, (k + 1) / ramp_frames))
+        verts = body.vertices + start_offset + offset * min(1.0, (k + 1) / ramp_frames)
         stats = s.step(collider_vertices=verts)
         garment_frames.append(s.x.numpy().copy())
         body_frames.append(verts)

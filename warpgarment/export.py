@@ -37,10 +37,13 @@ def garment_skin(garment: Garment, body: Body):
 
 def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Material | None = None,
                         garment_frames=None, body_frames=None, fps: float = 30.0,
-                        skinned: bool = True) -> None:
+                        skinned: bool = True, pose: dict | None = None,
+                        offset=None) -> None:
     """A stage with the garment (rest shape, pattern coordinates, panels, seams, material; with
     ``skinned``, bound to the body's skeleton with UsdSkel so that a DCC can pose it) and its
-    body (collision; backend and shape recorded so that it can be re-posed from the stage)."""
+    body (collision; backend and shape recorded so that it can be re-posed from the stage; a
+    posed body, as a fitted image's, also records its ``pose`` (joint -> rotation vector) and
+    ``offset`` [m] so that a simulation starts from it)."""
     material = material or sim.Material.snug()
     skin = garment_skin(garment, body) if skinned else (None, None, None)
     g_points = garment.positions if garment_frames is None else np.asarray(garment_frames)
@@ -57,7 +60,12 @@ def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Mat
         skeleton=skin[0], joint_indices=skin[1], joint_weights=skin[2])
     body_asset = usd_export.MeshAsset(
         name="body", points=b_points, faces=body.faces, display_color=BODY_COLOR,
-        attributes={"backend": body.backend, "shape": json.dumps(body.shape, sort_keys=True)})
+        attributes={"backend": body.backend, "shape": json.dumps(body.shape, sort_keys=True),
+                    **({} if pose is None else {"pose": json.dumps(
+                        {j: [float(v) for v in np.asarray(r, float)] for j, r in pose.items()},
+                        sort_keys=True)}),
+                    **({} if offset is None else {"offset": json.dumps(
+                        [float(v) for v in np.asarray(offset, float)])})})
     usd_export.write_stage(path, [asset], fps=fps, body=body_asset)
 
 
@@ -78,4 +86,7 @@ def read_garment_stage(path) -> dict:
         "body_points": first(b.points).astype(np.float64), "body_faces": b.faces,
         "backend": b.attributes.get("backend", "anny"),
         "shape": json.loads(b.attributes.get("shape", "{}")),
+        "pose": {j: np.asarray(r, float)
+                 for j, r in json.loads(b.attributes.get("pose", "{}")).items()},
+        "offset": np.asarray(json.loads(b.attributes.get("offset", "[0, 0, 0]")), float),
     }

@@ -73,6 +73,18 @@ def blend_pose(pose: dict, weight: float) -> dict:
             for j, r in pose.items()}
 
 
+def blend_between(start: dict, pose: dict, weight: float) -> dict:
+    """Each joint's rotation slerped from ``start`` (weight 0) to ``pose`` (weight 1); a joint
+    missing from one of them is at rest there. Eases a body already posed (a fitted image's)
+    into a motion."""
+    w = np.array([[min(max(weight, 0.0), 1.0)]])
+    joints = list(dict.fromkeys([*start, *pose]))
+    zero = np.zeros(3)
+    return {j: _rotvec(_slerp(_quat(np.asarray(start.get(j, zero), float)[None]),
+                              _quat(np.asarray(pose.get(j, zero), float)[None]), w))[0]
+            for j in joints}
+
+
 def _quat(r: np.ndarray) -> np.ndarray:
     theta = np.linalg.norm(r, axis=-1, keepdims=True)
     axis = np.where(theta > 1e-12, r / np.maximum(theta, 1e-12), 0.0)

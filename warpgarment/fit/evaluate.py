@@ -1,7 +1,10 @@
 """``warpgarment eval``: synthesise test samples from a seed with the data factory (garments no
 model was trained on), fit each, and report the paper's Table 2 rows: D's raw prediction, stage A
 alone (fine-tune only), stage B alone from the raw prediction (vertex only), both stages, and
-both then settled. One JSON line; also ``eval.md`` (a Markdown table), ``samples.jsonl`` (per
+both then settled. Estimated normals are the renderer's with :func:`corrupt_normals`; the
+mask is the true one (as in the paper's synthetic evaluation, whose masks are rendered from the
+ground truth) unless ``mask="estimated"``, which erodes or dilates it by a pixel or two as well
+(an IoU against the true mask is then capped near 0.92 for a shirt at 256 px). One JSON line; also ``eval.md`` (a Markdown table), ``samples.jsonl`` (per
 sample) and ``best_worst.png`` (the best and the worst fit by CD) in ``--out``."""
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ ROWS = ("raw", "finetune_only", "vertex_only", "both", "settled")
 
 
 def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estimated",
-             weights=None, stage_a_iterations: int | None = None,
+             mask: str = "true", weights=None, stage_a_iterations: int | None = None,
              stage_b_iterations: int | None = None, size: int = 256,
              progress: bool = True) -> dict:
     from tqdm import tqdm
@@ -35,6 +38,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
 
     if normals not in ("gt", "estimated"):
         raise ValueError(f"--normals {normals!r}: expected gt or estimated")
+    if mask not in ("true", "estimated"):
+        raise ValueError(f"--mask {mask!r}: expected true or estimated")
     if count < 1:
         raise ValueError(f"--count {count}: expected at least 1")
     out = Path(out)
@@ -56,7 +61,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         if normals == "estimated":
             rng = np.random.default_rng(int(hashlib.sha256(row["id"].encode()).hexdigest()[:8],
                                             16) + 1)
-            n, m = corrupt_normals(n, m, rng)
+            n, m = corrupt_normals(n, m, rng, boundary=mask == "estimated")
         obs = Observation(n, m, body, camera)
         truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
         ts = time.perf_counter()
@@ -80,7 +85,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         per_sample.append(rec)
         pictures.append((rec["both"]["cd_x1e3"], row["id"],
                          overlay(obs, positions["both"], faces, f"{row['id']} both")))
-    result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals}
+    result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
+              "mask": mask}
     for name in ROWS:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}
@@ -88,7 +94,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     result["seconds"] = round(time.perf_counter() - t0, 1)
     with atomic_path(out / "samples.jsonl") as tmp:
         tmp.write_text("".join(json.dumps(r) + "\n" for r in per_sample))
-    lines = [f"# eval {category}: {len(per_sample)} samples of seed {seed}, {normals} normals",
+    lines = [f"# eval {category}: {len(per_sample)} samples of seed {seed}, {normals} normals, "
+             f"{mask} mask",
              "", "| stage | CD x 10^3 | IoU |", "|---|---|---|"]
     lines += [f"| {name} | {result[name]['cd_x1e3']:.4f} | {result[name]['iou']:.4f} |"
               for name in ROWS]

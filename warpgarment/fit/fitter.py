@@ -3,8 +3,17 @@ point MLP on the image and physics losses), then stage B (refine the vertices di
 keeping its best iterate by loss and stopping early when the loss stops falling.
 
 Stage A's loss: lambda_C L_CD + lambda_n L_normal + lambda_o BCE(D's occupancy, ISP's panels) +
-the physics energy (strain, bending, gravity, collision). Stage B's: L_CD + 2 L_normal +
-collision + 5 bending + strain / 5 + gravity (the published weights).
+the physics energy (strain / 10, bending, gravity, collision) + the anchor. Stage B's: L_CD +
+2 L_normal + collision + 5 bending + strain / 5 + gravity (the published weights) + the anchor.
+
+Two deviations from the published schedule, both measured (README, Fitter): the *anchor* (mean
+squared move [cm^2] of the vertices that are not visible this iteration, from D's prediction)
+and strain at 1/10 in stage A. Without the anchor, fine-tuning D's small MLP on the visible
+faces moves the hidden ones freely: on an unseen shirt with ground-truth normals their error to
+the truth grew from 4 to 16 mm in 100 iterations while the visible ones improved by 1 mm. Strain
+at full weight pulls the garment toward the ISP rest pattern, which is D's fitted pattern rather
+than the true one, and worsened the visible faces (5.5 -> 7.0 mm where strain / 10 gave 4.8).
+The measurements: docs/FIT.md.
 
 Dimensions: V vertices, F faces, Q points.
 """
@@ -43,10 +52,11 @@ class StageSettings:
     tol: float = 1e-3
 
 
-STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, "strain": 1.0,
-                                    "bend": 1.0, "gravity": 1.0, "collision": 1.0})
+STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, "strain": 0.1,
+                                    "bend": 1.0, "gravity": 1.0, "collision": 1.0,
+                                    "anchor": 1.0})
 STAGE_B = StageSettings(400, 1e-4, {"cd": 1.0, "normal": 2.0, "strain": 0.2, "bend": 5.0,
-                                    "gravity": 1.0, "collision": 1.0})
+                                    "gravity": 1.0, "collision": 1.0, "anchor": 1.0})
 
 
 @dataclass
@@ -87,6 +97,8 @@ class _Problem:
         self.cloth = garment.cloth()
         self.collider = obs.body.collider(query_radius=0.05)
         self.body_arrays = (np.asarray(obs.body.vertices), np.asarray(obs.body.faces))
+        self.anchor: torch.Tensor | None = None
+        """D's raw prediction (V, 3): where the ``anchor`` term holds the hidden vertices."""
 
     def terms(self, x: torch.Tensor) -> dict:
         from ..render import visible_faces
@@ -94,6 +106,12 @@ class _Problem:
         xn = x.detach().numpy()
         visible = visible_faces((xn, self.faces.numpy()), self.body_arrays, self.obs.camera)
         out = image_losses(x, self.faces, visible, self.obs.camera, self.target)
+        if self.anchor is not None:
+            hidden = torch.ones(len(xn), dtype=torch.bool)
+            hidden[self.faces[torch.from_numpy(visible)].reshape(-1)] = False
+            # mean squared move of the hidden vertices from D's prediction [cm^2]
+            move = ((x - self.anchor)[hidden] * 100.0) ** 2
+            out["anchor"] = move.sum(1).mean() if bool(hidden.any()) else x.sum() * 0
         phys = _physics(x, self.cloth, self.collider)
         out.update({k: phys[k] for k in ("strain", "bend", "gravity", "collision")})
         return out
@@ -199,6 +217,7 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     with torch.no_grad():
         raw_x = from_head()
         raw_terms = problem.terms(raw_x)
+    problem.anchor = raw_x
     raw = StageResult("raw", raw_x.numpy().copy(),
                       [{k: float(v) for k, v in raw_terms.items()}])
     a = _run_stage("finetune", list(head.parameters()), from_head, problem, stage_a,

@@ -1,19 +1,29 @@
 """The fitter's image terms (paper Eq. 11-12) and the physics term.
 
-- ``L_CD``: the 2D Chamfer distance between the projected centres of the visible faces and the
+The published terms take one point per visible face (its centre) and the face's flat normal. On
+this project's meshes (600-1,100 vertices, faces of 10-20 pixels at 256 px) that is too coarse:
+the true garment is then not a minimum of the terms (its face centres leave mask pixels 1.3 px
+from the nearest centre, and its flat normals differ from the rendered, interpolated ones by 19
+degrees on average), so a fit lowers them by sliding faces toward an even spread in the image,
+away from the truth. Each visible face is therefore sampled at ``SUBDIVISION**2`` points (the
+centres of its regular subdivision), each with the interpolated vertex normal, as the renderer
+shades; ``SUBDIVISION = 1`` is the published centre with the flat normal.
+
+- ``L_CD``: the 2D Chamfer distance between the projected samples of the visible faces and the
   mask's foreground pixels: mean squared pixel distance both ways, divided by 5 as the published
-  code does. Centre -> mask reads a distance transform of the mask (kornia) bilinearly at the
-  projected centre, so it is differentiable; mask -> centre takes each pixel's nearest centre.
-- ``L_normal``: 1 - |cos| between each visible face's normal and the normal map at its centre's
-  pixel (bilinear, kornia-style ``grid_sample``), and between each mask pixel's normal and its
-  nearest visible face's normal (both ways).
+  code does. Sample -> mask reads a distance transform of the mask (kornia) bilinearly at the
+  projected sample, so it is differentiable; mask -> sample takes each pixel's nearest sample
+  (found by a k-d tree, without gradient; the distance to it carries the gradient).
+- ``L_normal``: 1 - |cos| between each sample's normal and the normal map at its pixel
+  (bilinear, kornia-style ``grid_sample``), and between each mask pixel's normal and its nearest
+  sample's normal (both ways).
 - physics: :func:`sim.physics_energy` (strain, bending, gravity, collision with the body) of the
   deformed mesh against the garment's rest pattern.
 
-Gradients reach only the projected centres and normals of visible faces; visibility comes from
-the renderer, without gradient, each iteration.
+Gradients reach only the vertices of visible faces; visibility comes from the renderer, without
+gradient, each iteration.
 
-Dimensions: V vertices, F faces, P visible faces, M mask pixels, H x W image.
+Dimensions: V vertices, F faces, P visible faces, S samples, M mask pixels, H x W image.
 """
 
 from __future__ import annotations
@@ -26,6 +36,24 @@ import torch.nn.functional as F
 
 CD_SCALE = 5.0
 """The published code divides the pixel Chamfer distance by 5."""
+
+SUBDIVISION = 3
+"""Samples per visible face: the centres of its SUBDIVISION x SUBDIVISION regular subdivision."""
+
+
+def subdivision_weights(n: int) -> np.ndarray:
+    """Barycentric weights (n * n, 3) of the centres of the n x n regular subdivision of a
+    triangle (n = 1: the centre)."""
+    if n < 1:
+        raise ValueError(f"subdivision: expected at least 1, got {n}")
+    out = []
+    for i in range(n):
+        for j in range(n - i):
+            out.append(((i + 1 / 3) / n, (j + 1 / 3) / n))          # upward sub-triangle
+            if i + j < n - 1:
+                out.append(((i + 2 / 3) / n, (j + 2 / 3) / n))      # downward sub-triangle
+    w = np.array(out)
+    return np.concatenate([1 - w.sum(1, keepdims=True), w], 1)
 
 
 @dataclass
@@ -71,22 +99,41 @@ def face_centres_normals(x: torch.Tensor, faces: torch.Tensor):
     return (a + b + c) / 3, n / n.norm(dim=1, keepdim=True).clamp_min(1e-12)
 
 
+def vertex_normals(x: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+    """Area-weighted unit vertex normals (V, 3) of positions (V, 3), as the renderer shades."""
+    a, b, c = x[faces[:, 0]], x[faces[:, 1]], x[faces[:, 2]]
+    fn = torch.linalg.cross(b - a, c - a)
+    vn = torch.zeros_like(x).index_add_(0, faces.reshape(-1), fn.repeat_interleave(3, 0))
+    return vn / vn.norm(dim=1, keepdim=True).clamp_min(1e-12)
+
+
 def image_losses(x_world: torch.Tensor, faces: torch.Tensor, visible: np.ndarray, camera,
-                 target: ImageTarget) -> dict[str, torch.Tensor]:
+                 target: ImageTarget, subdivision: int = SUBDIVISION) -> dict[str, torch.Tensor]:
     """``cd`` and ``normal`` of a deformed garment (V, 3) [m, world] with ``visible`` (F,) bool
-    faces, seen by ``camera``."""
+    faces, seen by ``camera``; every visible face sampled at ``subdivision**2`` points."""
+    from scipy.spatial import cKDTree
+
     vis = torch.from_numpy(np.flatnonzero(visible))
     if len(vis) == 0:
         zero = x_world.sum() * 0
         return {"cd": zero + float(target.pixels.shape[0]), "normal": zero + 1.0}
-    centres, normals = face_centres_normals(x_world, faces[vis])
-    pix = camera.project(centres)                                         # (P, 2)
+    if subdivision == 1:
+        centres, normals = face_centres_normals(x_world, faces[vis])
+    else:
+        w = torch.as_tensor(subdivision_weights(subdivision), dtype=x_world.dtype)
+        centres = torch.einsum("sk,pkd->psd", w, x_world[faces[vis]]).reshape(-1, 3)
+        vn = vertex_normals(x_world, faces)
+        normals = torch.einsum("sk,pkd->psd", w, vn[faces[vis]]).reshape(-1, 3)
+        normals = normals / normals.norm(dim=1, keepdim=True).clamp_min(1e-12)
+    pix = camera.project(centres)                                         # (S, 2)
     n_cam = normals @ torch.as_tensor(camera.rotation, dtype=normals.dtype)
-    # centre -> mask: the distance transform at the centre
+    # sample -> mask: the distance transform at the sample
     d_out = target.lookup(target.distance, pix)[:, 0]
-    # mask -> centre: each pixel's nearest centre
-    dist2 = torch.cdist(target.pixels.to(pix.dtype), pix) ** 2            # (M, P)
-    near2, near = dist2.min(1)
+    # mask -> sample: each pixel's nearest sample
+    tree = cKDTree(pix.detach().numpy())
+    _, near = tree.query(target.pixels.numpy())
+    near = torch.from_numpy(np.asarray(near, np.int64))
+    near2 = ((target.pixels.to(pix.dtype) - pix[near]) ** 2).sum(1)
     cd = ((d_out ** 2).mean() + near2.mean()) / CD_SCALE
     img_n = target.lookup(target.normals, pix)
     img_n = img_n / img_n.norm(dim=1, keepdim=True).clamp_min(1e-6)

@@ -3,6 +3,7 @@ temporary folder beside ``--out`` and moved into place, so a failed fit leaves n
 
 from __future__ import annotations
 
+import json
 import shutil
 import tempfile
 import time
@@ -129,7 +130,9 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
                             "losses": st.losses[st.best_iteration] if st.losses else {},
                             **metrics(obs, st.positions, g.faces, truth_arrays)}
         plot_losses(result, tmp / "losses.png")
-        write_garment_stage(tmp / "garment.usdc", g, obs.body, skinned=False)
+        spec = json.loads(Path(body_json).read_text())
+        write_garment_stage(tmp / "garment.usdc", g, obs.body, skinned=False,
+                            pose=spec["pose"], offset=spec.get("offset", (0.0, 0.0, 0.0)))
         report = {"category": category, "vertices": g.vertex_count, "faces": int(len(g.faces)),
                   "stages": stages, "seconds": {**result.seconds,
                                                 "load": round(t_load - t0, 2),

@@ -36,7 +36,8 @@ def _rotate(n, r):
 
 
 def corrupt_normals(normal_map: np.ndarray, mask: np.ndarray, rng: np.random.Generator, *,
-                    strength: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+                    strength: float = 1.0, boundary: bool = True
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """An estimated-looking version of a ground-truth normal map.
 
     Args:
@@ -44,6 +45,9 @@ def corrupt_normals(normal_map: np.ndarray, mask: np.ndarray, rng: np.random.Gen
         mask: (H, W) bool, the garment's pixels.
         rng: the draws (seeded by the caller).
         strength: scale of every effect, >= 0.
+        boundary: erode or dilate the mask (the fourth effect); False keeps the given mask,
+            as when the mask comes from the renderer or a separate segmentation and only the
+            normals are estimated (the paper's synthetic evaluation).
 
     Returns:
         (normals (H, W, 3) float32, unit on the new mask and 0 off it; mask (H, W) bool).
@@ -91,7 +95,7 @@ def corrupt_normals(normal_map: np.ndarray, mask: np.ndarray, rng: np.random.Gen
     # the boundary, eroded or dilated by a pixel or two
     radius = max(0, int(round(2 * strength)) - int(rng.integers(0, 2)))
     new_mask = mt
-    if radius > 0:
+    if radius > 0 and boundary:
         kernel = torch.ones(2 * radius + 1, 2 * radius + 1)
         if rng.random() < 0.5:
             new_mask = kornia.morphology.erosion(mt, kernel)
