@@ -4,7 +4,8 @@ alone (fine-tune only), stage B alone from the raw prediction (vertex only), bot
 both then settled. Estimated normals are the renderer's with :func:`corrupt_normals`; the
 mask is the true one (as in the paper's synthetic evaluation, whose masks are rendered from the
 ground truth) unless ``mask="estimated"``, which erodes or dilates it by a pixel or two as well
-(an IoU against the true mask is then capped near 0.92 for a shirt at 256 px). One JSON line; also ``eval.md`` (a Markdown table), ``samples.jsonl`` (per
+(by an estimate, not a measurement, that alone caps the IoU against the true mask near 0.92
+for a shirt at 256 px). One JSON line; also ``eval.md`` (a Markdown table), ``samples.jsonl`` (per
 sample) and ``best_worst.png`` (the best and the worst fit by CD) in ``--out``."""
 
 from __future__ import annotations
