@@ -9,7 +9,7 @@ from warpgarment.cli import main
 
 
 def test_demo_writes_everything(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--frames", "6", "--resolution", "9",
+    assert main(["drape-demo", "--out", str(tmp_path), "--frames", "6", "--resolution", "9",
                  "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "energy terms [J]: strain" in out
@@ -25,7 +25,7 @@ def test_demo_writes_everything(tmp_path, capsys):
 
 
 def test_bad_argument_is_one_line_and_status_2(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path), "--frames", "1", "--resolution", "1",
+    assert main(["drape-demo", "--out", str(tmp_path), "--frames", "1", "--resolution", "1",
                  "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("warpgarment: error:") and err.count("\n") == 1

@@ -113,7 +113,7 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     s = read_sample(shirts / tiny_table.ids[0])
     obs = Observation(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
     r = fit(obs, model, stage_a=replace(STAGE_A, iterations=25),
-            stage_b=replace(STAGE_B, iterations=25), settle_iterations=30, progress=False)
+            stage_b=replace(STAGE_B, iterations=25), settle_frames=30, progress=False)
     a, b = r.stages["finetune"], r.stages["vertex"]
     assert 1 <= len(a.losses) <= 25 and 1 <= len(b.losses) <= 25
     assert min(h["total"] for h in a.losses) < a.losses[0]["total"]
@@ -126,7 +126,16 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     # with settling, the result is the settled state, reported with its move
     settled = r.stages["settle"]
     np.testing.assert_array_equal(r.garment.positions, settled.positions)
-    assert settled.losses[0]["solver_iterations"] <= 30
+    assert 1 <= settled.losses[0]["frames"] <= 30
+    assert 1 <= settled.losses[0]["passes"] <= settled.losses[0]["frames"]
+    # its pattern was rescaled to the fitted state (unless a factor hit its bound)
+    from warpgarment.fit.fitter import RESCALE_RANGE, pattern_stretch
+
+    scale = np.asarray(settled.losses[0]["pattern_scale"])
+    inside = (scale > RESCALE_RANGE[0]) & (scale < RESCALE_RANGE[1])
+    np.testing.assert_allclose(pattern_stretch(r.garment, b.positions)[inside], 1.0, atol=1e-3)
+    assert r.garment.pattern.area == pytest.approx(
+        r.prediction.garment.pattern.area * scale.prod(), rel=1e-3)  # scale: 4 decimals
     move = np.linalg.norm(settled.positions - b.positions, axis=1).max()
     assert settled.losses[0]["largest_move_m"] == pytest.approx(move)
     assert r.garment.positions.shape == r.garment.rest_positions.shape
@@ -153,8 +162,9 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
         assert (out / name).is_file(), name
     data = json.loads((out / "fit.json").read_text())
     assert data == json.loads(json.dumps(report))
-    assert "settle" not in data["stages"]  # off by default
-    for stage in ("raw", "finetune", "vertex"):
+    # settled by default: the result is the settled state, a simulation's first frames keep it
+    assert 1 <= data["stages"]["settle"]["iterations"] and "settle" in data["seconds"]
+    for stage in ("raw", "finetune", "vertex", "settle"):
         assert {"iou", "cd_x1e3", "max_penetration_m"} <= set(data["stages"][stage])
         assert 0 <= data["stages"][stage]["iou"] <= 1
     # the stage simulates from the image's pose: the body of frame 0 is the fitted one and
@@ -220,3 +230,62 @@ def test_eval_command(tiny_model, tmp_path, capsys):
     for name in ("eval.md", "eval.json", "samples.jsonl", "best_worst.png"):
         assert (out / name).is_file(), name
     assert main(args[:-1] + ["--count", "0"]) == 2
+
+
+def test_fit_batch_fits_each_folder_records_failures_and_resumes(tiny_model, shirts, tiny_table,
+                                                                 tmp_path, capsys):
+    import shutil
+
+    from warpgarment.fit.run import fit_batch
+
+    _, weights = tiny_model
+    batch = tmp_path / "batch"
+    for sid in tiny_table.ids[:2]:
+        shutil.copytree(shirts / sid, batch / sid)
+    broken = batch / "broken"
+    shutil.copytree(shirts / tiny_table.ids[0], broken)
+    (broken / "mask.png").write_text("not a png")
+    (batch / "notes").mkdir()  # no image: not part of the batch
+    out = tmp_path / "out"
+    quick = dict(stage_a=replace(STAGE_A, iterations=3), stage_b=replace(STAGE_B, iterations=3),
+                 settle_frames=2, weights=weights, quiet=True)
+    summary = fit_batch(batch, "shirt", out, **quick)
+    assert summary["images"] == 3 and summary["fitted"] == 2 and summary["failed"] == 1
+    rows = {r["id"]: r for r in map(json.loads, (out / "batch.jsonl").read_text().splitlines())}
+    assert "not an image" in rows["broken"]["error"]
+    for sid in tiny_table.ids[:2]:
+        assert (out / sid / "garment.usdc").is_file()
+        assert 0 <= rows[sid]["iou"] <= 1 and rows[sid]["cd_x1e3"] > 0  # sample.npz: the truth
+    assert not (out / "broken").exists()
+    # a second run fits only what is missing
+    again = fit_batch(batch, "shirt", out, **quick)
+    assert again["skipped"] == 2 and again["failed"] == 1 and again["fitted"] == 0
+    # the command line: the summary line, status 1 while an image failed; bad use is status 2
+    args = ["fit", "--batch", str(batch), "--category", "shirt", "--out", str(out),
+            "--weights", str(weights), "--settle-frames", "0", "--quiet"]
+    assert main(args) == 1
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["failed"] == 1
+    assert main(args + ["--mask", str(batch / "x.png")]) == 2
+    assert "--batch" in capsys.readouterr().err
+    assert main(args[:2] + [str(tmp_path / "none")] + args[3:]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    assert main(["fit", "--category", "shirt", "--out", str(out)]) == 2
+    assert "--normal is required" in capsys.readouterr().err
+
+
+def test_pattern_stretch_of_a_stretched_sheet():
+    from types import SimpleNamespace
+
+    from warpgarment.fit.fitter import pattern_stretch
+
+    n = 6
+    u, v = np.meshgrid(np.linspace(0, 0.5, n), np.linspace(0, 0.3, n), indexing="ij")
+    uv = np.stack([u.ravel(), v.ravel()], 1)
+    a = (np.arange(n - 1)[:, None] * n + np.arange(n - 1)[None]).ravel()
+    faces = np.concatenate([np.stack([a, a + n, a + 1], 1), np.stack([a + 1, a + n, a + n + 1], 1)])
+    sheet = SimpleNamespace(faces=faces, face_uv=uv[faces])
+    # stretched x1.1 along u, shortened x0.9 along v, then turned and bent out of the plane
+    x = np.stack([uv[:, 0] * 1.1, uv[:, 1] * 0.9, np.zeros(len(uv))], 1)
+    c, s = np.cos(0.7), np.sin(0.7)
+    x = x @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]).T
+    np.testing.assert_allclose(pattern_stretch(sheet, x), [1.1, 0.9], rtol=1e-9)

@@ -9,10 +9,23 @@ from pathlib import Path
 
 
 def _demo(args) -> int:
+    import json
+
     from .demo import run_demo
 
-    report = run_demo(Path(args.out), frames=args.frames, resolution=args.resolution,
-                      material=args.material, quiet=args.quiet)
+    report = run_demo(Path(args.out), category=args.category, seed=args.seed, frames=args.frames,
+                      quiet=args.quiet)
+    last = report["stages"]["settle" if "settle" in report["stages"] else "vertex"]
+    print(json.dumps({"out": str(args.out), "scene": report["scene"], "iou": last["iou"],
+                      "cd_x1e3": last["cd_x1e3"], "seconds": report["seconds"]["total"]}))
+    return 0
+
+
+def _drape_demo(args) -> int:
+    from .demo import run_drape_demo
+
+    report = run_drape_demo(Path(args.out), frames=args.frames, resolution=args.resolution,
+                            material=args.material, quiet=args.quiet)
     print(f"simulated {report['frames']} frames of a {report['vertices']}-vertex cloth in "
           f"{report['seconds']:.1f} s ({report['ms_per_frame']:.0f} ms/frame)")
     print("energy terms [J]: " + ", ".join(f"{k} {v:.4g}" for k, v in report["energies"].items()))
@@ -180,10 +193,23 @@ def _eval_deform(args) -> int:
 def _fit(args) -> int:
     import json
 
-    from .fit.run import fit_command
+    from .fit.run import fit_batch, fit_command
 
+    settle = {} if args.settle_frames is None else {"settle_frames": args.settle_frames}
+    if args.batch is not None:
+        given = [n for n in ("normal", "mask", "body", "truth") if getattr(args, n) is not None]
+        if given:
+            raise ValueError(f"--batch: give the images in its folder, not --{given[0]}")
+        summary = fit_batch(args.batch, args.category, args.out, weights=args.weights,
+                            workers=args.workers, executor=args.executor,
+                            ray_address=args.ray_address, quiet=args.quiet, **settle)
+        print(json.dumps(summary))
+        return 1 if summary["failed"] else 0
+    missing = [n for n in ("normal", "mask", "body") if getattr(args, n) is None]
+    if missing:
+        raise ValueError(f"fit: --{missing[0]} is required (or --batch DIR)")
     report = fit_command(args.normal, args.mask, args.body, args.category, args.out,
-                         truth=args.truth, weights=args.weights, quiet=args.quiet)
+                         truth=args.truth, weights=args.weights, quiet=args.quiet, **settle)
     last = report["stages"]["settle" if "settle" in report["stages"] else "vertex"]
     print(json.dumps({"out": str(args.out), "iou": last["iou"],
                       "cd_x1e3": last.get("cd_x1e3"), "seconds": report["seconds"]["total"]}))
@@ -196,8 +222,10 @@ def _eval(args) -> int:
     from .fit.evaluate import eval_fit
 
     result = eval_fit(args.category, args.count, args.seed, args.out, normals=args.normals,
-                      mask=args.mask, weights=args.weights, stage_a_iterations=args.stage_a_iterations,
+                      mask=args.mask, weights=args.weights,
+                      stage_a_iterations=args.stage_a_iterations,
                       stage_b_iterations=args.stage_b_iterations, size=args.size,
+                      workers=args.workers, executor=args.executor, ray_address=args.ray_address,
                       progress=not args.quiet)
     print(json.dumps(result))
     return 0
@@ -206,13 +234,26 @@ def _eval(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="drop a cloth onto a sphere, simulate, export PLY/USD/PNG")
+    from .demo import DEMO_SEED
+
+    d = sub.add_parser("demo", help="the whole method on a scene made here: synthesise a dressed "
+                                    "body, recover its garment from the image, simulate a walk")
     d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    d.add_argument("--category", default="shirt", help="garment category (one with a shipped D)")
+    d.add_argument("--seed", type=int, default=DEMO_SEED, help="the scene's factory seed")
+    d.add_argument("--frames", type=int, default=45, help="frames of the walk (30 per second)")
+    d.add_argument("--quiet", action="store_true", help="no progress bars")
+    d.set_defaults(run=_demo)
+
+    d = sub.add_parser("drape-demo", help="drop a cloth onto a sphere, simulate, export "
+                                          "PLY/USD/PNG")
+    d.add_argument("--out", default="out/drape-demo", help="output folder (default "
+                                                          "out/drape-demo)")
     d.add_argument("--frames", type=int, default=90)
     d.add_argument("--resolution", type=int, default=31, help="cloth vertices per side")
     d.add_argument("--material", default="snug", choices=["snug", "cotton", "denim", "silk"])
     d.add_argument("--quiet", action="store_true", help="no progress bar")
-    d.set_defaults(run=_demo)
+    d.set_defaults(run=_drape_demo)
 
     from .body.motion import MOTIONS
     from .pattern import CATEGORIES
@@ -332,14 +373,25 @@ def build_parser() -> argparse.ArgumentParser:
     e.set_defaults(run=_eval_deform)
 
     f = sub.add_parser("fit", help="recover the garment of one image (normal map, mask, body)")
-    f.add_argument("--normal", required=True, help="normal-map PNG (the renderer's encoding)")
-    f.add_argument("--mask", required=True, help="garment mask PNG")
-    f.add_argument("--body", required=True, help="body.json (body shape, pose and camera)")
+    f.add_argument("--normal", help="normal-map PNG (the renderer's encoding)")
+    f.add_argument("--mask", help="garment mask PNG")
+    f.add_argument("--body", help="body.json (body shape, pose and camera)")
+    f.add_argument("--batch", default=None,
+                   help="instead of one image: a folder with one sub-folder per image (normal.png,"
+                        " mask.png, body.json, and sample.npz as truth if present), as synth "
+                        "writes them; each is fitted into OUT/<name>/, resumable")
+    f.add_argument("--workers", type=int, default=1, help="with --batch: local worker processes")
+    f.add_argument("--executor", default="local", choices=["local", "ray"],
+                   help="with --batch: run the images on a Ray cluster")
+    f.add_argument("--ray-address", default=None, help="Ray cluster address (default: local)")
     f.add_argument("--category", required=True, choices=CATEGORIES)
     f.add_argument("--out", required=True, help="output folder (replaced when the fit is done)")
     f.add_argument("--truth", default=None,
                    help="the sample's sample.npz: also report CD and IoU against it")
     f.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
+    f.add_argument("--settle-frames", type=int, default=None,
+                   help="most frames of the simulator, body held still, that bring the fitted "
+                        "garment to rest (default: fit.fitter.SETTLE_FRAMES; 0: off)")
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(run=_fit)
 
@@ -359,6 +411,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--stage-a-iterations", type=int, default=None)
     v.add_argument("--stage-b-iterations", type=int, default=None)
     v.add_argument("--size", type=int, default=256, help="image side [px] (default 256)")
+    v.add_argument("--workers", type=int, default=1, help="local worker processes")
+    v.add_argument("--executor", default="local", choices=["local", "ray"],
+                   help="run the samples on a Ray cluster")
+    v.add_argument("--ray-address", default=None, help="Ray cluster address (default: local)")
     v.add_argument("--quiet", action="store_true")
     v.set_defaults(run=_eval)
     return p

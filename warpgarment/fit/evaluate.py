@@ -21,21 +21,65 @@ import numpy as np
 ROWS = ("raw", "finetune_only", "vertex_only", "both", "settled")
 
 
+def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
+                 stage_a, stage_b) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Fit one sample both ways; its row of metrics and the overlays of its fit (both stages)
+    and of its settled result."""
+    from ..deform.data import sample_body
+    from ..render import Camera
+    from ..synth.corrupt import corrupt_normals
+    from ..synth.sample import read_sample
+    from .fitter import Observation, fit
+    from .run import _model, metrics, overlay
+
+    model = _model(category, None if weights is None else str(weights))
+    sid = Path(folder).name
+    s = read_sample(folder)
+    body, camera = sample_body(s), Camera.from_dict(s["camera"])
+    n, m = s["normals"], s["mask"]
+    if normals == "estimated":
+        rng = np.random.default_rng(int(hashlib.sha256(sid.encode()).hexdigest()[:8], 16) + 1)
+        n, m = corrupt_normals(n, m, rng, boundary=mask == "estimated")
+    obs = Observation(n, m, body, camera)
+    truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
+    ts = time.perf_counter()
+    both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, progress=False)
+    seconds = time.perf_counter() - ts
+    vertex_only = fit(obs, model, stage_a=replace(stage_a, iterations=0), stage_b=stage_b,
+                      settle_frames=0, progress=False)
+    faces = both.garment.faces
+    positions = {"raw": both.stages["raw"].positions,
+                 "finetune_only": both.stages["finetune"].positions,
+                 "vertex_only": vertex_only.stages["vertex"].positions,
+                 "both": both.stages["vertex"].positions,
+                 "settled": both.garment.positions}
+    rec = {"id": sid, "seconds": round(seconds, 2)}
+    for name, x in positions.items():
+        mt = metrics(obs, x, faces, truth)
+        rec[name] = {"cd_x1e3": round(mt["cd_x1e3"], 4), "iou": round(mt["iou_true_mask"], 4),
+                     "max_penetration_m": round(mt["max_penetration_m"], 4)}
+    if "settle" in both.stages:
+        st = both.stages["settle"].losses[0]
+        rec["settle"] = {"frames": st["frames"],
+                         "last_frame_move_m": round(st["last_frame_move_m"], 6)}
+    return (rec, overlay(obs, positions["both"], faces, f"{sid} both"),
+            overlay(obs, positions["settled"], faces, f"{sid} settled"))
+
+
 def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estimated",
              mask: str = "true", weights=None, stage_a_iterations: int | None = None,
-             stage_b_iterations: int | None = None, size: int = 256,
+             stage_b_iterations: int | None = None, size: int = 256, workers: int = 1,
+             executor: str = "local", ray_address: str | None = None,
              progress: bool = True) -> dict:
     from tqdm import tqdm
 
-    from ..deform import DeformationModel
-    from ..deform.data import sample_body, sample_rows
+    from ..deform.data import sample_rows
     from ..io import atomic_path, write_json
-    from ..render import Camera, save_png
+    from ..parallel import check_executor, run_tasks
+    from ..render import save_png
     from ..synth import SynthConfig, synthesize
-    from ..synth.corrupt import corrupt_normals
-    from ..synth.sample import read_sample
-    from .fitter import STAGE_A, STAGE_B, Observation, fit
-    from .run import metrics, overlay
+    from .fitter import STAGE_A, STAGE_B
+    from .run import _model
 
     if normals not in ("gt", "estimated"):
         raise ValueError(f"--normals {normals!r}: expected gt or estimated")
@@ -43,55 +87,39 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         raise ValueError(f"--mask {mask!r}: expected true or estimated")
     if count < 1:
         raise ValueError(f"--count {count}: expected at least 1")
+    check_executor(workers, executor)
     out = Path(out)
-    model = DeformationModel.load(category, weights)
+    _model(category, None if weights is None else str(weights))  # a missing model fails here
     stage_a = STAGE_A if stage_a_iterations is None else replace(STAGE_A,
                                                                  iterations=stage_a_iterations)
     stage_b = STAGE_B if stage_b_iterations is None else replace(STAGE_B,
                                                                  iterations=stage_b_iterations)
     data = out / "data"
     synthesize(SynthConfig(category=category, count=count, seed=seed, samples_per_garment=1,
-                           size=size), data, quiet=not progress)
+                           size=size), data, workers=workers, executor=executor,
+               ray_address=ray_address, quiet=not progress)
     rows = sample_rows(data, category)
+    calls = [(str(data / row["id"]), category, weights, normals, mask, stage_a, stage_b)
+             for row in rows]
     per_sample, pictures = [], []
     t0 = time.perf_counter()
-    for row in tqdm(rows, desc=f"eval {category}", unit="image", disable=not progress):
-        s = read_sample(data / row["id"])
-        body, camera = sample_body(s), Camera.from_dict(s["camera"])
-        n, m = s["normals"], s["mask"]
-        if normals == "estimated":
-            rng = np.random.default_rng(int(hashlib.sha256(row["id"].encode()).hexdigest()[:8],
-                                            16) + 1)
-            n, m = corrupt_normals(n, m, rng, boundary=mask == "estimated")
-        obs = Observation(n, m, body, camera)
-        truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
-        ts = time.perf_counter()
-        both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, settle_iterations=200,
-                   progress=False)
-        seconds = time.perf_counter() - ts
-        vertex_only = fit(obs, model, stage_a=replace(stage_a, iterations=0), stage_b=stage_b,
-                          settle_iterations=0, progress=False)
-        faces = both.garment.faces
-        positions = {"raw": both.stages["raw"].positions,
-                     "finetune_only": both.stages["finetune"].positions,
-                     "vertex_only": vertex_only.stages["vertex"].positions,
-                     "both": both.stages["vertex"].positions,
-                     "settled": both.garment.positions}
-        rec = {"id": row["id"], "seconds": round(seconds, 2)}
-        for name, x in positions.items():
-            mt = metrics(obs, x, faces, truth)
-            rec[name] = {"cd_x1e3": round(mt["cd_x1e3"], 4),
-                         "iou": round(mt["iou_true_mask"], 4),
-                         "max_penetration_m": round(mt["max_penetration_m"], 4)}
+    bar = tqdm(total=len(calls), desc=f"eval {category}", unit="image", disable=not progress)
+    for rec, both_png, settled_png in run_tasks(_eval_sample, calls, workers=workers,
+                                                executor=executor, ray_address=ray_address):
         per_sample.append(rec)
-        pictures.append((rec["both"]["cd_x1e3"], row["id"],
-                         overlay(obs, positions["both"], faces, f"{row['id']} both")))
+        pictures.append((rec["both"]["cd_x1e3"], rec["id"], both_png, settled_png))
+        bar.update(1)
+    bar.close()
+    per_sample.sort(key=lambda r: r["id"])
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
               "mask": mask}
     for name in ROWS:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}
     result["seconds_per_image"] = round(float(np.mean([r["seconds"] for r in per_sample])), 2)
+    settled = [r["settle"] for r in per_sample if "settle" in r]
+    if settled:
+        result["settle_frames"] = round(float(np.mean([r["frames"] for r in settled])), 1)
     result["seconds"] = round(time.perf_counter() - t0, 1)
     with atomic_path(out / "samples.jsonl") as tmp:
         tmp.write_text("".join(json.dumps(r) + "\n" for r in per_sample))
@@ -104,6 +132,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         tmp.write_text("\n".join(lines) + "\n")
     pictures.sort(key=lambda p: p[0])
     best, worst = pictures[0], pictures[-1]
-    save_png(out / "best_worst.png", np.concatenate([best[2], worst[2]], axis=1))
+    save_png(out / "best_worst.png", np.concatenate(
+        [np.concatenate(p[2:], axis=0) for p in (best, worst)], axis=1))
     write_json(out / "eval.json", result)
     return result

@@ -1,19 +1,23 @@
 """The two-stage fit of one image (paper Sec. 3.3): D's prediction, then stage A (fine-tune D's
 point MLP on the image and physics losses), then stage B (refine the vertices directly), each
-keeping its best iterate by loss and stopping early when the loss stops falling.
+keeping its best iterate by loss and stopping early when the loss stops falling; then settling
+with the simulator, so that the garment starts at rest.
 
 Stage A's loss: lambda_C L_CD + lambda_n L_normal + lambda_o BCE(D's occupancy, ISP's panels) +
 the physics energy (strain / 10, bending, gravity, collision) + the anchor. Stage B's: L_CD +
 2 L_normal + collision + 5 bending + strain / 5 + gravity (the published weights) + the anchor.
 
-Two deviations from the published schedule, both measured (README, Fitter): the *anchor* (mean
-squared move [cm^2] of the vertices that are not visible this iteration, from D's prediction)
-and strain at 1/10 in stage A. Without the anchor, fine-tuning D's small MLP on the visible
-faces moves the hidden ones freely: on an unseen shirt with ground-truth normals their error to
-the truth grew from 4 to 16 mm in 100 iterations while the visible ones improved by 1 mm. Strain
-at full weight pulls the garment toward the ISP rest pattern, which is D's fitted pattern rather
-than the true one, and worsened the visible faces (5.5 -> 7.0 mm where strain / 10 gave 4.8).
-The measurements: docs/FIT.md.
+Three deviations from the published schedule, all measured (docs/FIT.md). The *anchor* (mean
+squared move [cm^2] of the vertices that are not visible this iteration, from D's prediction):
+without it, fine-tuning D's small MLP on the visible faces moves the hidden ones freely (on an
+unseen shirt with ground-truth normals their error to the truth grew from 4 to 16 mm in 100
+iterations while the visible ones improved by 1 mm). Strain at 1/10 in stage A: at full weight
+it pulls the garment toward the ISP rest pattern, which is D's fitted pattern rather than the
+true one, and worsened the visible faces (5.5 -> 7.0 mm where strain / 10 gave 4.8). The
+simulator's contact stiffness (1e6) in the collision term instead of the published 2,500: at
+2,500 a vertex 8 mm inside the body costs 1e-3 J against a strain energy near 1 J, so fits kept
+a quarter of their vertices inside the body, and the first simulated frame pushed them out
+(up to 9 cm); with it, stage B improves on stage A.
 
 Dimensions: V vertices, F faces, Q points.
 """
@@ -50,13 +54,22 @@ class StageSettings:
     patience: int = 60
     """Stop when the best loss has not improved by ``tol`` (relative) for this many iterations."""
     tol: float = 1e-3
+    collision_stiffness: float = 2500.0
+    """kappa of the collision term kappa * relu(eps - d)^3 [J/m^3]: the published 2,500, or the
+    simulator's 1e6 (:class:`sim.Simulator`), under which a fitted garment starts as the simulator
+    will hold it."""
+    margin: float = 2e-3
+    """eps of the collision term [m]."""
 
 
+SIM_COLLISION = 1e6
+"""The simulator's contact stiffness (:class:`sim.Simulator`), which both stages use."""
 STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, "strain": 0.1,
                                     "bend": 1.0, "gravity": 1.0, "collision": 1.0,
-                                    "anchor": 1.0})
+                                    "anchor": 1.0}, collision_stiffness=SIM_COLLISION)
 STAGE_B = StageSettings(400, 1e-4, {"cd": 1.0, "normal": 2.0, "strain": 0.2, "bend": 5.0,
-                                    "gravity": 1.0, "collision": 1.0, "anchor": 1.0})
+                                    "gravity": 1.0, "collision": 1.0, "anchor": 1.0},
+                        collision_stiffness=SIM_COLLISION)
 
 
 @dataclass
@@ -81,10 +94,10 @@ class FitResult:
     seconds: dict
 
 
-def _physics(x, cloth, collider):
+def _physics(x, cloth, collider, stiffness: float = 2500.0, margin: float = 2e-3):
     import sim
 
-    return sim.physics_energy(x, cloth, collider)
+    return sim.physics_energy(x, cloth, collider, margin=margin, collision_stiffness=stiffness)
 
 
 class _Problem:
@@ -99,6 +112,8 @@ class _Problem:
         self.body_arrays = (np.asarray(obs.body.vertices), np.asarray(obs.body.faces))
         self.anchor: torch.Tensor | None = None
         """D's raw prediction (V, 3): where the ``anchor`` term holds the hidden vertices."""
+        self.collision = (2500.0, 2e-3)
+        """(kappa, eps) of the collision term; each stage sets its own."""
 
     def terms(self, x: torch.Tensor) -> dict:
         from ..render import visible_faces
@@ -112,7 +127,7 @@ class _Problem:
             # mean squared move of the hidden vertices from D's prediction [cm^2]
             move = ((x - self.anchor)[hidden] * 100.0) ** 2
             out["anchor"] = move.sum(1).mean() if bool(hidden.any()) else x.sum() * 0
-        phys = _physics(x, self.cloth, self.collider)
+        phys = _physics(x, self.cloth, self.collider, *self.collision)
         out.update({k: phys[k] for k in ("strain", "bend", "gravity", "collision")})
         return out
 
@@ -126,6 +141,7 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
     from tqdm import tqdm
 
     opt = torch.optim.Adam(params, lr=settings.lr)
+    problem.collision = (settings.collision_stiffness, settings.margin)
     t0 = time.perf_counter()
     result = StageResult(name, np.zeros(0))
     best = float("inf")
@@ -159,25 +175,112 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
     return result
 
 
-def settle(garment, x: np.ndarray, body, *, iterations: int = 200, tol: float = 1e-4):
-    """The simulator's static equilibrium nearest ``x`` (V, 3) with the body fixed: what a
-    simulation started from the result holds at frame 0. Returns (positions, solver stats)."""
+SETTLE_FRAMES = 150
+"""Most frames :func:`settle` simulates."""
+SETTLE_TOL = 1e-4
+"""Settling stops once a frame moves no vertex more than this [m]."""
+SETTLE_DAMPING = 10.0
+"""Velocity damping [1/s] while settling (the simulator's default is 0.5): near critical for a
+loose panel's swing, so it comes to rest in about 40 frames instead of 110 (docs/FIT.md). Damping
+changes the path, not the equilibrium."""
+
+
+RESCALE_RANGE = (0.8, 1.0)
+"""Bounds of :func:`rescale_pattern`'s factors: it only shortens. A fit that stretches the
+pattern is what cloth under tension does (the factory's true garments are stretched up to x1.16
+at the median); widening the pattern to it made one shirt loose, slower to settle (102 frames)
+and further from the truth (CD 0.080 -> 0.135)."""
+
+
+def pattern_stretch(garment, x: np.ndarray) -> np.ndarray:
+    """Area-weighted median stretch of the state ``x`` (V, 3) along the pattern's two axes:
+    (2,), the lengths of the deformation gradient's columns (1: at the pattern's length)."""
+    p = np.asarray(x, np.float64)[garment.faces]
+    ds = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)
+    c = np.asarray(garment.face_uv, np.float64)
+    dm = np.stack([c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]], axis=2)
+    f = ds @ np.linalg.inv(dm)
+    area = 0.5 * np.abs(np.linalg.det(dm))
+    out = []
+    for col in range(2):
+        s = np.linalg.norm(f[:, :, col], axis=1)
+        order = np.argsort(s)
+        cum = np.cumsum(area[order])
+        out.append(s[order][min(np.searchsorted(cum, 0.5 * cum[-1]), len(s) - 1)])
+    return np.asarray(out)
+
+
+def rescale_pattern(garment, x: np.ndarray):
+    """The garment with its pattern scaled along both axes by the fit's median stretch
+    (:func:`pattern_stretch`, clipped to :data:`RESCALE_RANGE`), so that the fitted state ``x``
+    is at the pattern's length on average; and the factors (2,).
+
+    ISP's pattern comes from the latent fitted to D's occupancy and is never refined against the
+    image; on unseen shirts it was 4-8 cm too long, the fit squeezed it into the image and
+    settling let it hang below it (docs/FIT.md)."""
+    from dataclasses import replace
+
+    from ..pattern.pattern import Panel
+
+    k = np.clip(pattern_stretch(garment, x), *RESCALE_RANGE)
+    pattern = garment.pattern
+    panels = tuple(Panel(q.name, q.outline * k, q.labels, q.side) for q in pattern.panels)
+    return replace(garment, uv=garment.uv * k, face_uv=garment.face_uv * k,
+                   pattern=replace(pattern, panels=panels)), k
+
+
+def settle(garment, x: np.ndarray, body, *, frames: int = SETTLE_FRAMES, fps: float = 30.0,
+           tol: float = SETTLE_TOL, damping: float = SETTLE_DAMPING):
+    """Simulate the garment from ``x`` (V, 3) with the body held still, until a frame moves no
+    vertex more than ``tol`` [m] and a new simulator started from the result does not move it
+    either (its first frame), or after ``frames`` frames in all: the state that ``warpgarment
+    simulate --motion still`` then keeps, so a simulation started from it does not jump.
+
+    The simulator's static solve (:meth:`sim.Simulator.solve_static`) is not used: from a fit's
+    state (vertices a few mm inside the body, faces stretched up to x2) it did not converge
+    (31 mm per iteration after 1,000 iterations on an unseen shirt) where 15 simulated frames
+    came to rest (0.1 mm a frame; docs/FIT.md). Returns (positions, stats): ``frames``
+    simulated, ``passes`` (simulators started), ``last_frame_move_m``, ``largest_move_m`` from
+    ``x``."""
     import sim
 
-    s = sim.Simulator(garment.cloth(), x, body.collider(query_radius=0.05), dt=1.0 / 30.0)
-    stats = s.solve_static(max_iters=iterations, tol=tol)
-    return s.x.numpy().copy(), stats
+    cloth, collider = garment.cloth(), body.collider(query_radius=0.05)
+    x = np.asarray(x, np.float64)
+    now, move, k, passes = x, float("inf"), 0, 0
+    while k < frames:
+        # each pass starts a new simulator, as a later simulation will: it resolves afresh what
+        # the last one's tracked contacts let through (a vertex that slipped inside a thin part)
+        s = sim.Simulator(cloth, now, collider, dt=1.0 / fps, damping=damping)
+        passes += 1
+        first = True
+        while k < frames:
+            s.step()
+            k += 1
+            after = s.x.numpy().astype(np.float64)
+            move = float(np.linalg.norm(after - now, axis=1).max())
+            now = after
+            # a fresh start moves a vertex a dt^2 / 2 in its first frame, far less than in the
+            # frames after it: it has to be stiller there to count as at rest (tol / 2: 10
+            # frames of `still` then moved 0.6-0.8 mm on two fits; tol / 5 never stopped)
+            if move < (tol / 2 if first else tol):
+                break
+            first = False
+        if first:  # a fresh simulator holds it: at rest
+            break
+    return now.copy(), {"frames": k, "passes": passes, "last_frame_move_m": move,
+                        "largest_move_m": float(np.linalg.norm(now - x, axis=1).max())}
 
 
 def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
-        stage_b: StageSettings = STAGE_B, settle_iterations: int = 0,
+        stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
+        settle_damping: float = SETTLE_DAMPING, rescale: bool = True,
         progress: bool = True) -> FitResult:
     """Fit one image with a :class:`warpgarment.deform.DeformationModel`.
 
-    After stage B, ``settle_iterations`` of the simulator's static solve (default 0: off) move
-    the garment toward an equilibrium of the simulator's own energies with the body fixed (stage
-    ``settle``; its move is reported). Off by default: in 200 iterations it does not reach that
-    equilibrium yet, and it gives back part of the image fit (README, Known limits)."""
+    After stage B the garment is settled (:func:`settle`, at most ``settle_frames`` frames; 0:
+    off) with the simulator and the body held still, so that a simulation started from the
+    result does not jump; stage ``settle`` records it. With ``rescale``, the pattern is first
+    scaled to the fitted state (:func:`rescale_pattern`), which the returned garment keeps."""
     from dataclasses import replace
 
     t = {"start": time.perf_counter()}
@@ -229,15 +332,19 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     t["vertex"] = time.perf_counter()
     final = b.positions if len(b.positions) else x0.numpy()
     stages = {"raw": raw, "finetune": a, "vertex": b}
-    if settle_iterations > 0:
+    if settle_frames > 0:
         ts = time.perf_counter()
-        settled, stats = settle(garment, final, obs.body, iterations=settle_iterations)
+        if rescale:
+            garment, scale = rescale_pattern(garment, final)
+            problem.cloth = garment.cloth()
+        settled, stats = settle(garment, final, obs.body, frames=settle_frames,
+                                damping=settle_damping)
+        if rescale:
+            stats["pattern_scale"] = [round(float(v), 4) for v in scale]
         with torch.no_grad():
             terms = problem.terms(torch.from_numpy(settled))
-        move = float(np.linalg.norm(settled - final, axis=1).max())
         stages["settle"] = StageResult("settle", settled, [{
-            **{k: float(v) for k, v in terms.items()}, "largest_move_m": move,
-            "solver_iterations": int(stats.substeps)}], 0, time.perf_counter() - ts)
+            **{k: float(v) for k, v in terms.items()}, **stats}], 0, time.perf_counter() - ts)
         final = settled
         t["settle"] = time.perf_counter()
     fitted = replace(garment, positions=final.copy())

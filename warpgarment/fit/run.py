@@ -3,15 +3,14 @@ temporary folder beside ``--out`` and moved into place, so a failed fit leaves n
 
 from __future__ import annotations
 
+import functools
 import json
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .fitter import STAGE_A, STAGE_B, FitResult, Observation, StageSettings, fit
+from .fitter import SETTLE_FRAMES, STAGE_A, STAGE_B, FitResult, Observation, StageSettings, fit
 
 
 def overlay(obs: Observation, positions: np.ndarray, faces: np.ndarray, title: str) -> np.ndarray:
@@ -85,19 +84,28 @@ def metrics(obs: Observation, positions, faces, truth: dict | None) -> dict:
     return out
 
 
+@functools.lru_cache(maxsize=2)
+def _model(category: str, weights: str | None):
+    """D, loaded once per process (a batch fits many images with it; the fit tunes a copy)."""
+    from ..deform import DeformationModel
+
+    return DeformationModel.load(category, weights)
+
+
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
                 quiet: bool = False, stage_a: StageSettings = STAGE_A,
-                stage_b: StageSettings = STAGE_B, settle_iterations: int = 0) -> dict:
+                stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES) -> dict:
     """Fit one image and write its files into ``out``; returns ``fit.json``'s content."""
-    from ..deform import DeformationModel
     from ..export import write_garment_stage
-    from ..io import write_json, write_ply
+    from ..io import atomic_folder, write_json, write_ply
     from ..pattern import CATEGORIES, draw_pattern
     from ..render import save_png
     from .observation import read_observation
 
     if category not in CATEGORIES:
         raise ValueError(f"--category {category!r}: expected one of {', '.join(CATEGORIES)}")
+    if int(settle_frames) != settle_frames or settle_frames < 0:
+        raise ValueError(f"--settle-frames {settle_frames!r}: expected 0 (off) or more frames")
     t0 = time.perf_counter()
     obs = read_observation(normal, mask, body_json)
     truth_arrays = None
@@ -109,15 +117,12 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
             if missing:
                 raise ValueError(f"--truth {truth}: missing array(s) {missing}")
             truth_arrays = {k: d[k] for k in ("positions", "faces", "mask")}
-    model = DeformationModel.load(category, weights)
+    model = _model(category, None if weights is None else str(weights))
     t_load = time.perf_counter()
     result = fit(obs, model, stage_a=stage_a, stage_b=stage_b,
-                 settle_iterations=settle_iterations, progress=not quiet)
+                 settle_frames=settle_frames, progress=not quiet)
     g = result.garment
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with atomic_folder(out) as tmp:
         write_ply(tmp / "garment.ply", g.positions, g.faces)
         write_ply(tmp / "rest.ply", g.rest_positions, g.faces)
         save_png(tmp / "pattern.png", draw_pattern(g.pattern))
@@ -139,12 +144,6 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
                                                 "total": round(time.perf_counter() - t0, 2)},
                   "prediction_seconds": result.prediction.seconds}
         write_json(tmp / "fit.json", report)
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return report
 
 
@@ -167,3 +166,75 @@ def pattern_svg(pattern) -> str:
         x += w + gap
     parts.append("</svg>")
     return "\n".join(parts) + "\n"
+
+
+BATCH_FILES = ("normal.png", "mask.png", "body.json")
+"""What each image's sub-folder of ``fit --batch DIR`` holds (as ``synth`` lays samples out; a
+``sample.npz`` beside them is used as the truth)."""
+
+
+def _fit_batch_item(folder: str, out: str, category: str, weights, settle_frames: int,
+                    stage_a: StageSettings, stage_b: StageSettings) -> dict:
+    """Fit one sub-folder; the image's own bad input becomes an ``error`` row, not a raise."""
+    folder = Path(folder)
+    truth = folder / "sample.npz"
+    t0 = time.perf_counter()
+    try:
+        report = fit_command(*(folder / f for f in BATCH_FILES), category, out,
+                             truth=truth if truth.is_file() else None, weights=weights,
+                             quiet=True, settle_frames=settle_frames, stage_a=stage_a,
+                             stage_b=stage_b)
+    except (ValueError, FileNotFoundError) as exc:
+        return {"id": folder.name, "error": str(exc)}
+    last = report["stages"]["settle" if "settle" in report["stages"] else "vertex"]
+    return {"id": folder.name, "iou": round(last["iou"], 4),
+            **({"cd_x1e3": round(last["cd_x1e3"], 4)} if "cd_x1e3" in last else {}),
+            "seconds": round(time.perf_counter() - t0, 2)}
+
+
+def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
+              executor: str = "local", ray_address: str | None = None,
+              settle_frames: int = SETTLE_FRAMES, stage_a: StageSettings = STAGE_A,
+              stage_b: StageSettings = STAGE_B, quiet: bool = False) -> dict:
+    """``fit --batch DIR``: fit every sub-folder of ``batch`` that holds an image
+    (:data:`BATCH_FILES`) into ``out/<name>/``, on local workers or Ray.
+
+    Resumable: an image whose ``out/<name>/fit.json`` exists is skipped. ``out/batch.jsonl``
+    gets one line per image as it finishes (id, iou, cd_x1e3 when there is a truth, seconds; or
+    ``error``: why its input was refused). Returns the run's summary."""
+    from tqdm import tqdm
+
+    from ..parallel import check_executor, run_tasks
+
+    batch, out = Path(batch), Path(out)
+    check_executor(workers, executor)
+    if not batch.is_dir():
+        raise ValueError(f"--batch {batch}: no such folder")
+    folders = sorted(p for p in batch.iterdir() if p.is_dir() and (p / BATCH_FILES[0]).is_file())
+    if not folders:
+        raise ValueError(f"--batch {batch}: no sub-folder with a {BATCH_FILES[0]} "
+                         f"(expected one folder per image holding {', '.join(BATCH_FILES)})")
+    out.mkdir(parents=True, exist_ok=True)
+    todo = [f for f in folders if not (out / f.name / "fit.json").is_file()]
+    calls = [(str(f), str(out / f.name), category, weights, settle_frames, stage_a, stage_b)
+             for f in todo]
+    rows, t0 = [], time.perf_counter()
+    bar = tqdm(total=len(todo), desc=f"fit {category}", unit="image", disable=quiet)
+    with open(out / "batch.jsonl", "a") as log:
+        for row in run_tasks(_fit_batch_item, calls, workers=workers, executor=executor,
+                             ray_address=ray_address):
+            rows.append(row)
+            log.write(json.dumps(row, sort_keys=True) + "\n")
+            log.flush()
+            bar.update(1)
+            bar.set_postfix(failed=sum("error" in r for r in rows))
+    bar.close()
+    done = [r for r in rows if "error" not in r]
+    summary = {"images": len(folders), "skipped": len(folders) - len(todo), "fitted": len(done),
+               "failed": len(rows) - len(done),
+               "seconds": round(time.perf_counter() - t0, 1)}
+    for key in ("iou", "cd_x1e3"):
+        vals = [r[key] for r in done if key in r]
+        if vals:
+            summary[key] = round(float(np.mean(vals)), 4)
+    return summary

@@ -14,13 +14,11 @@ import json
 import os
 import time
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
+from ..parallel import Executor, check_executor, run_tasks
 from .factory import SynthConfig, garment_id, garment_task, sample_id, write_folder
-
-Executor = Literal["local", "ray"]
 
 
 def _check_out(out: Path) -> None:
@@ -71,64 +69,6 @@ def _existing(config: SynthConfig, out: Path, index: int) -> frozenset:
                      if (out / i / "sample.npz").is_file())
 
 
-def _local_tasks(config, out, indices, workers):
-    """Yield task results as they finish, in this process or in ``workers`` processes."""
-    if workers <= 1:
-        for index in indices:
-            yield garment_task(config, index, _existing(config, out, index))
-        return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                             initializer=_worker_init) as pool:
-        futures = [pool.submit(garment_task, config, index, _existing(config, out, index))
-                   for index in indices]
-        for f in as_completed(futures):
-            yield f.result()
-
-
-def _worker_init() -> None:
-    """A worker uses one torch thread and, on Linux, ends when the run's process does (an
-    interrupted run must not leave workers computing for nobody)."""
-    import signal
-    import sys
-
-    import torch
-
-    torch.set_num_threads(1)
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        try:
-            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-        except OSError:
-            pass
-
-
-def _ray_tasks(config, out, indices, address):
-    try:
-        import ray
-    except ImportError:
-        raise ValueError("--executor ray: ray is not installed (pip install -e \".[ray]\")") \
-            from None
-    address = address or os.environ.get("RAY_ADDRESS") or None
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 configure_logging=False)
-    try:
-        remote = ray.remote(num_cpus=1)(garment_task)
-        pending = [remote.remote(config, index, _existing(config, out, index))
-                   for index in indices]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            yield ray.get(done[0])
-    finally:
-        if started:
-            ray.shutdown()
-
-
 def synthesize(config: SynthConfig, out, *, workers: int = 1, executor: Executor = "local",
                ray_address: str | None = None, quiet: bool = False) -> dict:
     """Make (or finish) a dataset in ``out``: the samples, the manifest and ``preview.png``.
@@ -137,10 +77,7 @@ def synthesize(config: SynthConfig, out, *, workers: int = 1, executor: Executor
     samples per hour. A second run into a folder that a run is writing is refused.
     """
     out = Path(out)
-    if int(workers) != workers or workers < 1:
-        raise ValueError(f"--workers {workers!r}: expected at least 1")
-    if executor not in ("local", "ray"):
-        raise ValueError(f"--executor {executor!r}: expected 'local' or 'ray'")
+    check_executor(workers, executor)
     _check_out(out)
     with _lock(out):
         return _synthesize(config, out, workers=workers, executor=executor,
@@ -175,8 +112,8 @@ def _synthesize(config, out, *, workers, executor, ray_address, quiet) -> dict:
     todo = _pending(config, out, rows)
     t0 = time.perf_counter()
     made = rejected = 0
-    tasks = (_ray_tasks(config, out, todo, ray_address) if executor == "ray"
-             else _local_tasks(config, out, todo, workers))
+    tasks = run_tasks(garment_task, [(config, i, _existing(config, out, i)) for i in todo],
+                      workers=workers, executor=executor, ray_address=ray_address)
     bar = tqdm(total=len(todo), desc=f"synth {config.category}", unit="garment", disable=quiet)
     with open(out / "manifest.jsonl", "a") as manifest:
         for task_rows, files in tasks:

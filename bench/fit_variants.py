@@ -1,0 +1,91 @@
+"""The fitter's collision stiffness per stage, measured on unseen samples (docs/FIT.md): for each
+variant, CD x 10^3 / IoU / deepest vertex inside the body after D's prediction, stage A, stage B
+and settling, how far settling moved the garment, and how far 10 frames of the simulator with the
+body held still then move it.
+
+    python bench/fit_variants.py --data DIR ID [ID ...] [--threads 2] [--settle-damping D]
+        [--settle-frames N]
+
+``DIR`` holds the factory's samples (``warpgarment eval`` writes its own into ``OUT/data``;
+``warpgarment synth --category shirt --count 10 --seed 1 --samples-per-garment 1 --out DIR``
+makes the same ones). Estimated normals on the true mask, as ``warpgarment eval`` uses them. One
+JSON line per sample and variant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import common  # noqa: F401  (kernel cache)
+import numpy as np
+import torch
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--data", required=True)
+    p.add_argument("ids", nargs="+")
+    p.add_argument("--category", default="shirt")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--settle-damping", type=float, default=None,
+                   help="settling's damping [1/s] (default: the fitter's)")
+    p.add_argument("--settle-frames", type=int, default=None,
+                   help="settling's most frames (default: the fitter's)")
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+
+    import sim
+    from warpgarment.deform import DeformationModel
+    from warpgarment.deform.data import sample_body
+    from warpgarment.fit import STAGE_A, STAGE_B, Observation, fit
+    from warpgarment.fit import fitter
+    from warpgarment.fit.run import metrics
+    from warpgarment.render import Camera
+    from warpgarment.synth.corrupt import corrupt_normals
+    from warpgarment.synth.sample import read_sample
+
+    damping = fitter.SETTLE_DAMPING if args.settle_damping is None else args.settle_damping
+    frames = fitter.SETTLE_FRAMES if args.settle_frames is None else args.settle_frames
+    model = DeformationModel.load(args.category)
+    published = 2500.0
+    variants = {
+        "published": (replace(STAGE_A, collision_stiffness=published),
+                      replace(STAGE_B, collision_stiffness=published)),
+        "B_simulator": (replace(STAGE_A, collision_stiffness=published), STAGE_B),
+        "AB_simulator": (STAGE_A, STAGE_B),
+    }
+    for sid in args.ids:
+        s = read_sample(Path(args.data) / sid)
+        rng = np.random.default_rng(int(hashlib.sha256(sid.encode()).hexdigest()[:8], 16) + 1)
+        n, m = corrupt_normals(s["normals"], s["mask"], rng, boundary=False)
+        obs = Observation(n, m, sample_body(s), Camera.from_dict(s["camera"]))
+        truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
+        for name, (a, b) in variants.items():
+            t = time.perf_counter()
+            r = fit(obs, model, stage_a=a, stage_b=b, settle_damping=damping,
+                    settle_frames=frames, progress=False)
+            row = {"id": sid, "variant": name, "seconds": round(time.perf_counter() - t, 1)}
+            for st in ("raw", "finetune", "vertex", "settle"):
+                mt = metrics(obs, r.stages[st].positions, r.garment.faces, truth)
+                row[st] = [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
+                           round(mt["max_penetration_m"] * 1e3, 1)]
+            st = r.stages["settle"].losses[0]
+            row["settle_frames"] = st["frames"]
+            row["settle_largest_move_mm"] = round(st["largest_move_m"] * 1e3, 1)
+            x = r.garment.positions
+            still = sim.Simulator(r.garment.cloth(), x, obs.body.collider(query_radius=0.05),
+                                  dt=1.0 / 30.0)
+            for _ in range(10):
+                still.step()
+            row["still10_move_mm"] = round(
+                float(np.linalg.norm(still.x.numpy() - x, axis=1).max()) * 1e3, 2)
+            print(json.dumps(row), flush=True)
+
+
+if __name__ == "__main__":
+    main()
