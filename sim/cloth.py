@@ -40,6 +40,11 @@ class Cloth:
     """kb * lbar^2 / (4 (A0 + A1)) per hinge [J/rad^2], (H,) float64."""
     material: Material
     """Material the masses and stiffnesses were computed from."""
+    face_stiffness: torch.Tensor | None = None
+    """Stiffness multiplier of each face (membrane and bending), (F,) float64; None: all 1. A
+    hinge takes the mean of its two faces'."""
+    face_density: torch.Tensor | None = None
+    """Density multiplier of each face (its mass and weight), (F,) float64; None: all 1."""
     rest_positions: torch.Tensor | None = None
     """3D rest positions [m], (V, 3) float64, when built from a mesh."""
     pattern: torch.Tensor | None = None
@@ -58,10 +63,24 @@ class Cloth:
     def hinge_count(self) -> int:
         return int(self.hinges.shape[0])
 
+    @property
+    def strain_area(self) -> torch.Tensor:
+        """Rest area times stiffness multiplier: what weighs each face's strain energy, (F,)."""
+        if self.face_stiffness is None:
+            return self.rest_area
+        return self.rest_area * self.face_stiffness
+
+    @property
+    def weight_area(self) -> torch.Tensor:
+        """Rest area times density multiplier: what weighs each face's gravity, (F,)."""
+        if self.face_density is None:
+            return self.rest_area
+        return self.rest_area * self.face_density
+
     # --- builders ----------------------------------------------------------------------------
     @classmethod
     def from_mesh(cls, rest_positions, faces, *, material: Material | None = None,
-                  flat_rest: bool = False) -> Cloth:
+                  flat_rest: bool = False, face_stiffness=None, face_density=None) -> Cloth:
         """Cloth whose rest metric is that of 3D rest triangles.
 
         Args:
@@ -70,6 +89,9 @@ class Cloth:
             material: defaults to :meth:`Material.snug`.
             flat_rest: take every rest dihedral angle as 0 (the published method's choice) instead of
                 the angles of ``rest_positions``.
+            face_stiffness, face_density: optional per-face multipliers (F,) of the material's
+                stiffness (membrane and bending) and density, positive (a waistband, an
+                interfaced collar).
         """
         material = material or Material.snug()
         pos = as_float_array(rest_positions, "rest_positions", columns=3)
@@ -89,11 +111,12 @@ class Cloth:
         hinges = _hinges(tri, pos.shape[0])
         angle = np.zeros(len(hinges[0])) if flat_rest else dihedral_angles(pos, hinges[0])
         return cls._build(tri, dm, hinges, angle, material, pos.shape[0],
+                          _multipliers(face_stiffness, face_density, tri.shape[0]),
                           rest_positions=torch.from_numpy(pos))
 
     @classmethod
     def from_pattern(cls, uv_metres, faces, *, material: Material | None = None,
-                     face_uv=None) -> Cloth:
+                     face_uv=None, face_stiffness=None, face_density=None) -> Cloth:
         """Cloth whose rest state is a flat 2D sewing pattern (rest dihedral angles 0).
 
         Args:
@@ -103,6 +126,7 @@ class Cloth:
             face_uv: optional (F, 3, 2) float, pattern coordinates of each face corner [m], for a
                 sewn mesh whose seam vertices sit on two panels; overrides ``uv_metres`` for the
                 rest metric.
+            face_stiffness, face_density: optional per-face multipliers, as in :meth:`from_mesh`.
         """
         material = material or Material.snug()
         uv = as_float_array(uv_metres, "uv_metres", columns=2)
@@ -119,18 +143,26 @@ class Cloth:
         _check_slivers(area2, p0, p1, p2, tri)
         hinges = _hinges(tri, uv.shape[0])
         return cls._build(tri, dm, hinges, np.zeros(len(hinges[0])), material, uv.shape[0],
+                          _multipliers(face_stiffness, face_density, tri.shape[0]),
                           pattern=torch.from_numpy(uv))
 
     @classmethod
-    def _build(cls, tri, dm, hinges, angle, material, vertex_count, **rest) -> Cloth:
+    def _build(cls, tri, dm, hinges, angle, material, vertex_count, multipliers,
+               **rest) -> Cloth:
+        stiff, dense = multipliers
         area = 0.5 * np.abs(np.linalg.det(dm))
         mass = np.zeros(vertex_count)
-        np.add.at(mass, tri.reshape(-1), np.repeat(area * material.area_density / 3.0, 3))
+        face_mass = area * material.area_density / 3.0
+        if dense is not None:
+            face_mass = face_mass * dense
+        np.add.at(mass, tri.reshape(-1), np.repeat(face_mass, 3))
         # hinge stiffness kb lbar^2 / (4 (A0 + A1)), the rest edge length from face 0's metric
         hinges, half0, half1 = hinges
         f0, f1 = half0 // 3, half1 // 3
         edge_len = _rest_edge_length(dm[f0], half0 % 3, (half0 + 1) % 3)
         stiffness = material.bending_stiffness * edge_len**2 / (4.0 * (area[f0] + area[f1]))
+        if stiff is not None:
+            stiffness = stiffness * 0.5 * (stiff[f0] + stiff[f1])
         with np.errstate(all="ignore"):
             dm_inv = np.linalg.inv(dm)
         return cls(
@@ -142,8 +174,28 @@ class Cloth:
             hinge_rest_angle=torch.from_numpy(np.asarray(angle, dtype=np.float64)),
             hinge_stiffness=torch.from_numpy(np.asarray(stiffness, dtype=np.float64)),
             material=material,
+            face_stiffness=None if stiff is None else torch.from_numpy(stiff),
+            face_density=None if dense is None else torch.from_numpy(dense),
             **rest,
         )
+
+
+def _multipliers(stiffness, density, face_count: int):
+    """Checked per-face multipliers (F,) float64 each, or None where not given."""
+    out = []
+    for name, value in (("face_stiffness", stiffness), ("face_density", density)):
+        if value is None:
+            out.append(None)
+            continue
+        a = np.asarray(value, dtype=np.float64).reshape(-1)
+        if a.shape != (face_count,):
+            raise ValueError(f"{name}: expected one value per face ({face_count}), got "
+                             f"{a.shape[0]}")
+        if not (np.isfinite(a).all() and (a > 0).all()):
+            raise ValueError(f"{name}: expected positive finite multipliers, got min "
+                             f"{a.min() if a.size else float('nan'):.3g}")
+        out.append(a.copy())
+    return tuple(out)
 
 
 def dihedral_angles(positions: np.ndarray, hinges: np.ndarray) -> np.ndarray:

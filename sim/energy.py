@@ -67,7 +67,8 @@ class _Workspace:
         self.t = t = {  # every tensor a launch reads or writes; Warp views alias them
             "x": buf(V, 3), "faces": cloth.faces.contiguous(),
             "dm_inv": cloth.dm_inv.to(dtype).contiguous(),
-            "rest_area": cloth.rest_area.to(dtype).contiguous(),
+            "rest_area": cloth.strain_area.to(dtype).contiguous(),
+            "weight_area": cloth.weight_area.to(dtype).contiguous(),
             "hinges": cloth.hinges.contiguous(),
             "rest_angle": cloth.hinge_rest_angle.to(dtype).contiguous(),
             "stiffness": cloth.hinge_stiffness.to(dtype).contiguous(),
@@ -107,7 +108,7 @@ class _Workspace:
         for i, (fs, hs, vs) in enumerate(zip(_halves(F, parts), _halves(H, parts),
                                              _halves(V, parts))):
             tri = [xw, warp_view(t["faces"][fs], wp.int32), warp_view(t["dm_inv"][fs], mat22),
-                   warp_view(t["rest_area"][fs], s), *params]
+                   warp_view(t["rest_area"][fs], s), warp_view(t["weight_area"][fs], s), *params]
             hinge = [xw, warp_view(t["hinges"][hs], wp.int32), warp_view(t["rest_angle"][hs], s),
                      warp_view(t["stiffness"][hs], s)]
             view = {k: warp_view(t[k][sl], s) for k, sl in (
@@ -177,9 +178,9 @@ class _Workspace:
             for c in cmds:
                 key = c.kernel.key
                 if "triangle_gradient_hessian" in key:
-                    c.set_param_at_index(8, s(w["strain"]))
-                    c.set_param_at_index(9, s(w["gravity"]))
-                    c.set_param_at_index(10, int(project))
+                    c.set_param_at_index(9, s(w["strain"]))
+                    c.set_param_at_index(10, s(w["gravity"]))
+                    c.set_param_at_index(11, int(project))
                 elif "hinge_gradient_hessian" in key:
                     c.set_param_at_index(4, s(w["bend"]))
                     c.set_param_at_index(5, int(project))

@@ -62,6 +62,7 @@ def triangle_kernels(scalar) -> SimpleNamespace:
         faces: wp.array2d(dtype=wp.int32),
         dm_inv: wp.array(dtype=mat22),
         rest_area: wp.array(dtype=scalar),
+        weight_area: wp.array(dtype=scalar),
         mu: scalar,
         lam: scalar,
         thickness: scalar,
@@ -69,7 +70,9 @@ def triangle_kernels(scalar) -> SimpleNamespace:
         strain: wp.array(dtype=scalar),
         gravity: wp.array(dtype=scalar),
     ):
-        """Per-face strain energy [J] and gravitational potential [J]; weight_density = g rho h."""
+        """Per-face strain energy [J] and gravitational potential [J]; weight_density = g rho h.
+        ``rest_area`` weighs the strain (the rest area times the face's stiffness multiplier),
+        ``weight_area`` the weight (times its density multiplier)."""
         f = wp.tid()
         x0 = x[faces[f, 0]]
         x1 = x[faces[f, 1]]
@@ -77,7 +80,7 @@ def triangle_kernels(scalar) -> SimpleNamespace:
         area = rest_area[f]
         strain[f] = area * thickness * stvk_density(deformation_gradient(x0, x1, x2, dm_inv[f]),
                                                     mu, lam)
-        gravity[f] = weight_density * area / scalar(3.0) * (x0[1] + x1[1] + x2[1])
+        gravity[f] = weight_density * weight_area[f] / scalar(3.0) * (x0[1] + x1[1] + x2[1])
 
     @wp.kernel(module="unique", enable_backward=False)
     def triangle_gradient_hessian(
@@ -85,6 +88,7 @@ def triangle_kernels(scalar) -> SimpleNamespace:
         faces: wp.array2d(dtype=wp.int32),
         dm_inv: wp.array(dtype=mat22),
         rest_area: wp.array(dtype=scalar),
+        weight_area: wp.array(dtype=scalar),
         mu: scalar,
         lam: scalar,
         thickness: scalar,
@@ -109,7 +113,8 @@ def triangle_kernels(scalar) -> SimpleNamespace:
         b1 = vec2(dmi[0, 0], dmi[0, 1])
         b2 = vec2(dmi[1, 0], dmi[1, 1])
         b0 = -(b1 + b2)
-        up = vec3(scalar(0.0), weight_density * area / scalar(3.0) * gravity_weight, scalar(0.0))
+        up = vec3(scalar(0.0), weight_density * weight_area[f] / scalar(3.0) * gravity_weight,
+                  scalar(0.0))
         wp.atomic_add(grad, i0, first_piola @ b0 * scale + up)
         wp.atomic_add(grad, i1, first_piola @ b1 * scale + up)
         wp.atomic_add(grad, i2, first_piola @ b2 * scale + up)

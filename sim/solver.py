@@ -184,7 +184,7 @@ class Simulator:
             "fixed": torch.from_numpy(fixed), "y": torch.zeros_like(self.x),
             "x_start": torch.zeros_like(self.x), "mass": cloth.vertex_mass.to(dtype),
             "faces": cloth.faces.contiguous(), "dm_inv": cloth.dm_inv.to(dtype).contiguous(),
-            "rest_area": cloth.rest_area.to(dtype).contiguous(),
+            "rest_area": cloth.strain_area.to(dtype).contiguous(),
             "face_start": torch.from_numpy(face_start), "face_list": torch.from_numpy(face_list),
             "hinges": cloth.hinges.contiguous(),
             "rest_angle": cloth.hinge_rest_angle.to(dtype).contiguous(),

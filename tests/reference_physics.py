@@ -61,8 +61,8 @@ def dihedral(x, hinges):
     return torch.atan2((e * torch.cross(n0, n1, dim=1)).sum(1), (n0 * n1).sum(1))
 
 
-def bend(x, hinges, rest_x, faces, kb, *, flat: bool = False, rest_area=None):
-    """sum kb lbar^2 / (4 (A0 + A1)) (theta - theta_rest)^2 / 2."""
+def bend(x, hinges, rest_x, faces, kb, *, flat: bool = False, rest_area=None, scale=None):
+    """sum s kb lbar^2 / (4 (A0 + A1)) (theta - theta_rest)^2 / 2 (``scale`` s per hinge)."""
     hg = torch.as_tensor(hinges)
     rest_x = torch.as_tensor(np.asarray(rest_x, dtype=np.float64))
     if rest_x.shape[1] == 2:
@@ -73,9 +73,19 @@ def bend(x, hinges, rest_x, faces, kb, *, flat: bool = False, rest_area=None):
     a1 = 0.5 * torch.cross(rest_x[hg[:, 1]] - rest_x[hg[:, 3]], rest_x[hg[:, 2]] - rest_x[hg[:, 3]],
                            dim=1).norm(dim=1)
     k = kb * lbar**2 / (4 * (a0 + a1))
+    if scale is not None:
+        k = k * torch.as_tensor(np.asarray(scale, dtype=np.float64))
     theta0 = torch.zeros_like(lbar) if flat else dihedral(rest_x, hinges)
     d = dihedral(x, hinges) - theta0.to(x.dtype)
     return (0.5 * k.to(x.dtype) * d**2).sum()
+
+
+def hinge_faces(hinges, faces):
+    """The two faces of each hinge (o0, a, b, o1): those holding {o0, a, b} and {o1, a, b}."""
+    index = {frozenset(map(int, f)): k for k, f in enumerate(np.asarray(faces))}
+    return np.array([[index[frozenset((int(h[0]), int(h[1]), int(h[2])))],
+                      index[frozenset((int(h[3]), int(h[1]), int(h[2])))]]
+                     for h in np.asarray(hinges)], dtype=np.int64).reshape(-1, 2)
 
 
 def vertex_masses(faces, area, vertex_count, area_density):

@@ -90,6 +90,70 @@ def test_terms_match_reference_float64(builder, rng, sphere):
     assert float(terms["total"]) == pytest.approx(float(total), rel=1e-12)
 
 
+def test_per_face_multipliers_match_reference_and_gradcheck(rng, sphere):
+    """Face stiffness and density multipliers (a waistband) weigh each face's strain, its
+    hinges' bending (the mean of their two faces'), its mass and its weight."""
+    rest, faces = curved_rest(5)
+    stiff = rng.uniform(0.5, 20.0, len(faces))
+    dense = rng.uniform(0.5, 3.0, len(faces))
+    cloth = sim.Cloth.from_mesh(rest, faces, face_stiffness=stiff, face_density=dense)
+    m = sim.Material.snug()
+    dm_inv, area = ref.rest_data(rest, faces)
+    hinges = cloth.hinges.numpy()
+    pair = ref.hinge_faces(hinges, faces)
+    masses = ref.vertex_masses(faces, area * torch.tensor(dense), len(rest), m.area_density)
+    torch.testing.assert_close(cloth.vertex_mass, masses)
+    x0 = bumpy(rest, rng, 0.02)
+    x = torch.tensor(x0, requires_grad=True)
+    terms = sim.physics_energy(x, cloth)
+    expected = {
+        "strain": lambda y: ref.strain(y, faces, dm_inv, area * torch.tensor(stiff), m.mu, m.lam,
+                                       m.thickness),
+        "bend": lambda y: ref.bend(y, hinges, rest, faces, m.bending_stiffness,
+                                   scale=stiff[pair].mean(1)),
+        "gravity": lambda y: ref.gravity(y, masses),
+    }
+    for name, fn in expected.items():
+        y = torch.tensor(x0, requires_grad=True)
+        e_ref = fn(y)
+        (g_ref,) = torch.autograd.grad(e_ref, y)
+        (g,) = torch.autograd.grad(terms[name], x, retain_graph=True)
+        assert float(terms[name]) == pytest.approx(float(e_ref), rel=1e-9), name
+        torch.testing.assert_close(g, g_ref, rtol=1e-9, atol=1e-12 * float(g_ref.abs().max()),
+                                   msg=name)
+    plain = sim.physics_energy(torch.tensor(x0), sim.Cloth.from_mesh(rest, faces))
+    assert float(terms["strain"]) > 2 * float(plain["strain"])  # the multipliers matter
+    for term in ("strain", "bend", "gravity"):
+        assert torch.autograd.gradcheck(lambda y: sim.physics_energy(y, cloth)[term],
+                                        (torch.tensor(x0, requires_grad=True),), eps=1e-7,
+                                        atol=1e-6, rtol=1e-5), term
+    with pytest.raises(ValueError, match="face_stiffness"):
+        sim.Cloth.from_mesh(rest, faces, face_stiffness=np.zeros(len(faces)))
+    with pytest.raises(ValueError, match="face_density"):
+        sim.Cloth.from_mesh(rest, faces, face_density=np.ones(3))
+
+
+def test_stiffer_faces_stretch_less_in_the_simulator():
+    """A hanging strip pinned at its top: with its faces 20x stiffer it sags less, and with them
+    3x denser it sags more (the simulator reads the same multipliers)."""
+    pos, faces = grid_mesh(6, 0.3)
+    pattern = pos[:, [0, 2]]
+    x0 = np.c_[pattern[:, 0], -pattern[:, 1], np.zeros(len(pos))]  # hanging in the xy plane
+    top = np.flatnonzero(np.isclose(x0[:, 1], 0.0))
+
+    def sag(**kw):
+        cloth = sim.Cloth.from_pattern(pattern, faces, **kw)
+        s = sim.Simulator(cloth, x0, pinned=top, dt=1 / 30)
+        for _ in range(40):
+            s.step()
+        return float(-(s.x.numpy()[:, 1].min() - x0[:, 1].min()))
+
+    base = sag()
+    assert base > 1e-4
+    assert sag(face_stiffness=np.full(len(faces), 20.0)) < 0.3 * base
+    assert sag(face_density=np.full(len(faces), 3.0)) > 1.5 * base
+
+
 def test_masses_and_areas_match_reference():
     rest, faces = curved_rest(5)
     cloth = sim.Cloth.from_mesh(rest, faces)

@@ -150,3 +150,164 @@ def test_shared_templates_read_and_vary_within_their_ranges(path):
     round_trip = read_spec(s.to_dict())
     for name in s.panels:
         np.testing.assert_allclose(round_trip.outline(name, 0.01)[0], s.outline(name, 0.01)[0])
+
+
+# --- sewing and draping specifications ------------------------------------------------------
+def tube_skirt():
+    """A front and a back trapezoid (36 cm wide at the top, 60 at the hem, 55 cm long) placed
+    at the templates' waist, stitched at both sides, with a curved hem."""
+    front = {"vertices": [[-30, -55], [30, -55], [18, 0], [-18, 0]],
+             "edges": [{"endpoints": [0, 1], "curvature": [0.5, -0.08]},
+                       {"endpoints": [1, 2]}, {"endpoints": [2, 3]}, {"endpoints": [3, 0]}],
+             "translation": [0, -5, 17], "rotation": [0, 0, 0]}
+    back = json.loads(json.dumps(front))
+    back["translation"], back["rotation"] = [0, -5, -15], [0, 180, 0]
+    stitches = [[{"panel": "front", "edge": 1}, {"panel": "back", "edge": 3}],
+                [{"panel": "front", "edge": 3}, {"panel": "back", "edge": 1}]]
+    return {"pattern": {"panels": {"front": front, "back": back}, "stitches": stitches},
+            "properties": {"units_in_meter": 100}}
+
+
+def assert_drape_checks(g, body, *, drop_cm=None):
+    from warpgarment.garment import waist_drop
+    from warpgarment.pattern.mesh import triangle_angles
+
+    r = g.report
+    g.cloth()  # manifold and consistently oriented, or it raises
+    assert r["largest_seam_gap_before_welding"] < 1e-3
+    assert r["largest_penetration"] < 1e-3
+    assert abs(r["area_ratio"] - 1) < 0.05
+    assert triangle_angles(g.face_uv.reshape(-1, 2),
+                           np.arange(3 * len(g.faces)).reshape(-1, 3)).max() <= 130.0
+    assert r["settle_motion_last_10_frames_m"] < 2e-3
+    if drop_cm is not None:
+        assert abs(waist_drop(g, body)) < drop_cm / 100
+
+
+@pytest.fixture(scope="module")
+def anny():
+    from warpgarment.body import body_model
+
+    return body_model().body()
+
+
+def test_a_specification_sews_and_drapes_at_the_waist(anny):
+    from warpgarment.garment import drape
+
+    pattern = read_spec(tube_skirt(), source="tube.json").to_pattern()
+    assert pattern.category == "garment" and len(pattern.stitches) == 2
+    assert [len(c) for c in pattern.panels[0].curves] == [65, 2, 2, 2]
+    assert pattern.panels[1].side == 1  # counter-clockwise, facing backwards by its rotation
+    pattern = read_spec(tube_skirt(), source="tube_skirt.json").to_pattern()
+    assert pattern.category == "skirt"
+    g = drape(pattern, anny, spacing=0.05)
+    assert g.report["waistband_faces"] > 0  # a skirt: a stiff strip along its top edge
+    assert_drape_checks(g, anny, drop_cm=6.0)  # 72 cm at the top: 4 cm below the 67 cm waist
+    # the two panels were closed into one tube: no open edge at the sides
+    edges = np.sort(np.concatenate([g.faces[:, [0, 1]], g.faces[:, [1, 2]],
+                                    g.faces[:, [2, 0]]]), 1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = len(counts[counts == 1])
+    hem_and_top = 2 * (np.ceil(0.6 * 1.0 / 0.05) + np.ceil(0.36 / 0.05))
+    assert boundary <= hem_and_top + 4
+
+
+def test_own_patterns_round_trip_through_the_specification(anny):
+    """Export, read back, drape: the same garment (an own pattern's front and back panels come
+    back with the same outlines, stitches and placement)."""
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import drape
+    from warpgarment.pattern import make_pattern
+
+    own = make_pattern("skirt", measure(anny), seed=3)
+    spec = json.loads(json.dumps(own.to_spec()))
+    assert len(spec["pattern"]["stitches"]) == 4
+    back = read_spec(spec).to_pattern(category="skirt")
+    a, b = drape(own, anny, spacing=0.05), drape(back, anny, spacing=0.05)
+    assert a.faces.shape == b.faces.shape
+    assert np.abs(a.rest_positions - b.rest_positions).max() < 1e-3
+    # a specification's pattern writes itself back too (curves as Bezier control points)
+    tube = read_spec(tube_skirt()).to_pattern()
+    again = read_spec(json.loads(json.dumps(tube.to_spec()))).to_pattern()
+    for p, q in zip(tube.panels, again.panels):
+        for c, d in zip(p.curves, q.curves):
+            np.testing.assert_allclose(c, d, atol=1e-9)
+
+
+@pytest.mark.skipif(not TEMPLATES, reason="the shared pattern templates are not here")
+@pytest.mark.parametrize("name", ["tee", "skirt_8_panels"])
+def test_shared_templates_drape(name, anny):
+    """A tee (sleeves turned from the T-pose onto the arms) and an 8-panel flared skirt (panels
+    placed at an angle); docs/spec_drapes.py drapes all of them at four variations."""
+    from warpgarment.garment import drape
+
+    g = drape(read_spec(SHARED / f"{name}.json").to_pattern(), anny, spacing=0.05)
+    assert_drape_checks(g, anny)
+    if name == "tee":  # it rests on the shoulders
+        assert g.rest_positions[:, 1].max() > 0.4
+
+
+def test_garment_command_reads_and_writes_specifications(tmp_path):
+    from warpgarment.cli import main
+
+    bad = tube_skirt()
+    bad["pattern"]["stitches"][1][0]["edge"] = 9
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    assert main(["garment", "--pattern-spec", str(tmp_path / "bad.json"), "--out",
+                 str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad").exists()
+    (tmp_path / "tube_skirt.json").write_text(json.dumps(tube_skirt()))
+    out = tmp_path / "g"
+    assert main(["garment", "--pattern-spec", str(tmp_path / "tube_skirt.json"), "--seed", "0",
+                 "--spacing", "0.06", "--out", str(out), "--write-spec",
+                 str(tmp_path / "written.json"), "--quiet"]) == 0
+    report = json.loads((out / "garment.json").read_text())
+    assert report["panels"] == 2 and report["category"] == "skirt"
+    assert abs(report["rest_area_ratio"] - 1) < 0.05
+    for f in ("garment.ply", "body.ply", "pattern.png", "drape.png"):
+        assert (out / f).is_file()
+    assert len(read_spec(tmp_path / "written.json").panels) == 2
+
+
+def test_usd_stage_keeps_the_pattern_and_the_waistband(tmp_path, anny):
+    from warpgarment.export import read_garment_stage, write_garment_stage
+    from warpgarment.garment import drape
+
+    pattern = read_spec(tube_skirt(), source="tube_skirt.json").to_pattern()
+    g = drape(pattern, anny, spacing=0.06)
+    write_garment_stage(tmp_path / "skirt.usda", g, anny)
+    data = read_garment_stage(tmp_path / "skirt.usda")
+    np.testing.assert_array_equal(data["face_stiffness"], g.face_stiffness)
+    again = read_spec(data["pattern_spec"]).to_pattern()
+    assert [p.name for p in again.panels] == ["front", "back"]
+    for p, q in zip(pattern.panels, again.panels):
+        for c, d in zip(p.curves, q.curves):
+            np.testing.assert_allclose(c, d, atol=1e-9)
+
+
+def hem_evenness(g, centre_z):
+    """Spread [m] of the hem's height around the body (the std over 16 directions of the lowest
+    vertex in each): two flared panels hang in side "wings", gores fall evenly around."""
+    x = g.rest_positions
+    angle = np.arctan2(x[:, 0], x[:, 2] - centre_z)
+    bins = np.minimum(((angle + np.pi) / (2 * np.pi) * 16).astype(int), 15)
+    return float(np.std([x[bins == b, 1].min() for b in range(16) if (bins == b).any()]))
+
+
+def test_a_gored_skirt_falls_evenly_around_the_body(anny):
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import drape, waist_drop
+    from warpgarment.pattern import make_pattern
+
+    m = measure(anny)
+    with pytest.raises(ValueError, match="only a skirt"):
+        make_pattern("shirt", m, panels=4)
+    two = drape(make_pattern("skirt", m, seed=0, flare=1.0, length=0.6), anny, spacing=0.06)
+    gored = make_pattern("skirt", m, seed=0, flare=1.0, length=0.6, panels=6)
+    assert len(gored.panels) == 6 and len(gored.stitches) == 12
+    six = drape(gored, anny, spacing=0.06)
+    assert_drape_checks(six, anny, drop_cm=2.0)
+    assert hem_evenness(six, m.centre_z) < 0.7 * hem_evenness(two, m.centre_z)
+    assert abs(six.report["pattern_area"] - two.report["pattern_area"]) < \
+        0.1 * two.report["pattern_area"]
+    assert waist_drop(six, anny) is not None

@@ -51,16 +51,25 @@ def _key_values(items, name) -> dict:
 def _garment(args) -> int:
     from .commands import garment_command
 
+    if (args.category is None) == (args.pattern_spec is None):
+        raise ValueError("garment: give --category or --pattern-spec (one of them)")
+    if args.pattern_spec is not None and args.design:
+        raise ValueError("--design: a specification is varied by --seed within its own ranges")
     report = garment_command(args.category, Path(args.out), seed=args.seed, spacing=args.spacing,
                              shape=_key_values(args.shape, "--shape"),
                              design=_key_values(args.design, "--design"),
-                             usd=Path(args.usd) if args.usd else None, quiet=args.quiet)
+                             usd=Path(args.usd) if args.usd else None, quiet=args.quiet,
+                             pattern_spec=args.pattern_spec,
+                             write_spec=Path(args.write_spec) if args.write_spec else None)
     print(f"{report['category']}: {report['vertices']} vertices, {report['faces']} faces in "
           f"{report['seconds']:.1f} s; largest seam gap {report['largest_seam_gap'] * 1e3:.2f} mm, "
           f"largest penetration {report['largest_penetration'] * 1e3:.2f} mm, rest-area ratio "
           f"{report['rest_area_ratio']:.3f}")
+    if report.get("waist_drop_m") is not None:
+        print(f"waist edge {report['waist_drop_m'] * 100:.1f} cm below its designed height")
     print(f"wrote {args.out}/garment.ply, body.ply, pattern.png, drape.png, garment.json"
-          + (f" and {args.usd}" if args.usd else ""))
+          + (f", {args.usd}" if args.usd else "")
+          + (f", {args.write_spec}" if args.write_spec else ""))
     return 0
 
 
@@ -259,8 +268,15 @@ def build_parser() -> argparse.ArgumentParser:
     from .pattern import CATEGORIES
 
     g = sub.add_parser("garment", help="design, sew and drape a garment on the Anny body")
-    g.add_argument("--category", required=True, choices=CATEGORIES)
-    g.add_argument("--seed", type=int, default=None, help="draws the design parameters")
+    g.add_argument("--category", choices=CATEGORIES, help="one of the project's own patterns")
+    g.add_argument("--pattern-spec", default=None, metavar="FILE.json",
+                   help="a sewing pattern in the JSON specification of the public datasets "
+                        "(instead of --category)")
+    g.add_argument("--seed", type=int, default=None,
+                   help="draws the design parameters (a specification: its parameters within "
+                        "their ranges; none: its own values)")
+    g.add_argument("--write-spec", default=None, metavar="FILE.json",
+                   help="also write the pattern in the JSON specification")
     g.add_argument("--design", nargs="*", metavar="NAME=VALUE", help="design parameters")
     g.add_argument("--shape", nargs="*", metavar="NAME=VALUE", help="Anny phenotypes in [0, 1]")
     g.add_argument("--spacing", type=float, default=0.02, help="mesh edge length [m]")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import time
 from pathlib import Path
@@ -15,17 +16,28 @@ import sim
 from .body import body_model, builtin_motion
 from .body.motion import blend_between
 from .export import BODY_COLOR, GARMENT_COLOR, read_garment_stage, write_garment_stage
-from .garment import make_garment
 from .io import atomic_path, write_json, write_ply
 from .pattern import draw_pattern
 from .render import PreviewMesh, contact_sheet, preview, save_png
 
 
-def garment_command(category: str, out: Path, *, seed: int | None = None, spacing: float = 0.02,
-                    shape: dict | None = None, usd: Path | None = None, quiet: bool = False,
-                    design: dict | None = None) -> dict:
-    """Design, mesh, sew and drape one garment on the rest-pose Anny body; write its files."""
+def garment_command(category: str | None, out: Path, *, seed: int | None = None,
+                    spacing: float = 0.02, shape: dict | None = None, usd: Path | None = None,
+                    quiet: bool = False, design: dict | None = None,
+                    pattern_spec: Path | None = None, write_spec: Path | None = None) -> dict:
+    """Design (or read from a JSON specification: ``pattern_spec``, varied by ``seed``), mesh,
+    sew and drape one garment on the rest-pose Anny body; write its files."""
+    from .body.measure import measure
+    from .garment import drape, waist_drop
+    from .pattern import make_pattern
+    from .pattern.spec import read_spec
+
     out = Path(out)
+    spec = None
+    if pattern_spec is not None:  # read and checked before any work
+        spec = read_spec(pattern_spec)
+        if seed is not None:
+            spec = spec.varied(seed)
     t0 = time.perf_counter()
     body = body_model("anny").body(shape=shape)
     bars: list = []  # made at the first report, so no empty bar shows before work starts
@@ -45,11 +57,15 @@ def garment_command(category: str, out: Path, *, seed: int | None = None, spacin
         name = "seam_gap" if stage == "sewing" else "motion_10_frames"
         bar.set_postfix({name: f"{value * 1e3:.2f} mm"})
 
-    garment = make_garment(category, body, seed=seed, spacing=spacing, progress=progress,
-                           **(design or {}))
+    if spec is not None:
+        pattern = spec.to_pattern()
+    else:
+        pattern = make_pattern(category, measure(body), seed=seed, **(design or {}))
+    garment = drape(pattern, body, spacing=spacing, progress=progress)
     for bar in bars:
         bar.close()
     seconds = time.perf_counter() - t0
+    category = pattern.category
     write_ply(out / "garment.ply", garment.rest_positions, garment.faces)
     write_ply(out / "body.ply", body.vertices, body.faces)
     save_png(out / "pattern.png", draw_pattern(garment.pattern))
@@ -65,8 +81,16 @@ def garment_command(category: str, out: Path, *, seed: int | None = None, spacin
               "largest_penetration": garment.report["largest_penetration"],
               "rest_area_ratio": garment.report["area_ratio"],
               "largest_angle_deg": garment.report["largest_angle_pattern_deg"],
-              "sewing_iterations": garment.report["sewing_iterations"]}
+              "sewing_iterations": garment.report["sewing_iterations"],
+              "settle_motion_last_10_frames_m": garment.report["settle_motion_last_10_frames_m"],
+              "waistband_faces": garment.report["waistband_faces"],
+              "waist_drop_m": waist_drop(garment, body),
+              "panels": len(pattern.panels),
+              "pattern_spec": str(pattern_spec) if pattern_spec is not None else None}
     write_json(out / "garment.json", report)
+    if write_spec is not None:
+        with atomic_path(Path(write_spec)) as tmp:
+            Path(tmp).write_text(json.dumps(pattern.to_spec(), indent=1))
     if usd is not None:
         write_garment_stage(usd, garment, body)
     return report
@@ -85,7 +109,7 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
     model = body_model("anny")
     poses = builtin_motion(motion).poses(fps, frames)
     cloth = sim.Cloth.from_pattern(data["uv"], data["faces"], material=data["material"],
-                                   face_uv=data["face_uv"])
+                                   face_uv=data["face_uv"], face_stiffness=data["face_stiffness"])
     start, start_offset = data["pose"], data["offset"]
     rest_body = model.body(shape=data["shape"], pose=start)
     if not np.allclose(rest_body.vertices + start_offset, data["body_points"], atol=1e-4):

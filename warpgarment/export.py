@@ -46,6 +46,17 @@ def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Mat
     ``offset`` [m] so that a simulation starts from it)."""
     material = material or sim.Material.snug()
     skin = garment_skin(garment, body) if skinned else (None, None, None)
+    extra = {}
+    if garment.face_stiffness is not None:
+        extra["face_stiffness"] = np.asarray(garment.face_stiffness, float)
+    try:  # the pattern itself (2D outlines, stitches, placement), readable with read_spec
+        from .body.measure import measure
+
+        spec = garment.pattern.to_spec(measurements=None if garment.pattern.measurements else
+                                       dict(measure(body).__dict__))
+        extra["pattern_spec"] = json.dumps(spec)
+    except ValueError:  # a pattern without paired seams cannot be written as stitches
+        pass
     g_points = garment.positions if garment_frames is None else np.asarray(garment_frames)
     b_points = body.vertices if body_frames is None else np.asarray(body_frames)
     asset = usd_export.MeshAsset(
@@ -56,7 +67,7 @@ def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Mat
         attributes={"category": garment.category,
                     "design": json.dumps(garment.pattern.design, sort_keys=True),
                     "seed": -1 if garment.pattern.seed is None else int(garment.pattern.seed),
-                    "face_uv": garment.face_uv.reshape(-1)},
+                    "face_uv": garment.face_uv.reshape(-1), **extra},
         skeleton=skin[0], joint_indices=skin[1], joint_weights=skin[2])
     body_asset = usd_export.MeshAsset(
         name="body", points=b_points, faces=body.faces, display_color=BODY_COLOR,
@@ -89,4 +100,8 @@ def read_garment_stage(path) -> dict:
         "pose": {j: np.asarray(r, float)
                  for j, r in json.loads(b.attributes.get("pose", "{}")).items()},
         "offset": np.asarray(json.loads(b.attributes.get("offset", "[0, 0, 0]")), float),
+        "face_stiffness": (np.asarray(g.attributes["face_stiffness"], float)
+                           if "face_stiffness" in g.attributes else None),
+        "pattern_spec": (json.loads(g.attributes["pattern_spec"])
+                         if "pattern_spec" in g.attributes else None),
     }

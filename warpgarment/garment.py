@@ -40,6 +40,8 @@ class Garment:
     pattern: Pattern
     report: dict = field(default_factory=dict)
     """Draping diagnostics."""
+    face_stiffness: np.ndarray | None = None
+    """Stiffness multiplier of each face (a waistband's faces are stiffer), (F,); None: 1."""
 
     @property
     def vertex_count(self) -> int:
@@ -48,7 +50,7 @@ class Garment:
     def cloth(self, material: sim.Material | None = None) -> sim.Cloth:
         """The garment's rest data for the physics and the simulator."""
         return sim.Cloth.from_pattern(self.uv, self.faces, material=material,
-                                      face_uv=self.face_uv)
+                                      face_uv=self.face_uv, face_stiffness=self.face_stiffness)
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,7 @@ class _Sewing:
     points: np.ndarray   # (V, 2) pattern coordinates, panels side by side in one index space
     faces: np.ndarray
     panel_ids: np.ndarray
-    sides: np.ndarray    # (V,) +1 front / -1 back
+    sides: np.ndarray    # (V,) +1 front / -1 back (a specification's pattern: panel index)
     seams: np.ndarray    # (S, 2) vertex pairs
     seam_edges: np.ndarray
 
@@ -81,6 +83,71 @@ def sew(pattern: Pattern, spacing: float) -> _Sewing:
 
 
 def _sew_once(pattern: Pattern, spacing: float):
+    if pattern.stitches is not None:
+        sewing = _sew_stitched(pattern, spacing)
+    else:
+        sewing = _sew_labels(pattern, spacing)
+    _, faces, _, _, _ = _merge(sewing, np.zeros((len(sewing.points), 3)))
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    if (counts > 2).any():
+        return sewing, f"{int((counts > 2).sum())} edge(s) of more than two faces"
+    largest = float(triangle_angles(sewing.points, sewing.faces).max())
+    if largest > MAX_ANGLE:
+        return sewing, f"a triangle angle of {largest:.1f} degrees"
+    return sewing, ""
+
+
+def _sew_stitched(pattern: Pattern, spacing: float) -> _Sewing:
+    """Mesh a specification's panels and pair the vertices of each stitch: both sides of a
+    stitch get one count of pieces (the larger of the two at ``spacing``; a one-to-many
+    stitch's long edge the sum of its parts'), chords are split on the second side."""
+    from .pattern.mesh import edge_pieces
+
+    counts: dict = {}
+    split: dict = {}
+    for st in pattern.stitches:
+        pa, ea = st.a
+        curve_a = pattern.panels[pa].curves[ea]
+        lengths = [_length(pattern.panels[q].curves[e]) for q, e in st.b]
+        share = _length(curve_a) / sum(lengths)
+        parts = []
+        for (q, e), length in zip(st.b, lengths):
+            n = max(edge_pieces(pattern.panels[q].curves[e], spacing),
+                    int(np.ceil(length * share / spacing - 1e-9)), 1)
+            counts.setdefault(q, {})[e] = n
+            split.setdefault(q, set()).add(e)
+            parts.append(n)
+        counts.setdefault(pa, {})[ea] = sum(parts)
+    meshes = [mesh_panel(p, spacing, counts=counts.get(k, {}), split=split.get(k, set()))
+              for k, p in enumerate(pattern.panels)]
+    offsets = np.cumsum([0] + [len(m.points) for m in meshes])
+    pairs, seam_edges = [], []
+    for st in pattern.stitches:
+        pa, ea = st.a
+        a = meshes[pa].segments[ea] + offsets[pa]
+        start = 0
+        for q, e in st.b:
+            b = meshes[q].segments[e] + offsets[q]
+            n = len(b) - 1
+            pairs += list(zip(a[start:start + n + 1], b[::-1]))
+            seam_edges += list(zip(b[:-1], b[1:]))
+            start += n
+        seam_edges += list(zip(a[:-1], a[1:]))
+    return _Sewing(
+        points=np.concatenate([m.points for m in meshes]),
+        faces=np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
+        panel_ids=np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(meshes)]),
+        sides=np.concatenate([np.full(len(m.points), k) for k, m in enumerate(meshes)]),
+        seams=np.unique(np.asarray(pairs, dtype=np.int64), axis=0),
+        seam_edges=np.asarray(seam_edges, dtype=np.int64).reshape(-1, 2))
+
+
+def _length(curve) -> float:
+    return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
+
+
+def _sew_labels(pattern: Pattern, spacing: float) -> _Sewing:
     meshes = [mesh_panel(p, spacing) for p in pattern.panels]
     offsets = np.cumsum([0] + [len(m.points) for m in meshes])
     occurrences: dict[str, list] = {}
@@ -105,22 +172,13 @@ def _sew_once(pattern: Pattern, spacing: float):
         for a, b in zip(sa, sb):
             pairs += list(zip(a, b))
     seams = np.unique(np.asarray(pairs, dtype=np.int64), axis=0)
-    sewing = _Sewing(
+    return _Sewing(
         points=np.concatenate([m.points for m in meshes]),
         faces=np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
         panel_ids=np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(meshes)]),
         sides=np.concatenate([np.full(len(m.points), p.side) for p, m in zip(pattern.panels,
                                                                             meshes)]),
         seams=seams, seam_edges=np.asarray(seam_edges, dtype=np.int64).reshape(-1, 2))
-    _, faces, _, _, _ = _merge(sewing, np.zeros((len(sewing.points), 3)))
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    if (counts > 2).any():
-        return sewing, f"{int((counts > 2).sum())} edge(s) of more than two faces"
-    largest = float(triangle_angles(sewing.points, sewing.faces).max())
-    if largest > MAX_ANGLE:
-        return sewing, f"a triangle angle of {largest:.1f} degrees"
-    return sewing, ""
 
 
 def place(sewing: _Sewing, body: Body, gap: float = 0.03) -> np.ndarray:
@@ -137,6 +195,57 @@ def place(sewing: _Sewing, body: Body, gap: float = 0.03) -> np.ndarray:
             (v[:, 0] > lo[0]) & (v[:, 0] < hi[0])
         z = v[near, 2].max() + gap if side > 0 else v[near, 2].min() - gap
         x[sel, 2] = z
+    return x
+
+
+def place_stitched(sewing: _Sewing, pattern: Pattern, body: Body,
+                   gap: float = 0.03) -> np.ndarray:
+    """3D start positions of a specification's panels on a body, (V, 3).
+
+    The templates were placed around their generator's body (a T-pose, its waist at
+    :data:`~warpgarment.pattern.spec.REF_WAIST_Y`); each panel keeps its rotation and is moved
+    with the whole garment so that that waist lands on this body's waist and the generator's
+    torso middle on this body's (skirts and trousers then start at the waist, tops at the
+    shoulders, trouser legs on the legs). A sleeve panel (its centre out beyond
+    :data:`~warpgarment.pattern.spec.REF_SLEEVE_X`, above the waist) is turned about the
+    shoulder, from the T-pose's horizontal arm onto this body's arm direction. Then every panel
+    is moved along its normal (its outline's front) until the body points behind it (those
+    whose projection lies in its bounding box, 2 cm taller, the head left out) are ``gap``
+    behind it, as the project's own front and back panels are placed."""
+    from .body.measure import joint_position
+    from .pattern.spec import REF_CENTRE_Z, REF_SHOULDER, REF_SLEEVE_X, REF_WAIST_Y
+
+    m = measure(body)
+    offset = np.array([0.0, m.waist_y - REF_WAIST_Y, m.centre_z - REF_CENTRE_Z])
+    mapped = pattern.frame == "spec"  # the project's own stitched patterns are placed on it
+    if not mapped:
+        offset = np.zeros(3)
+    v = body.vertices[~np.isin(body.parts, [PART_NAMES.index("head")])]
+    x = np.zeros((len(sewing.points), 3))
+    for k, panel in enumerate(pattern.panels):
+        sel = sewing.sides == k
+        uv = sewing.points[sel]
+        rot, t = np.asarray(panel.rotation, float), np.asarray(panel.translation, float)
+        centre = rot @ np.r_[uv.mean(0), 0.0] + t
+        if mapped and abs(centre[0]) > REF_SLEEVE_X and centre[1] > REF_WAIST_Y + 0.1:
+            sign = 1.0 if centre[0] > 0 else -1.0
+            pivot = np.array([sign * REF_SHOULDER[0], REF_SHOULDER[1], REF_SHOULDER[2]])
+            shoulder = joint_position(body, "shoulder_l" if sign > 0 else "shoulder_r")
+            ax, ay = m.arm_direction
+            angle = sign * np.arctan2(ay, ax)  # from +-x down to the arm
+            c, s_ = np.cos(angle), np.sin(angle)
+            turn = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+            rot, t = turn @ rot, shoulder + turn @ (t - pivot)
+        else:
+            t = t + offset
+        normal = rot @ np.array([0.0, 0.0, float(panel.side)])
+        local = (v - t) @ rot  # body points in the panel's frame
+        lo, hi = uv.min(0), uv.max(0)
+        near = (local[:, 0] > lo[0]) & (local[:, 0] < hi[0]) & \
+            (local[:, 1] > lo[1] - 0.02) & (local[:, 1] < hi[1] + 0.02)
+        if near.any():
+            t = t + (float(((v[near] - t) @ normal).max()) + gap) * normal
+        x[sel] = np.c_[uv, np.zeros(len(uv))] @ rot.T + t
     return x
 
 
@@ -166,6 +275,98 @@ def _merge(sewing: _Sewing, x: np.ndarray):
     return pos, faces, sewing.points[sewing.faces], sewing.points[keep], edges
 
 
+WAISTBAND_WIDTH = 0.03
+"""Width [m] of the waistband strip along a skirt's or trousers' waist edge."""
+WAISTBAND_STIFFNESS = 100.0
+"""Stiffness multiplier of a waistband's faces: an interfaced woven band, close to inextensible
+next to SNUG's soft knit, which alone stretches over the hips and lets the garment sit low."""
+WAISTED = ("skirt", "trousers")
+"""Categories that hang from a waistband."""
+
+
+def waistband_faces(pattern: Pattern, face_uv: np.ndarray, panel_ids: np.ndarray,
+                    width: float = WAISTBAND_WIDTH) -> np.ndarray:
+    """Faces of a waistband, (F,) bool: a specification's panels named ``wb...`` or
+    ``...waistband...``; else, for :data:`WAISTED` categories, the faces with a corner within
+    ``width`` of a waist edge (:func:`waist_edges`)."""
+    names = [p.name.lower() for p in pattern.panels]
+    band = np.array([n.startswith("wb") or "waistband" in n for n in names])
+    if band.any():
+        return band[panel_ids]
+    out = np.zeros(len(face_uv), bool)
+    if pattern.category not in WAISTED:
+        return out
+    dist = _waist_distance(pattern, face_uv, panel_ids)
+    return (dist.reshape(-1, 3) < width).any(1)
+
+
+def waist_edges(pattern: Pattern) -> list:
+    """The waist edges, [(panel index, (M, 2) polyline [m])]: the project's ``waist`` label; for
+    a specification, the open edges at its top (within 5 cm of its highest point as placed),
+    or the top edges of its waistband panels."""
+    edges = []
+    if pattern.stitches is None:
+        for k, p in enumerate(pattern.panels):
+            n = len(p.outline)
+            for i, label in enumerate(p.labels):
+                if label == "waist":
+                    edges.append((k, p.outline[[i, (i + 1) % n]]))
+        return edges
+    heights = []
+    for k, p in enumerate(pattern.panels):
+        for e, curve in enumerate(p.curves):
+            if p.edge_labels[e] in FREE:
+                heights.append((k, e, float(_placed(p, curve)[:, 1].min())))
+    top = max(y for _, _, y in heights) if heights else 0.0
+    return [(k, pattern.panels[k].curves[e]) for k, e, y in heights if y > top - 0.05]
+
+
+def _placed(panel, points2d):
+    return np.c_[points2d, np.zeros(len(points2d))] @ np.asarray(panel.rotation).T + \
+        panel.translation
+
+
+def _waist_distance(pattern, face_uv, panel_ids) -> np.ndarray:
+    """Distance [m] of each face corner (F * 3,) to its panel's waist edges (inf: none)."""
+    corners = face_uv.reshape(-1, 2)
+    corner_panel = np.repeat(panel_ids, 3)
+    dist = np.full(len(corners), np.inf)
+    for k, line in waist_edges(pattern):
+        sel = np.flatnonzero(corner_panel == k)
+        a, b = line[:-1], line[1:]
+        d = b - a
+        q = corners[sel]
+        t = np.clip(((q[:, None] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
+        near = np.linalg.norm(q[:, None] - (a + t[..., None] * d), axis=-1).min(1)
+        dist[sel] = np.minimum(dist[sel], near)
+    return dist
+
+
+def waist_drop(garment: Garment, body: Body) -> float | None:
+    """How far [m] the waist edge rests below its designed height (median over its vertices;
+    None: no waist edge). Designed: the pattern's own heights (the project's patterns), or a
+    specification's placement moved onto the body (:func:`place_stitched`'s waist offset)."""
+    pattern = garment.pattern
+    if pattern.category not in WAISTED:
+        return None
+    dist = _waist_distance(pattern, garment.face_uv, garment.panel_ids)
+    on = np.flatnonzero(dist < 1e-7)
+    if len(on) == 0:
+        return None
+    corner_panel = np.repeat(garment.panel_ids, 3)[on]
+    uv = garment.face_uv.reshape(-1, 2)[on]
+    if pattern.stitches is None:
+        designed = uv[:, 1]
+    else:
+        from .pattern.spec import REF_WAIST_Y
+
+        shift = measure(body).waist_y - REF_WAIST_Y if pattern.frame == "spec" else 0.0
+        designed = np.array([_placed(pattern.panels[k], q[None])[0, 1]
+                             for k, q in zip(corner_panel, uv)]) + shift
+    rested = garment.rest_positions[garment.faces.reshape(-1)[on], 1]
+    return float(np.median(designed - rested))
+
+
 COARSE_SPACING = 0.04
 """Mesh spacing [m] of the coarse drape that finer drapes start from."""
 
@@ -173,7 +374,7 @@ COARSE_SPACING = 0.04
 def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
           max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 150,
           settle_damping: float = 3.0, settle_dt: float = 1.0 / 15.0, still: float = 1e-3,
-          progress=None) -> Garment:
+          waistband: float | None = WAISTBAND_STIFFNESS, progress=None) -> Garment:
     """Sew a pattern around a rest-pose body and let it come to rest: the rest Garment.
 
     The panels start flat in front of and behind the body; seam springs close the seams with
@@ -191,6 +392,9 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
     coordinates in the coarse panel's triangles, so that most of the slow, garment-wide settling
     (sliding and swinging) is done on a few hundred vertices.
 
+    A waistband (:func:`waistband_faces`) is ``waistband`` times stiffer than the rest (None:
+    no waistband, every face of the material).
+
     ``progress(stage, i, n, value)`` is called with stage "sewing" (value: the largest seam gap
     [m]) and "settling" (value: the largest motion over the last 10 frames [m]); stages of the
     coarse drape end in " (coarse)".
@@ -203,14 +407,15 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
         coarse = drape(pattern, body, spacing=COARSE_SPACING, material=material,
                        max_iters=max_iters, settle_iterations=settle_iterations,
                        settle_frames=settle_frames, settle_damping=settle_damping,
-                       settle_dt=settle_dt, still=still,
+                       settle_dt=settle_dt, still=still, waistband=waistband,
                        progress=None if progress is None else
                        (lambda stage, *args: progress(f"{stage} (coarse)", *args)))
         pos, faces, face_uv, uv, seam_edges = _merge(sewing, np.zeros((len(sewing.points), 3)))
         pos = _transfer(coarse, faces, face_uv, sewing.panel_ids)
         it, gap = 0, coarse.report["largest_seam_gap_before_welding"]
     else:
-        x0 = place(sewing, body)
+        x0 = place(sewing, body) if pattern.stitches is None else \
+            place_stitched(sewing, pattern, body)
         cloth = sim.Cloth.from_pattern(sewing.points, sewing.faces, material=material)
         s = sim.Simulator(cloth, x0, collider, seams=sewing.seams, gravity=0.0,
                           seam_stiffness=2e3, friction=0.0)
@@ -223,7 +428,13 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
             if gap < 5e-4:
                 break
         pos, faces, face_uv, uv, seam_edges = _merge(sewing, s.x.numpy())
-    garment_cloth = sim.Cloth.from_pattern(uv, faces, material=material, face_uv=face_uv)
+    stiffness = None
+    if waistband is not None:
+        band = waistband_faces(pattern, face_uv, sewing.panel_ids)
+        if band.any():
+            stiffness = np.where(band, float(waistband), 1.0)
+    garment_cloth = sim.Cloth.from_pattern(uv, faces, material=material, face_uv=face_uv,
+                                           face_stiffness=stiffness)
     static_iterations = 0
     if coarse is None:  # the coarse drape's positions are already on the body
         static = sim.Simulator(garment_cloth, pos, collider, friction=0.0)
@@ -263,10 +474,11 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
                                                            np.arange(3 * len(faces)).reshape(-1, 3)).max()),
     }
     report["area_ratio"] = report["draped_area"] / report["pattern_area"]
+    report["waistband_faces"] = 0 if stiffness is None else int((stiffness != 1.0).sum())
     return Garment(category=pattern.category, faces=faces, uv=uv, face_uv=face_uv,
                    panel_ids=sewing.panel_ids, panel_names=tuple(p.name for p in pattern.panels),
                    seam_edges=seam_edges, rest_positions=rest, positions=rest.copy(),
-                   pattern=pattern, report=report)
+                   pattern=pattern, report=report, face_stiffness=stiffness)
 
 
 def _transfer(coarse: Garment, faces: np.ndarray, face_uv: np.ndarray,

@@ -30,6 +30,8 @@ class Measurements:
     waist_y: float
     hip_y: float
     crotch_y: float
+    """A trousers' crotch height: 2.5 cm below the body's (its torso's lowest centre-line
+    point)."""
     knee_y: float
     ankle_y: float
     centre_z: float
@@ -61,6 +63,16 @@ def _girth(points: np.ndarray) -> tuple[float, float, float]:
     return float(np.pi * (a + b) * (1 + 3 * h / (10 + np.sqrt(4 - 3 * h)))), float(a), float(b)
 
 
+def joint_position(body: Body, name: str) -> np.ndarray:
+    """A semantic joint's position [m], (3,): one of the keys of the backend's bone table
+    (pelvis, neck, shoulder_l, shoulder_r, wrist_l, elbow_l, hip_l, knee_l, ankle_l,
+    spine_middle)."""
+    names = _SEMANTIC_BONES.get(body.backend)
+    if names is None or name not in names:
+        raise ValueError(f"body: no joint {name!r} for backend {body.backend!r}")
+    return np.asarray(body.joints[body.joint_names.index(names[name])], float)
+
+
 def measure(body: Body) -> Measurements:
     """Measurements of a body in its rest pose (arms down and out, legs slightly apart)."""
     names = _SEMANTIC_BONES.get(body.backend)
@@ -78,7 +90,11 @@ def measure(body: Body) -> Measurements:
     shoulder_y = float(joint["shoulder_l"][1])
     neck_y = float(joint["neck"][1])
     hip_y = float(joint["hip_l"][1])
-    crotch_y = hip_y - 0.08
+    # crotch: the lowest point of the torso on the centre line, and 2.5 cm of ease below it (a
+    # trousers' crotch seam above the body's would pull its waist down by the difference)
+    centre = (torso | legs) & (np.abs(v[:, 0]) < 0.015) & (v[:, 1] < hip_y + 0.05) & \
+        (v[:, 1] > hip_y - 0.3)
+    crotch_y = float(v[centre, 1].min()) - 0.025 if centre.any() else hip_y - 0.08
     # waist: the narrowest torso slice between the hips and the chest
     chest_y = shoulder_y - 0.12
     ys = np.linspace(hip_y + 0.06, chest_y - 0.05, 12)

@@ -25,14 +25,23 @@ def draw_pattern(pattern: Pattern, *, height: int = 420) -> np.ndarray:
     lo = np.min([p.outline.min(0) for p in panels], 0)
     hi = np.max([p.outline.max(0) for p in panels], 0)
     span = hi - lo
-    scale = (height - 60) / span[1]
-    width_each = int(span[0] * scale) + 30
-    img = np.full((height, width_each * len(panels) + 170, 3), 255, np.uint8)
+    if pattern.stitches is not None:  # panels in their own frames: each from its own corner
+        span = np.max([p.outline.max(0) - p.outline.min(0) for p in panels], 0)
+        scale = min((height - 60) / span[1], 260 / span[0])
+        widths = [int((p.outline[:, 0].max() - p.outline[:, 0].min()) * scale) + 30
+                  for p in panels]
+        origins = [p.outline.min(0) for p in panels]
+    else:  # one frame: the panels' heights line up
+        scale = (height - 60) / span[1]
+        widths = [int(span[0] * scale) + 30] * len(panels)
+        origins = [lo] * len(panels)
+    left = np.concatenate([[0], np.cumsum(widths)])
+    img = np.full((height, int(left[-1]) + 170, 3), 255, np.uint8)
     palette: dict = {}
     for k, p in enumerate(panels):
-        px = (p.outline - lo) * scale
+        px = (p.outline - origins[k]) * scale
         px[:, 1] = height - 30 - px[:, 1]
-        px[:, 0] += 15 + k * width_each
+        px[:, 0] += 15 + left[k]
         cv2.fillPoly(img, [np.round(px).astype(np.int32)], (235, 240, 250))
         for i, label in enumerate(p.labels):
             a, b = px[i], px[(i + 1) % len(px)]
@@ -40,7 +49,7 @@ def draw_pattern(pattern: Pattern, *, height: int = 420) -> np.ndarray:
                      _color(label, palette), 3, cv2.LINE_AA)
         cv2.putText(img, p.name, (int(px[:, 0].min()), 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55,
                     (30, 30, 30), 1, cv2.LINE_AA)
-    x0 = width_each * len(panels) + 10
+    x0 = int(left[-1]) + 10
     for j, (label, col) in enumerate(sorted(palette.items())):
         y = 40 + 22 * j
         cv2.line(img, (x0, y), (x0 + 25, y), col, 3, cv2.LINE_AA)
@@ -50,6 +59,7 @@ def draw_pattern(pattern: Pattern, *, height: int = 420) -> np.ndarray:
     cv2.line(img, (x0, y), (x0 + 25, y), (120, 120, 120), 3, cv2.LINE_AA)
     cv2.putText(img, "open edge", (x0 + 32, y + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (30, 30, 30),
                 1, cv2.LINE_AA)
-    cv2.putText(img, f"{pattern.category}, seed {pattern.seed}", (10, height - 8),
+    cv2.putText(img, f"{pattern.category}, seed {pattern.seed}" if pattern.stitches is None
+                else f"{pattern.category}, {len(panels)} panels", (10, height - 8),
                 cv2.FONT_HERSHEY_SIMPLEX, 0.45, (30, 30, 30), 1, cv2.LINE_AA)
     return img

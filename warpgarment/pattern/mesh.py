@@ -46,10 +46,37 @@ def _distance_to_outline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
     return np.linalg.norm(points[:, None] - closest, axis=-1).min(1)
 
 
-def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6) -> PanelMesh:
-    """Mesh a panel with edges of about ``spacing`` [m]."""
+def edge_pieces(curve: np.ndarray, spacing: float) -> int:
+    """Pieces an edge polyline (M, 2) is cut into at a spacing: the fewest no longer than it."""
+    length = float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
+    return max(1, int(np.ceil(length / spacing - 1e-9)))
+
+
+def _resample(curve: np.ndarray, n: int) -> np.ndarray:
+    """n + 1 points along a polyline (M, 2) at equal arc length, its ends included (a straight
+    edge's exactly as an outline segment is cut, so that the same outline meshes the same)."""
+    if len(curve) == 2:
+        a, b = curve
+        return np.array([a + (b - a) * k / n for k in range(n + 1)])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
+    at = np.linspace(0.0, arc[-1], n + 1)
+    return np.stack([np.interp(at, arc, curve[:, j]) for j in range(2)], axis=1)
+
+
+def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6,
+               counts: dict | None = None, split: set | None = None) -> PanelMesh:
+    """Mesh a panel with edges of about ``spacing`` [m].
+
+    A panel with ``curves`` (a specification's) has each edge k cut into ``counts[k]`` equal
+    pieces along its arc (default :func:`edge_pieces`; the two sides of a stitch are given one
+    count), ``segments`` per edge, chords split between the vertices of the edges in ``split``
+    (one side of each stitch), and faces that follow its outline's orientation (clockwise:
+    facing -z of its frame). A clockwise panel is meshed as its reversed, counter-clockwise
+    outline, so that it gives the same mesh as a back panel of the project's own patterns."""
     if not spacing > 0:
         raise ValueError(f"spacing: expected a positive length, got {spacing!r}")
+    if panel.curves is not None:
+        return _mesh_curved(panel, spacing, smoothing, counts or {}, split or set())
     poly = panel.outline
     pts, segments = [], []
     for i in range(len(poly)):
@@ -58,6 +85,41 @@ def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6) -> PanelMesh
         start = len(pts)
         pts += [a + (b - a) * k / n for k in range(n)]
         segments.append(np.arange(start, start + n + 1))
+    seam_segments = [seg for label, seg in zip(panel.labels, segments) if label not in FREE]
+    return _mesh_boundary(np.asarray(pts), poly, segments, spacing, smoothing,
+                          seam_segments if panel.side < 0 else None, panel.side < 0)
+
+
+def _mesh_curved(panel, spacing, smoothing, counts, split) -> PanelMesh:
+    curves = [np.asarray(c, float) for c in panel.curves]
+    n_edges = len(curves)
+    order = list(range(n_edges))
+    if panel.side < 0:  # mesh the counter-clockwise outline: edges reversed, in reverse order
+        order = order[::-1]
+        curves = [c[::-1] for c in curves[::-1]]
+    pts, segs = [], []
+    for j, curve in enumerate(curves):
+        k = order[j]
+        n = counts.get(k) or edge_pieces(curve, spacing)
+        start = len(pts)
+        pts += list(_resample(curve, n)[:-1])
+        segs.append(np.arange(start, start + n + 1))
+    segs[-1][-1] = 0
+    poly = np.concatenate([c[:-1] for c in curves])
+    to_split = [segs[j] for j in range(n_edges) if order[j] in split]
+    m = _mesh_boundary(np.asarray(pts), poly, segs, spacing, smoothing, to_split,
+                       panel.side < 0)
+    segments = [None] * n_edges
+    for j in range(n_edges):
+        segments[order[j]] = segs[j][::-1] if panel.side < 0 else segs[j]
+    return PanelMesh(m.points, m.faces, tuple(segments))
+
+
+def _mesh_boundary(boundary, poly, segments, spacing, smoothing, split_segments,
+                   flip) -> PanelMesh:
+    """Mesh the inside of a counter-clockwise boundary (its samples first); chords split
+    between the vertices of ``split_segments`` (None: none); faces flipped when ``flip``."""
+    pts = list(boundary)
     boundary_count = len(pts)
     for s in segments:
         s[s == boundary_count] = 0  # the last segment ends at the first point
@@ -81,14 +143,15 @@ def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6) -> PanelMesh
         if round_ < 2:
             points = _smooth(points, tri, boundary_count, smoothing)
 
-    if panel.side < 0:
+    if split_segments:
         # a chord left at a sharp corner between two seam vertices would be welded to the same
-        # chord of the front twin (an edge of four faces): split it on the back panel
+        # chord of the front twin (an edge of four faces): split it on the back panel (on one
+        # side of each stitch of a specification)
         on_seam = np.zeros(len(points), bool)
-        for label, seg in zip(panel.labels, segments):
-            if label not in FREE:
-                on_seam[seg] = True
+        for seg in split_segments:
+            on_seam[seg] = True
         points, tri = _split_chords(points, tri, boundary_count, on_seam)
+    if flip:
         tri = tri[:, [0, 2, 1]]
     return PanelMesh(points, tri.astype(np.int64), tuple(segments))
 

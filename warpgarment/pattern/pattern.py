@@ -1,9 +1,14 @@
-"""Sewing patterns: front and back panels with a seam label on every boundary segment.
+"""Sewing patterns: panels with a seam label on every boundary segment.
 
-Panels are closed polygons in pattern space [m], drawn as seen from the front of the body (x to
-the body's left, y up, the body's own heights), so that a seam's segments sit at the same place on
-the front and on the back panel. Labels in :data:`FREE` are open boundaries; every other label is
-a seam joining the panels that carry it. ``Pattern.uv`` maps to the normalised square [-1, 1]^2.
+The project's own patterns (:func:`make_pattern`) have front and back panels, closed polygons in
+pattern space [m] drawn as seen from the front of the body (x to the body's left, y up, the
+body's own heights), so that a seam's segments sit at the same place on the front and on the back
+panel. Labels in :data:`FREE` are open boundaries; every other label is a seam joining the panels
+that carry it. ``Pattern.uv`` maps to the normalised square [-1, 1]^2.
+
+Patterns read from the JSON specification (:meth:`warpgarment.pattern.spec.PatternSpec.to_pattern`)
+have any number of panels, each in its own 2D frame with a 3D placement, edges that may be curved
+(``Panel.curves``), and explicit stitches (``Pattern.stitches``) between edges.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from ..body.measure import Measurements
 
 Category = Literal["shirt", "jacket", "skirt", "trousers", "dress"]
 CATEGORIES: tuple[str, ...] = ("shirt", "jacket", "skirt", "trousers", "dress")
-FREE = frozenset({"hem", "hem_l", "hem_r", "waist", "neck", "cuff_l", "cuff_r", "armhole_l",
+FREE = frozenset({"open", "hem", "hem_l", "hem_r", "waist", "neck", "cuff_l", "cuff_r", "armhole_l",
                   "armhole_r", "opening_l", "opening_r"})
 """Open boundary labels; all others are seams."""
 UV_SCALE = 1.0
@@ -55,12 +60,46 @@ class Panel:
     labels: tuple[str, ...]
     """Label of each segment outline[i] -> outline[i + 1] (cyclic), (P,)."""
     side: int
-    """+1 for a panel in front of the body, -1 behind it."""
+    """+1 for a panel in front of the body, -1 behind it (a specification's panel: +1 when its
+    outline runs counter-clockwise in its own frame, -1 clockwise)."""
+    curves: tuple[np.ndarray, ...] | None = field(default=None, repr=False, compare=False)
+    """A specification's panel: the dense polyline of each edge from its start to its end [m],
+    (M_k, 2) (two points for a straight edge); ``outline`` is their concatenation, each without
+    its last point, and ``labels`` repeats each edge's label over its segments."""
+    rotation: np.ndarray | None = field(default=None, repr=False, compare=False)
+    """A specification's panel: its 3D placement in the specification's frame, (3, 3); a 2D
+    point (u, v) [m] lands at ``rotation @ (u, v, 0) + translation``."""
+    translation: np.ndarray | None = field(default=None, repr=False, compare=False)
+    """(3,) [m], with ``rotation``."""
+
+    @property
+    def edge_labels(self) -> tuple[str, ...]:
+        """One label per edge (a specification's panel) or per outline segment."""
+        if self.curves is None:
+            return self.labels
+        out, k = [], 0
+        for c in self.curves:
+            out.append(self.labels[k])
+            k += len(c) - 1
+        return tuple(out)
 
     @property
     def area(self) -> float:
         x, y = self.outline[:, 0], self.outline[:, 1]
         return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+@dataclass(frozen=True)
+class Stitch:
+    """Edges sewn together: edge ``a`` (panel index, edge index) to the edges ``b`` (one, or
+    several laid along ``a`` from its start, in order, ``a`` split among them in proportion to
+    their lengths). Stitched edges run against each other: two panels whose outlines both face
+    outwards meet along an edge they traverse in opposite directions, so the start of ``a``
+    meets the end of ``b[0]`` (every stitch of the shared templates does, by their 3D
+    placement)."""
+
+    a: tuple[int, int]
+    b: tuple[tuple[int, int], ...]
 
 
 @dataclass(frozen=True)
@@ -72,11 +111,24 @@ class Pattern:
     panels: tuple[Panel, ...]
     seed: int | None = None
     measurements: dict = field(default_factory=dict, repr=False)
+    stitches: tuple[Stitch, ...] | None = field(default=None, repr=False)
+    """A specification's stitches (None: seams are paired by label, as the project's own
+    patterns are)."""
+    frame: str = "body"
+    """Where the panels' placement is given: "body" (the project's own patterns, placed by
+    their front-view coordinates) or "spec" (a specification's generator frame: mapped onto the
+    body when draped, see :func:`warpgarment.garment.place_stitched`)."""
 
     @property
     def area(self) -> float:
         """Total panel area [m^2]."""
-        return sum(p.area for p in self.panels)
+        return sum(abs(p.area) for p in self.panels)
+
+    def to_spec(self, *, name: str | None = None, measurements: dict | None = None) -> dict:
+        """The pattern in the JSON specification (:func:`warpgarment.pattern.spec.to_spec`)."""
+        from .spec import to_spec
+
+        return to_spec(self, name=name, measurements=measurements)
 
     def uv(self, points: np.ndarray) -> np.ndarray:
         """Pattern coordinates [m] -> the normalised square, (P, 2)."""
@@ -190,11 +242,18 @@ def _panels_top(m, d, category):
     return panels
 
 
+WAISTBAND_EASE = 0.0
+"""Girth a waistband has over the body's at its waistline [m]. None: the contact margin (2 mm
+off the body) already makes it 1.3 cm longer than the girth, and near the narrowest girth
+every centimetre of slack lets a band slide centimetres down."""
+
+
 def _waistband_half(m, d) -> float:
-    """Half the front width of a snug waistband at the design's waistline (no ease: a waistband
-    holds the garment up), from the body's girth interpolated between waist and hips."""
+    """Half the front width of a snug waistband at the design's waistline (:data:`WAISTBAND_EASE`:
+    a waistband holds the garment up), from the body's girth interpolated between waist and
+    hips."""
     t = min(1.0, d["waistline"] / max(m.waist_y - m.hip_y, 1e-3))
-    return ((1 - t) * m.waist_girth + t * m.hip_girth + 0.015) / 4
+    return ((1 - t) * m.waist_girth + t * m.hip_girth + WAISTBAND_EASE) / 4
 
 
 def _panels_skirt(m, d):
@@ -227,8 +286,47 @@ def _panels_trousers(m, d):
     return [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
 
 
+GORES = (2, 4, 6, 8)
+"""Panel counts a skirt can be cut in (:func:`make_pattern`'s ``panels``)."""
+
+
+def _panels_gored(m, d, count: int) -> list:
+    """A skirt of ``count`` equal gores around the body, each flaring from the waist and hips to
+    its share of the hem, placed around the torso's vertical axis (gore 0 in front), joined to
+    its neighbours along its sides: the flare falls in folds at every seam instead of in two
+    side "wings". Each gore's outline is counter-clockwise in its own frame (u across, v the
+    body's heights), facing outwards."""
+    top = m.waist_y - d["waistline"]
+    waist_half = _waistband_half(m, d) * 2 / count
+    hip_half = (m.hip_girth / 4 + d["ease"] / 4 + 0.01) * 2 / count
+    hem_y = top - d["length"]
+    hem_half = hip_half * (1.0 + 1.5 * d["flare"])
+    hip_y = m.hip_y - 0.04
+    outline = np.array([[-hem_half, hem_y], [hem_half, hem_y], [hip_half, hip_y],
+                        [waist_half, top], [-waist_half, top], [-hip_half, hip_y]])
+    radius_x = m.hip_girth / (2 * np.pi) + 0.03
+    panels = []
+    for k in range(count):
+        angle = 2 * np.pi * k / count
+        c, s_ = np.cos(angle), np.sin(angle)
+        rotation = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])
+        translation = np.array([radius_x * s_, 0.0, m.centre_z + radius_x * c])
+        labels = ("hem", f"seam_{k}", f"seam_{k}", "waist", f"seam_{(k - 1) % count}",
+                  f"seam_{(k - 1) % count}")
+        curves = tuple(np.stack([outline[i], outline[(i + 1) % 6]]) for i in range(6))
+        panels.append(Panel(f"gore_{k}", outline.copy(), labels, 1, curves, rotation,
+                            translation))
+    # gore k's right side (edges 1, 2: hem -> hip -> waist) runs against gore k+1's left side
+    # (edges 4, 5: waist -> hip -> hem), hip corner to hip corner
+    stitches = []
+    for k in range(count):
+        j = (k + 1) % count
+        stitches += [Stitch((k, 1), ((j, 5),)), Stitch((k, 2), ((j, 4),))]
+    return panels, tuple(stitches)
+
+
 def make_pattern(category: str, measurements: Measurements, seed: int | None = None,
-                 **design) -> Pattern:
+                 panels: int = 2, **design) -> Pattern:
     """A sewing pattern for a body.
 
     Args:
@@ -236,8 +334,14 @@ def make_pattern(category: str, measurements: Measurements, seed: int | None = N
         measurements: of the rest-pose body the garment is for (:func:`warpgarment.body.measure`).
         seed: draws every design parameter not given from its range in :data:`DESIGN_RANGES`
             (the range's middle when seed is None).
+        panels: a skirt's panel count (:data:`GORES`): 2 (front and back, what the priors are
+            trained on) or 4, 6, 8 gores around the body, placed by their own 3D rotation and
+            sewn by stitches (:func:`_panels_gored`).
         **design: design parameters by name.
     """
+    if panels != 2 and (category != "skirt" or panels not in GORES):
+        raise ValueError(f"panels={panels!r}: only a skirt is cut in more than two panels "
+                         f"(one of {list(GORES)})")
     if category not in DESIGN_RANGES:
         raise ValueError(f"category {category!r}: expected one of {list(CATEGORIES)}")
     ranges = DESIGN_RANGES[category]
@@ -253,6 +357,10 @@ def make_pattern(category: str, measurements: Measurements, seed: int | None = N
         if not lo <= value <= hi:
             raise ValueError(f"design: {name}={value} is outside its range [{lo}, {hi}]")
         values[name] = value
+    if panels != 2:
+        gores, stitches = _panels_gored(measurements, values, panels)
+        return Pattern(category, {**values, "panels": panels}, tuple(gores), seed,
+                       dict(measurements.__dict__), stitches=stitches, frame="body")
     if category in ("shirt", "jacket", "dress"):
         panels = _panels_top(measurements, values, category)
     elif category == "skirt":

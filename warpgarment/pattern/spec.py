@@ -36,14 +36,17 @@ from pathlib import Path
 
 import numpy as np
 
+from .pattern import FREE, Pattern, Stitch
+from .pattern import Panel as Panel_
+
 STITCH_MAX_RATIO = 4.0
 """Largest ratio of the lengths of two stitched sides (longest / shortest); a larger one is
 refused. A longer side is gathered into the shorter: the shared waistband templates gather a
 skirt into its waistband x2.22 at their own values and up to x3.97 over 50 seeds within their
 ranges; the other templates' stitched sides match to 0.6%."""
 
-BEZIER_SAMPLES = 64
-"""Points per curved edge for its length."""
+BEZIER_SAMPLES = 65
+"""Points per curved edge (odd: the middle one is the curve at t = 1/2)."""
 
 
 class SpecError(ValueError):
@@ -219,6 +222,43 @@ class PatternSpec:
                 values[name] = float(rng.uniform(rng_[0], rng_[1]))
         return self.with_values(values)
 
+    # --- to the pattern pipeline -----------------------------------------------------------
+    def to_pattern(self, category: str | None = None) -> Pattern:
+        """The pattern to mesh, sew and drape: one :class:`~warpgarment.pattern.Panel` per
+        panel in its own frame [m] with its edges' polylines (``curves``: curved edges at
+        :data:`BEZIER_SAMPLES` points), its placement in the generator's frame, and one
+        :class:`~warpgarment.pattern.pattern.Stitch` per stitch. Stitched edges are labelled
+        ``stitch_<i>``, the others ``open``. ``category`` defaults to one read from the
+        source's name (skirt, trousers, dress, jumpsuit, jacket, shirt) or "garment"."""
+        names = list(self.panels)
+        label = {}
+        for i, refs in enumerate(self.stitches):
+            for ref in refs:
+                label[ref] = f"stitch_{i}"
+        panels = []
+        normalize = bool(self.properties.get("normalize_panel_translation", False))
+        for name in names:
+            p = self.panels[name]
+            curves = [self.edge_points(name, k) / self.units_in_meter
+                      for k in range(len(p.edges))]
+            rotation, translation = self.placement(name)
+            if normalize:  # the format's option: the panel's origin at its vertices' centre
+                centre = (p.vertices.max(0) + p.vertices.min(0)) / 2 / self.units_in_meter
+                curves = [c - centre for c in curves]
+                translation = translation + np.array([centre[0], centre[1], 0.0])
+            outline = np.concatenate([c[:-1] for c in curves])
+            labels = tuple(label.get((name, k), "open") for k, c in enumerate(curves)
+                           for _ in range(len(c) - 1))
+            side = 1 if _signed_area(outline) > 0 else -1
+            panels.append(Panel_(name, outline, labels, side, tuple(curves), rotation,
+                                 translation))
+        stitches = tuple(Stitch((names.index(refs[0][0]), refs[0][1]),
+                                tuple((names.index(q), e) for q, e in refs[1:]))
+                         for refs in self.stitches)
+        design = {n: par["value"] for n, par in self.parameters.items()}
+        return Pattern(category or _category(self.source), design, tuple(panels), None, {},
+                       stitches=stitches, frame="spec")
+
     # --- checks and export ----------------------------------------------------------------
     def check(self) -> None:
         """Raise :class:`SpecError` naming the panel/edge for: a zero-length edge, an edge
@@ -238,6 +278,13 @@ class PatternSpec:
             if hit is not None:
                 raise SpecError(f"{self.source}: panel {name!r}: its outline crosses itself "
                                 f"(edges {owner[hit[0]]} and {owner[hit[1]]})")
+        seen: dict = {}
+        for s, refs in enumerate(self.stitches):
+            for ref in refs:
+                if ref in seen:
+                    raise SpecError(f"{self.source}: panel {ref[0]!r} edge {ref[1]}: in stitches "
+                                    f"{seen[ref]} and {s} (an edge is sewn once)")
+                seen[ref] = s
         for refs in self.stitches:
             lengths = [self.edge_length(p, e) for p, e in refs]
             a, b = lengths[0], float(sum(lengths[1:]))  # one edge to one, or to many
@@ -270,6 +317,129 @@ class PatternSpec:
             out["constraints"] = copy.deepcopy(self.constraints)
             out["constraint_order"] = list(self.constraint_order)
         return out
+
+
+# --- the generator's frame ---------------------------------------------------------------
+REF_WAIST_Y = -0.05
+"""Height [m] of the waist in the templates' frame (their skirts' and trousers' waist edges
+lie there, their tops' shoulder lines 34 cm above)."""
+REF_CENTRE_Z = 0.017
+"""Depth [m] of the torso's middle in the templates' frame (halfway between their front and
+back panels)."""
+REF_SHOULDER = (0.18, 0.205, 0.0)
+"""The left shoulder joint [m] in the templates' frame: their body stands in a T-pose, the
+arms along +-x at this height (the middle of their sleeve panels)."""
+REF_SLEEVE_X = 0.26
+"""A panel whose centre lies further out than this [m] (and above the waist) is a sleeve:
+it is turned down about the shoulder onto the body's arm."""
+
+
+def _category(source: str) -> str:
+    name = Path(str(source)).stem.lower()
+    for key, category in (("jumpsuit", "jumpsuit"), ("dress", "dress"), ("skirt", "skirt"),
+                          ("pant", "trousers"), ("trouser", "trousers"), ("jacket", "jacket"),
+                          ("tee", "shirt"), ("shirt", "shirt"), ("top", "shirt")):
+        if key in name:
+            return category
+    return "garment"
+
+
+def to_spec(pattern: Pattern, *, name: str | None = None,
+            measurements: dict | None = None) -> dict:
+    """A pattern in the JSON specification (units: cm; straight edges between its outline's
+    points, Bezier edges where it has curves), with its stitches and a 3D placement in the
+    templates' frame (:data:`REF_WAIST_Y`, :data:`REF_CENTRE_Z`), so that
+    :func:`read_spec` ... ``to_pattern()`` gives it back and drapes the same garment.
+
+    The project's own patterns (panels in the front view, seams paired by label) are written
+    with each front panel counter-clockwise and each back panel clockwise (its front faces
+    backwards) in the front view, no rotation, and one stitch per pair of seam segments; their
+    placement uses the body measurements they were made for (``measurements`` where the
+    pattern has none, as a recovered one).
+    """
+    units = 1.0
+    panels: dict = {}
+    stitches: list = []
+    if pattern.stitches is not None:  # a specification's pattern: written back as it is
+        shift = np.zeros(3)
+        if pattern.frame == "body":  # placed on the body it was made for: into the frame
+            m = pattern.measurements or measurements or {}
+            if not m:
+                raise ValueError(f"pattern {pattern.category}: no body measurements to place "
+                                 "its panels by")
+            shift = np.array([0.0, m["waist_y"] - REF_WAIST_Y, m["centre_z"] - REF_CENTRE_Z])
+        for p in pattern.panels:
+            verts, edges = [], []
+            for c in p.curves:
+                start = len(verts)
+                verts.append(c[0])
+                edge = {"endpoints": [start, start + 1]}
+                if len(c) > 2:  # a sampled quadratic Bezier: its control point back
+                    edge["curvature"] = list(_relative_control(
+                        c[0], c[-1], 2 * c[len(c) // 2] - (c[0] + c[-1]) / 2))
+                edges.append(edge)
+            edges[-1]["endpoints"][1] = 0
+            rot = _euler_of(p.rotation)
+            panels[p.name] = {"vertices": (np.asarray(verts) * units).tolist(), "edges": edges,
+                              "translation": ((p.translation - shift) * units).tolist(),
+                              "rotation": rot}
+        for st in pattern.stitches:
+            refs = [st.a] + list(st.b)
+            stitches.append([{"panel": pattern.panels[k].name, "edge": int(e)}
+                             for k, e in refs])
+    else:
+        m = pattern.measurements or measurements
+        if not m:
+            raise ValueError(f"pattern {pattern.category}: no body measurements to place its "
+                             "panels by")
+        dy = m["waist_y"] - REF_WAIST_Y
+        dz = m["centre_z"] - REF_CENTRE_Z
+        seams: dict = {}
+        for k, p in enumerate(pattern.panels):
+            n = len(p.outline)
+            if p.side > 0:
+                order = [(i, (i + 1) % n) for i in range(n)]
+            else:  # clockwise: edge j runs from point n - j to point n - j - 1
+                order = [((n - j) % n, n - j - 1) for j in range(n)]
+            edges = [{"endpoints": [int(a), int(b)]} for a, b in order]
+            z = m["centre_z"] + p.side * (m["torso_depth"] / 2 + 0.03) - dz
+            panels[p.name] = {"vertices": (p.outline * units).tolist(), "edges": edges,
+                              "translation": [0.0, -dy * units, z * units],
+                              "rotation": [0.0, 0.0, 0.0]}
+            for i, label in enumerate(p.labels):
+                if label not in FREE:
+                    edge = i if p.side > 0 else n - 1 - i
+                    seams.setdefault(label, {}).setdefault(p.name, []).append(edge)
+        for label, by_panel in seams.items():
+            if len(by_panel) != 2:
+                raise ValueError(f"pattern {pattern.category}: seam {label!r} is on "
+                                 f"{len(by_panel)} panels; a seam joins exactly two")
+            (pa, ea), (pb, eb) = by_panel.items()
+            for a, b in zip(ea, eb):
+                stitches.append([{"panel": pa, "edge": a}, {"panel": pb, "edge": b}])
+    out = {"pattern": {"panels": panels, "stitches": stitches},
+           "properties": {"curvature_coords": "relative", "normalize_panel_translation": False,
+                          "units_in_meter": units},
+           "parameters": {}, "parameter_order": []}
+    if pattern.design:
+        out["warpgarment"] = {"category": pattern.category, "design": dict(pattern.design),
+                              "seed": pattern.seed}
+    if name:
+        out["name"] = name
+    return out
+
+
+def _euler_of(rotation: np.ndarray) -> list[float]:
+    """XYZ Euler angles [deg] of a rotation matrix (the inverse of :func:`euler_xyz`)."""
+    r = np.asarray(rotation, float)
+    y = math.asin(max(-1.0, min(1.0, -r[2, 0])))
+    if abs(r[2, 0]) < 1 - 1e-9:
+        x = math.atan2(r[2, 1], r[2, 2])
+        z = math.atan2(r[1, 0], r[0, 0])
+    else:  # gimbal lock: put it all in x
+        x = math.atan2(-r[1, 2], r[1, 1])
+        z = 0.0
+    return [math.degrees(x), math.degrees(y), math.degrees(z)]
 
 
 # --- parameter application ---------------------------------------------------------------
