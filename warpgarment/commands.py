@@ -24,7 +24,8 @@ from .render import PreviewMesh, contact_sheet, preview, save_png
 def garment_command(category: str | None, out: Path, *, seed: int | None = None,
                     spacing: float = 0.02, shape: dict | None = None, usd: Path | None = None,
                     quiet: bool = False, design: dict | None = None,
-                    pattern_spec: Path | None = None, write_spec: Path | None = None) -> dict:
+                    pattern_spec: Path | None = None, write_spec: Path | None = None,
+                    panels: int = 2) -> dict:
     """Design (or read from a JSON specification: ``pattern_spec``, varied by ``seed``), mesh,
     sew and drape one garment on the rest-pose Anny body; write its files."""
     from .body.measure import measure
@@ -60,7 +61,8 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
     if spec is not None:
         pattern = spec.to_pattern()
     else:
-        pattern = make_pattern(category, measure(body), seed=seed, **(design or {}))
+        pattern = make_pattern(category, measure(body), seed=seed, panels=panels,
+                               **(design or {}))
     garment = drape(pattern, body, spacing=spacing, progress=progress)
     for bar in bars:
         bar.close()
