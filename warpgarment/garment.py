@@ -209,9 +209,9 @@ def place_stitched(sewing: _Sewing, pattern: Pattern, body: Body,
     shoulders, trouser legs on the legs). A sleeve panel (its centre out beyond
     :data:`~warpgarment.pattern.spec.REF_SLEEVE_X`, above the waist) is turned about the
     shoulder, from the T-pose's horizontal arm onto this body's arm direction. Then every panel
-    is moved along its normal (its outline's front) until the body points behind it (those
-    whose projection lies in its bounding box, 2 cm taller, the head left out) are ``gap``
-    behind it, as the project's own front and back panels are placed."""
+    is moved horizontally, out along its normal (its outline's front), until the body points
+    behind it (those whose projection lies in its bounding box, 2 cm taller, the head left out)
+    are ``gap`` behind its plane, as the project's own front and back panels are placed."""
     from .body.measure import joint_position
     from .pattern.spec import REF_CENTRE_Z, REF_SHOULDER, REF_SLEEVE_X, REF_WAIST_Y
 
@@ -243,8 +243,14 @@ def place_stitched(sewing: _Sewing, pattern: Pattern, body: Body,
         lo, hi = uv.min(0), uv.max(0)
         near = (local[:, 0] > lo[0]) & (local[:, 0] < hi[0]) & \
             (local[:, 1] > lo[1] - 0.02) & (local[:, 1] < hi[1] + 0.02)
+        # moved horizontally (a flared panel tilted outwards keeps its height), by what puts
+        # its plane gap in front of the furthest body point behind it
+        push = normal * [1.0, 0.0, 1.0]
+        if np.linalg.norm(push) < 0.3:  # a panel lying nearly flat: along its normal
+            push = normal
+        push = push / np.linalg.norm(push)
         if near.any():
-            t = t + (float(((v[near] - t) @ normal).max()) + gap) * normal
+            t = t + (float(((v[near] - t) @ normal).max()) + gap) / float(push @ normal) * push
         x[sel] = np.c_[uv, np.zeros(len(uv))] @ rot.T + t
     return x
 
@@ -419,7 +425,8 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
         cloth = sim.Cloth.from_pattern(sewing.points, sewing.faces, material=material)
         s = sim.Simulator(cloth, x0, collider, seams=sewing.seams, gravity=0.0,
                           seam_stiffness=2e3, friction=0.0)
-        gap, it = float("inf"), 0
+        gap, it, best, stalled = float("inf"), 0, float("inf"), 0
+        seam_k = 2e3
         for it in range(1, max_iters + 1):
             s.solve_static(max_iters=1, sweeps=8, step=0.05)
             gap = float(s.seam_gaps().max())
@@ -427,6 +434,15 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
                 progress("sewing", it, max_iters, gap)
             if gap < 5e-4:
                 break
+            # a specification's seam that the cloth holds open (a gathered side pulling back)
+            # stalls at a gap set by the springs' stiffness: stiffen them when it stalls
+            stalled = stalled + 1 if gap > 0.99 * best else 0
+            best = min(best, gap)
+            if pattern.stitches is not None and stalled >= 50 and seam_k < 1e5:
+                seam_k *= 5.0
+                s = sim.Simulator(cloth, s.x.numpy(), collider, seams=sewing.seams,
+                                  gravity=0.0, seam_stiffness=seam_k, friction=0.0)
+                stalled, best = 0, gap
         pos, faces, face_uv, uv, seam_edges = _merge(sewing, s.x.numpy())
     stiffness = None
     if waistband is not None:
