@@ -3,7 +3,9 @@
 The project's own skirts and trousers (seeds 0-4) and the shared templates of those kinds, draped
 on the canonical Anny body with and without the waistband (``drape(waistband=...)``). The
 templates' designed height is their placement moved onto the body (their generator's waist onto
-Anny's). Run: ``python bench/waistline.py [--spacing 0.04] [--seeds 5] [--out FILE.json]``; prints a
+Anny's); graded to her waist (``garment.grade_waist``), it is her waist.
+
+Run: ``python bench/waistline.py [--spacing 0.04] [--seeds 5] [--out FILE.json]``; prints a
 table.
 """
 
@@ -19,7 +21,7 @@ import torch
 
 from warpgarment.body import body_model
 from warpgarment.body.measure import measure
-from warpgarment.garment import WAISTBAND_STIFFNESS, drape, waist_drop
+from warpgarment.garment import WAISTBAND_STIFFNESS, drape, grade_waist, waist_drop
 from warpgarment.pattern import make_pattern
 from warpgarment.pattern.spec import read_spec
 
@@ -51,6 +53,13 @@ def main() -> None:
             g = drape(pattern, body, spacing=args.spacing, waistband=band)
             row[f"{key}_drop_cm"] = round(100 * waist_drop(g, body), 1)
             row[f"{key}_seconds"] = round(time.perf_counter() - t0, 1)
+        if pattern.stitches is not None and pattern.frame == "spec":
+            graded, scale = grade_waist(pattern, body)
+            g = drape(graded, body, spacing=args.spacing)
+            row["graded_drop_cm"], row["graded_scale"] = round(100 * waist_drop(g, body), 1), \
+                round(scale, 3)
+            print(f"{name:24s} graded x{scale:.3f}: drop {row['graded_drop_cm']:5.1f} cm",
+                  flush=True)
         rows.append(row)
         print(f"{name:24s} drop without waistband {row['plain_drop_cm']:5.1f} cm, with "
               f"{row['waistband_drop_cm']:5.1f} cm", flush=True)

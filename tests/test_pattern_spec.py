@@ -311,3 +311,21 @@ def test_a_gored_skirt_falls_evenly_around_the_body(anny):
     assert abs(six.report["pattern_area"] - two.report["pattern_area"]) < \
         0.1 * two.report["pattern_area"]
     assert waist_drop(six, anny) is not None
+
+
+def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
+    """A skirt drafted 88 cm round the top (Anny's hips are 85, her waist 67) falls down her
+    legs; graded to her waist it rests there."""
+    from warpgarment.garment import drape, grade_waist, waist_drop
+
+    wide = tube_skirt()
+    for panel in wide["pattern"]["panels"].values():
+        panel["vertices"][2], panel["vertices"][3] = [22, 0], [-22, 0]
+    pattern = read_spec(wide, source="wide_skirt.json").to_pattern()
+    graded, scale = grade_waist(pattern, anny)
+    assert 0.7 < scale < 0.8
+    loose = waist_drop(drape(pattern, anny, spacing=0.06), anny)
+    fitted = waist_drop(drape(graded, anny, spacing=0.06), anny)
+    assert loose > 0.06 and abs(fitted) < 0.025
+    with pytest.raises(ValueError, match="only a specification"):
+        grade_waist(read_spec(wide, source="wide_top.json").to_pattern(), anny)

@@ -60,6 +60,7 @@ def _garment(args) -> int:
                              design=_key_values(args.design, "--design"),
                              usd=Path(args.usd) if args.usd else None, quiet=args.quiet,
                              pattern_spec=args.pattern_spec, panels=args.panels,
+                             grade_waist=args.grade_waist,
                              write_spec=Path(args.write_spec) if args.write_spec else None)
     print(f"{report['category']}: {report['vertices']} vertices, {report['faces']} faces in "
           f"{report['seconds']:.1f} s; largest seam gap {report['largest_seam_gap'] * 1e3:.2f} mm, "
@@ -275,6 +276,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int, default=None,
                    help="draws the design parameters (a specification: its parameters within "
                         "their ranges; none: its own values)")
+    g.add_argument("--grade-waist", action="store_true",
+                   help="a specification's skirt or trousers: grade it to the body's waist "
+                        "(scaled across so its waist edge is the body's waist girth, placed "
+                        "at the waist)")
     g.add_argument("--panels", type=int, default=2,
                    help="a skirt's panel count: 2 (front and back) or 4, 6, 8 gores")
     g.add_argument("--write-spec", default=None, metavar="FILE.json",

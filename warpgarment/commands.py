@@ -25,11 +25,11 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
                     spacing: float = 0.02, shape: dict | None = None, usd: Path | None = None,
                     quiet: bool = False, design: dict | None = None,
                     pattern_spec: Path | None = None, write_spec: Path | None = None,
-                    panels: int = 2) -> dict:
+                    panels: int = 2, grade_waist: bool = False) -> dict:
     """Design (or read from a JSON specification: ``pattern_spec``, varied by ``seed``), mesh,
     sew and drape one garment on the rest-pose Anny body; write its files."""
     from .body.measure import measure
-    from .garment import drape, waist_drop
+    from .garment import drape, grade_waist as grade, waist_drop
     from .pattern import make_pattern
     from .pattern.spec import read_spec
 
@@ -60,7 +60,11 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
 
     if spec is not None:
         pattern = spec.to_pattern()
+        if grade_waist:
+            pattern, _ = grade(pattern, body)
     else:
+        if grade_waist:
+            raise ValueError("--grade-waist: grades a specification (--pattern-spec)")
         pattern = make_pattern(category, measure(body), seed=seed, panels=panels,
                                **(design or {}))
     garment = drape(pattern, body, spacing=spacing, progress=progress)

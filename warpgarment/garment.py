@@ -348,6 +348,41 @@ def _waist_distance(pattern, face_uv, panel_ids) -> np.ndarray:
     return dist
 
 
+def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3) -> tuple[Pattern, float]:
+    """A specification's skirt or trousers graded to a body's waist: every panel scaled across
+    (its own u axis, heights kept) so that the waist edges' total length is the body's waist
+    girth plus the contact margin all round, and the garment moved up or down so that they lie
+    at the body's waist (its designed height from then on). Returns (the graded pattern, the
+    scale). Templates are drafted for their generator's body, and where their waist sits on it
+    differs between templates (their waistbands' tops lie 5 cm above their skirts'); this is
+    the pattern-maker's grading to another size, done on the waist (the hips and hems follow by
+    the same factor)."""
+    from dataclasses import replace
+
+    from .pattern.spec import REF_WAIST_Y
+
+    if pattern.stitches is None or pattern.category not in WAISTED:
+        raise ValueError(f"pattern {pattern.category}: only a specification's skirt or trousers "
+                         "is graded to the waist")
+    edges = waist_edges(pattern)
+    if not edges:
+        raise ValueError(f"pattern {pattern.category}: no waist edge to grade by")
+    length = sum(_length(line) for _, line in edges)
+    height = float(np.median([_placed(pattern.panels[k], line)[:, 1].mean()
+                              for k, line in edges]))
+    m = measure(body)
+    target = REF_WAIST_Y if pattern.frame == "spec" else m.waist_y  # the waist, in its frame
+    girth = m.waist_girth + 2 * np.pi * margin
+    scale = girth / length
+    panels = []
+    for p in pattern.panels:
+        k = np.array([scale, 1.0])
+        panels.append(replace(p, outline=p.outline * k, curves=tuple(c * k for c in p.curves),
+                              translation=p.translation + [0.0, target - height, 0.0]))
+    design = {**pattern.design, "graded_waist": round(scale, 4)}
+    return replace(pattern, panels=tuple(panels), design=design), scale
+
+
 def waist_drop(garment: Garment, body: Body) -> float | None:
     """How far [m] the waist edge rests below its designed height (median over its vertices;
     None: no waist edge). Designed: the pattern's own heights (the project's patterns), or a
