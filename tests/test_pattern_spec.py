@@ -329,3 +329,23 @@ def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
     assert loose > 0.06 and abs(fitted) < 0.025
     with pytest.raises(ValueError, match="only a specification"):
         grade_waist(read_spec(wide, source="wide_top.json").to_pattern(), anny)
+
+
+def test_a_one_to_many_stitch_sews(anny):
+    """One side of the front sewn to two edges of the back (the format's one-to-many form),
+    laid along it from its start."""
+    from warpgarment.garment import drape
+
+    d = tube_skirt()
+    back = d["pattern"]["panels"]["back"]
+    back["vertices"].append([-24, -27.5])  # the middle of its edge 3 (vertex 3 -> 0)
+    back["edges"] = [{"endpoints": [0, 1]}, {"endpoints": [1, 2]}, {"endpoints": [2, 3]},
+                     {"endpoints": [3, 4]}, {"endpoints": [4, 0]}]
+    d["pattern"]["stitches"] = [
+        [{"panel": "front", "edge": 1}, {"panel": "back", "edge": 4},
+         {"panel": "back", "edge": 3}],
+        [{"panel": "front", "edge": 3}, {"panel": "back", "edge": 1}]]
+    pattern = read_spec(d, source="tube_skirt.json").to_pattern()
+    assert pattern.stitches[0].b == ((1, 4), (1, 3))
+    g = drape(pattern, anny, spacing=0.06)
+    assert_drape_checks(g, anny)
