@@ -14,7 +14,9 @@ references), ``properties`` (``units_in_meter``, ``curvature_coords``: ``relativ
 edges and outlines in metres, sampled to a spacing, each panel's placement, the template's
 parameters applied (:meth:`PatternSpec.with_values`, :meth:`PatternSpec.varied` by a seed within
 the template's own ranges) and the specification back as a dict (:meth:`PatternSpec.to_dict`).
-Meshing and draping these panels is the pattern pipeline's job (not yet multi-panel).
+:meth:`PatternSpec.to_pattern` gives the pattern the pipeline meshes, sews and drapes
+(:func:`warpgarment.garment.drape`, placed on the body by
+:func:`warpgarment.garment.place_stitched`); :func:`to_spec` writes any pattern back.
 
 Conventions read from the format's documentation (``docs/template_spec_with_comments.json`` of
 the generator's repository): a relative control point ``(a, b)`` sits at
