@@ -232,6 +232,16 @@ def test_own_patterns_round_trip_through_the_specification(anny):
     for p, q in zip(tube.panels, again.panels):
         for c, d in zip(p.curves, q.curves):
             np.testing.assert_allclose(c, d, atol=1e-9)
+        np.testing.assert_allclose(p.rotation, q.rotation, atol=1e-12)
+        np.testing.assert_allclose(p.translation, q.translation, atol=1e-12)
+    assert again.stitches == tube.stitches
+    if TEMPLATES:  # rotations about several axes (the 8-panel skirt's) come back too
+        s8 = read_spec(SHARED / "skirt_8_panels.json").to_pattern()
+        back = read_spec(json.loads(json.dumps(s8.to_spec()))).to_pattern()
+        for p, q in zip(s8.panels, back.panels):
+            np.testing.assert_allclose(p.rotation, q.rotation, atol=1e-12)
+            for c, d in zip(p.curves, q.curves):  # curved edges: their Bezier controls back
+                np.testing.assert_allclose(c, d, atol=1e-9)
 
 
 @pytest.mark.skipif(not TEMPLATES, reason="the shared pattern templates are not here")
