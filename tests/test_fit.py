@@ -94,6 +94,41 @@ def test_subdivided_samples_match_their_definition():
     assert float(out["cd"]) < float(coarse["cd"])
 
 
+def _strain(garment, x):
+    """Median |3D edge length / pattern edge length - 1| of the state ``x``."""
+    p = np.asarray(x)[garment.faces]
+    l3 = np.linalg.norm(p[:, [1, 2, 0]] - p, axis=2)
+    lp = np.linalg.norm(garment.face_uv[:, [1, 2, 0]] - garment.face_uv, axis=2)
+    return float(np.median(np.abs(l3 / lp - 1)))
+
+
+def test_flatten_pattern_keeps_the_fitted_lengths(shirt_prior):
+    from warpgarment.fit.fitter import flatten_pattern
+
+    g = shirt_prior.mesh(shirt_prior.latents[0], spacing=0.05)
+    x = g.rest_positions
+    flat, _ = flatten_pattern(g, x)
+    # the atlas' rest state is a few % off its own pattern; its flattening far less
+    assert _strain(flat, x) < 0.5 * _strain(g, x) and _strain(flat, x) < 0.02
+    # each face keeps its orientation; a vertex's own coordinates are one of its corners'
+    def signed(fuv):
+        a, b = fuv[:, 1] - fuv[:, 0], fuv[:, 2] - fuv[:, 0]
+        return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    assert np.all(np.sign(signed(flat.face_uv)) == np.sign(signed(g.face_uv)))
+    assert np.any(np.all(np.isclose(flat.uv[g.faces], flat.face_uv), axis=2), axis=1).all()
+    # the garment shrunk by 10% in 3D gives a pattern 10% smaller, outlines included
+    small, _ = flatten_pattern(g, 0.9 * x)
+    ratio = np.linalg.norm(np.diff(small.face_uv, axis=1), axis=2) / np.linalg.norm(
+        np.diff(flat.face_uv, axis=1), axis=2)
+    assert np.median(ratio) == pytest.approx(0.9, abs=2e-3)
+    for a, b in zip(small.pattern.panels, flat.pattern.panels):
+        assert a.area == pytest.approx(0.81 * b.area, rel=0.02)
+    # an outline still bounds its panel's faces: their areas agree
+    for k, panel in enumerate(flat.pattern.panels):
+        faces_area = 0.5 * np.abs(signed(flat.face_uv[flat.panel_ids == k])).sum()
+        assert abs(panel.area) == pytest.approx(faces_area, rel=0.03)
+
+
 @pytest.fixture(scope="module")
 def tiny_model(tiny_deform, shirt_prior, tmp_path_factory):
     from warpgarment.deform import DeformationModel
@@ -128,14 +163,9 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     np.testing.assert_array_equal(r.garment.positions, settled.positions)
     assert 1 <= settled.losses[0]["frames"] <= 30
     assert 1 <= settled.losses[0]["passes"] <= settled.losses[0]["frames"]
-    # its pattern was rescaled to the fitted state (unless a factor hit its bound)
-    from warpgarment.fit.fitter import RESCALE_RANGE, pattern_stretch
-
-    scale = np.asarray(settled.losses[0]["pattern_scale"])
-    inside = (scale > RESCALE_RANGE[0]) & (scale < RESCALE_RANGE[1])
-    np.testing.assert_allclose(pattern_stretch(r.garment, b.positions)[inside], 1.0, atol=1e-3)
-    assert r.garment.pattern.area == pytest.approx(
-        r.prediction.garment.pattern.area * scale.prod(), rel=1e-3)  # scale: 4 decimals
+    # its pattern was re-flattened from the fitted state: far less strained by it than ISP's
+    assert settled.losses[0]["rest"] == "flatten"
+    assert _strain(r.garment, b.positions) < 0.5 * _strain(r.prediction.garment, b.positions)
     move = np.linalg.norm(settled.positions - b.positions, axis=1).max()
     assert settled.losses[0]["largest_move_m"] == pytest.approx(move)
     assert r.garment.positions.shape == r.garment.rest_positions.shape

@@ -204,6 +204,7 @@ def test_shipped_shirt_prior(anny_rest_body):
     assert float(depth.min()) > 0 and np.array_equal(clear.faces, g.faces)
     names = {lab for p in g.pattern.panels for lab in p.labels}
     assert {"side_l", "side_r", "top_l", "top_r", "hem", "neck"} <= names
+    assert g.face_stiffness is None  # no waistband on a shirt
     # fitting a code to a training garment's own panels gives those panels back
     occ = prior.panels(z, 128).occupancy
     fitted = prior.panels(prior.fit_latent(occ[0], occ[1], iterations=50), 128).occupancy
@@ -218,3 +219,11 @@ def test_shipped_skirt_prior():
     g.cloth()  # manifold
     assert {lab for p in g.pattern.panels for lab in p.labels} == {"hem", "side_l", "side_r",
                                                                   "waist"}
+    # a waistband as the factory drapes skirts: the stiff faces are the highest ones
+    from warpgarment.garment import WAISTBAND_STIFFNESS
+
+    band = g.face_stiffness == WAISTBAND_STIFFNESS
+    assert band.any() and np.all((g.face_stiffness == 1) | band)
+    top = g.rest_positions[g.faces].mean(1)[:, 1]
+    assert top[band].min() > np.median(top) and g.report["waistband_faces"] == band.sum()
+    assert prior.mesh(prior.latents[7], waistband=None).face_stiffness is None

@@ -149,3 +149,30 @@ def test_pattern_input_errors(measurements):
         make_pattern("skirt", measurements, flare=3.0)
     with pytest.raises(ValueError, match="spacing"):
         mesh_panel(make_pattern("skirt", measurements).panels[0], 0.0)
+
+
+def test_seam_sides_of_slightly_different_lengths_are_cut_alike(measurements):
+    # a traced outline's two sides of a seam differ by a few mm; each side's own count of
+    # pieces may then differ, and both are cut into the larger one
+    from dataclasses import replace
+
+    from warpgarment.pattern.mesh import segment_pieces
+
+    pattern = make_pattern("skirt", measurements, seed=1)
+    spacing = 0.035
+    back = next(p for p in pattern.panels if p.side < 0)
+    n = len(back.outline)
+    i = next(k for k, lab in enumerate(back.labels) if lab not in FREE)
+    a, b = back.outline[i], back.outline[(i + 1) % n]
+    before = segment_pieces(a, b, spacing)
+    # move the segment's end out along it until its own count grows by one
+    d = (b - a) / np.linalg.norm(b - a)
+    grown = b + d * (before * spacing - np.linalg.norm(b - a) + 1e-3)
+    outline = back.outline.copy()
+    outline[(i + 1) % n] = grown
+    assert segment_pieces(a, grown, spacing) == before + 1
+    panels = tuple(replace(p, outline=outline) if p is back else p for p in pattern.panels)
+    sewing = sew(replace(pattern, panels=panels), spacing)
+    # every seam pair joins one front and one back vertex; the longer count on both sides
+    assert len(sewing.seams) == len(sew(pattern, spacing).seams) + 1
+    assert np.all(sewing.sides[sewing.seams[:, 0]] != sewing.sides[sewing.seams[:, 1]])

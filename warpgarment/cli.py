@@ -206,6 +206,7 @@ def _fit(args) -> int:
     from .fit.run import fit_batch, fit_command
 
     settle = {} if args.settle_frames is None else {"settle_frames": args.settle_frames}
+    settle["rest"] = args.rest
     if args.batch is not None:
         given = [n for n in ("normal", "mask", "body", "truth") if getattr(args, n) is not None]
         if given:
@@ -415,6 +416,10 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--settle-frames", type=int, default=None,
                    help="most frames of the simulator, body held still, that bring the fitted "
                         "garment to rest (default: fit.fitter.SETTLE_FRAMES; 0: off)")
+    f.add_argument("--rest", default="flatten", choices=["flatten", "rescale", "pattern"],
+                   help="the pattern settling starts from: each panel re-flattened from the "
+                        "fit (default), ISP's shortened to the fit's median stretch, or ISP's "
+                        "as it is")
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(run=_fit)
 

@@ -147,8 +147,33 @@ def _length(curve) -> float:
     return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
 
 
+def _seam_counts(pattern: Pattern, spacing: float) -> list[dict]:
+    """Pieces of each seam segment of each panel: the larger of the two sides' own counts, so
+    that the two sides of a seam whose lengths differ a little (a traced ISP outline) are cut
+    alike; ``{}`` where both agree already (the same mesh as without)."""
+    from .pattern.mesh import segment_pieces
+
+    segs: dict[str, dict[int, list]] = {}
+    for k, p in enumerate(pattern.panels):
+        n = len(p.outline)
+        for i, label in enumerate(p.labels):
+            if label not in FREE:
+                segs.setdefault(label, {}).setdefault(k, []).append(
+                    (i, segment_pieces(p.outline[i], p.outline[(i + 1) % n], spacing)))
+    counts: list[dict] = [{} for _ in pattern.panels]
+    for by_panel in segs.values():
+        if len(by_panel) != 2 or len({len(v) for v in by_panel.values()}) != 1:
+            continue  # a design error, reported by the sewing
+        (ka, sa), (kb, sb) = by_panel.items()
+        for (i, na), (j, nb) in zip(sa, sb):
+            if na != nb:
+                counts[ka][i] = counts[kb][j] = max(na, nb)
+    return counts
+
+
 def _sew_labels(pattern: Pattern, spacing: float) -> _Sewing:
-    meshes = [mesh_panel(p, spacing) for p in pattern.panels]
+    counts = _seam_counts(pattern, spacing)
+    meshes = [mesh_panel(p, spacing, counts=c) for p, c in zip(pattern.panels, counts)]
     offsets = np.cumsum([0] + [len(m.points) for m in meshes])
     occurrences: dict[str, list] = {}
     seam_edges = []

@@ -229,6 +229,151 @@ def rescale_pattern(garment, x: np.ndarray):
                    pattern=replace(pattern, panels=panels)), k
 
 
+FLATTEN_ITERATIONS = 30
+"""Local-global iterations of :func:`flatten_pattern`."""
+
+
+def _local_frames(p: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """Each 3D triangle of ``p`` (F, 3, 3) laid flat by an isometry, (F, 3, 2): corner 0 at
+    the origin, corner 1 on +x, corner 2 on the side of ``sign`` (F,) (+1: counter-clockwise)."""
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    l1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-12)
+    x2 = np.einsum("fi,fi->f", e2, e1) / l1
+    y2 = np.linalg.norm(np.cross(e1, e2), axis=1) / l1
+    out = np.zeros(p.shape[:2] + (2,))
+    out[:, 1, 0] = l1
+    out[:, 2, 0], out[:, 2, 1] = x2, sign * y2
+    return out
+
+
+def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS):
+    """The garment with each panel re-flattened from the fitted state ``x`` (V, 3): new pattern
+    coordinates that keep the lengths and angles of ``x``'s triangles as far as a flat panel can
+    (as-rigid-as-possible parameterisation: cotangent-weighted local-global iterations started at
+    the panel's current coordinates, each panel on its own, its orientation kept), so that the
+    fitted shape is close to the simulator's rest; and (2,) the area-weighted median stretch of
+    ``x`` against the old pattern (:func:`pattern_stretch`), for the record.
+
+    ISP's pattern comes from the latent fitted to D's occupancy and is never refined against the
+    image; settled on its own pattern, a fitted shirt hangs below the image (docs/FIT.md). The
+    outlines are carried over by the piecewise-linear map from the old to the new coordinates."""
+    from dataclasses import replace
+
+    x = np.asarray(x, np.float64)
+    faces = np.asarray(garment.faces)
+    old = np.asarray(garment.face_uv, np.float64)
+    new = old.copy()
+    pid = np.asarray(garment.panel_ids)
+    for p in np.unique(pid):
+        sel = np.flatnonzero(pid == p)
+        verts, local = np.unique(faces[sel], return_inverse=True)
+        tri = local.reshape(-1, 3)
+        n = len(verts)
+        # the panel's coordinates per vertex (a vertex has one value within a panel)
+        u = np.zeros((n, 2))
+        u[tri.reshape(-1)] = old[sel].reshape(-1, 2)
+        d = old[sel]
+        signed = 0.5 * ((d[:, 1, 0] - d[:, 0, 0]) * (d[:, 2, 1] - d[:, 0, 1])
+                        - (d[:, 2, 0] - d[:, 0, 0]) * (d[:, 1, 1] - d[:, 0, 1]))
+        q = _local_frames(x[faces[sel]], np.where(signed < 0, -1.0, 1.0))
+        # cotangent weight of each corner's opposite edge (clamped: obtuse corners)
+        cot = np.zeros((len(sel), 3))
+        for k in range(3):
+            a, b = q[:, (k + 1) % 3] - q[:, k], q[:, (k + 2) % 3] - q[:, k]
+            cross = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+            cot[:, k] = np.clip(np.einsum("fi,fi->f", a, b) / np.maximum(cross, 1e-12),
+                                1e-3, 1e3)
+        lap = np.zeros((n, n))
+        for k in range(3):
+            i, j, w = tri[:, (k + 1) % 3], tri[:, (k + 2) % 3], 0.5 * cot[:, k]
+            np.add.at(lap, (i, j), -w)
+            np.add.at(lap, (j, i), -w)
+            np.add.at(lap, (i, i), w)
+            np.add.at(lap, (j, j), w)
+        # vertex 0 held in place by a stiff spring (the panel keeps its place)
+        hold = 1e3 * float(np.mean(np.diag(lap)))
+        lap[0, 0] += hold
+        chol = np.linalg.cholesky(lap)
+        pin = hold * u[0]
+        for _ in range(iterations):
+            # local: the rotation closest to each triangle's map from its flat 3D shape to u
+            du = np.stack([u[tri[:, 1]] - u[tri[:, 0]], u[tri[:, 2]] - u[tri[:, 0]]], axis=2)
+            dq = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)
+            jac = du @ np.linalg.inv(dq)
+            w_, _, vt = np.linalg.svd(jac)
+            r = w_ @ vt
+            flip = np.linalg.det(r) < 0
+            w_[flip, :, 1] *= -1
+            r[flip] = w_[flip] @ vt[flip]
+            # global: the coordinates whose edges best match the rotated 3D edges
+            rhs = np.zeros((n, 2))
+            for k in range(3):
+                i, j, w = tri[:, (k + 1) % 3], tri[:, (k + 2) % 3], 0.5 * cot[:, k]
+                e = np.einsum("fab,fb->fa", r, q[:, (k + 1) % 3] - q[:, (k + 2) % 3])
+                np.add.at(rhs, i, w[:, None] * e)
+                np.add.at(rhs, j, -w[:, None] * e)
+            rhs[0] += pin
+            u = np.linalg.solve(chol.T, np.linalg.solve(chol, rhs))
+        new[sel] = u[tri]
+    uv = np.asarray(garment.uv, np.float64).copy()
+    # a vertex's own coordinates come from the corner that held them
+    corner = np.linalg.norm(old - uv[faces], axis=2) < 1e-9
+    fi, ki = np.nonzero(corner)
+    uv[faces[fi, ki]] = new[fi, ki]
+
+    def carry(points: np.ndarray, sel: np.ndarray) -> np.ndarray:
+        """Points of the old coordinates of panel faces ``sel`` mapped to the new ones."""
+        a = old[sel]
+        t = np.stack([a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]], axis=2)
+        inv = np.linalg.inv(t + 1e-15 * np.eye(2))
+        lam = np.einsum("fab,pfb->pfa", inv, points[:, None, :] - a[None, :, 0])
+        bary = np.concatenate([1 - lam.sum(2, keepdims=True), lam], axis=2)
+        best = np.argmax(bary.min(axis=2), axis=1)
+        b = np.clip(bary[np.arange(len(points)), best], 0, None)
+        b /= b.sum(1, keepdims=True)
+        return np.einsum("pk,pkd->pd", b, new[sel][best])
+
+    panels = []
+    for k, q_ in enumerate(garment.pattern.panels):
+        name = q_.name
+        idx = garment.panel_names.index(name) if name in garment.panel_names else k
+        sel = np.flatnonzero(pid == idx)
+        if not len(sel):
+            panels.append(q_)
+        elif q_.curves is not None:
+            curves = tuple(carry(c, sel) for c in q_.curves)
+            panels.append(replace(q_, outline=np.concatenate([c[:-1] for c in curves]),
+                                  curves=curves))
+        else:
+            outline, labels = _carry_outline(q_, old[sel].reshape(-1, 2),
+                                             new[sel].reshape(-1, 2), lambda pts: carry(pts, sel))
+            panels.append(replace(q_, outline=outline, labels=labels))
+    stretch = pattern_stretch(garment, x)
+    return replace(garment, uv=uv, face_uv=new,
+                   pattern=replace(garment.pattern, panels=tuple(panels))), stretch
+
+
+def _carry_outline(panel, old: np.ndarray, new: np.ndarray, carry):
+    """A panel's outline in new coordinates: each outline segment becomes the new positions of
+    the mesh corners that lay on it (``old`` -> ``new``, (N, 2) each), so that the outline stays
+    the boundary of the re-flattened faces; labels repeat over a segment's pieces."""
+    o = np.asarray(panel.outline, np.float64)
+    scale = float(np.ptp(o, axis=0).max())
+    points, labels = [], []
+    for i in range(len(o)):
+        a, b = o[i], o[(i + 1) % len(o)]
+        d = b - a
+        t = (old - a) @ d / max(float(d @ d), 1e-24)
+        off = np.linalg.norm(old - (a + np.clip(t, 0, 1)[:, None] * d), axis=1)
+        on = (off < 1e-7 * scale) & (t > 1e-9) & (t < 1 - 1e-9)
+        tt, idx = np.unique(np.round(t[on], 12), return_index=True)
+        start = np.linalg.norm(old - a, axis=1) < 1e-7 * scale
+        points.append(new[np.argmax(start)] if start.any() else carry(a[None])[0])
+        points.extend(new[np.flatnonzero(on)[idx]])
+        labels.extend([panel.labels[i]] * (1 + len(tt)))
+    return np.asarray(points), tuple(labels)
+
+
 def settle(garment, x: np.ndarray, body, *, frames: int = SETTLE_FRAMES, fps: float = 30.0,
            tol: float = SETTLE_TOL, damping: float = SETTLE_DAMPING):
     """Simulate the garment from ``x`` (V, 3) with the body held still, until a frame moves no
@@ -271,16 +416,45 @@ def settle(garment, x: np.ndarray, body, *, frames: int = SETTLE_FRAMES, fps: fl
                         "largest_move_m": float(np.linalg.norm(now - x, axis=1).max())}
 
 
+REST_MODES = ("flatten", "rescale", "pattern")
+"""How :func:`fit` refines the pattern against the fitted state before settling."""
+
+
+def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
+                  frames: int = SETTLE_FRAMES, damping: float = SETTLE_DAMPING):
+    """The pattern refined against the fitted state ``x`` by ``rest`` (:data:`REST_MODES`),
+    then :func:`settle` on it: (garment with that pattern, settled positions, stats). Stats
+    add ``pattern_scale`` (the median stretch of ``x`` against ISP's pattern along its two axes;
+    with ``"rescale"``, the factors applied) and ``rest``."""
+    if rest == "flatten":
+        garment, scale = flatten_pattern(garment, x)
+    elif rest == "rescale":
+        garment, scale = rescale_pattern(garment, x)
+    elif rest == "pattern":
+        scale = pattern_stretch(garment, x)
+    else:
+        raise ValueError(f"rest {rest!r}: expected one of {', '.join(REST_MODES)}")
+    settled, stats = settle(garment, x, body, frames=frames, damping=damping)
+    stats["pattern_scale"] = [round(float(v), 4) for v in scale]
+    stats["rest"] = rest
+    return garment, settled, stats
+
+
 def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
         stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
-        settle_damping: float = SETTLE_DAMPING, rescale: bool = True,
+        settle_damping: float = SETTLE_DAMPING, rest: str = "flatten",
         progress: bool = True) -> FitResult:
     """Fit one image with a :class:`warpgarment.deform.DeformationModel`.
 
     After stage B the garment is settled (:func:`settle`, at most ``settle_frames`` frames; 0:
     off) with the simulator and the body held still, so that a simulation started from the
-    result does not jump; stage ``settle`` records it. With ``rescale``, the pattern is first
-    scaled to the fitted state (:func:`rescale_pattern`), which the returned garment keeps."""
+    result does not jump; stage ``settle`` records it. Before settling the pattern is refined
+    against the fitted state (``rest``, :data:`REST_MODES`: ``"flatten"`` re-flattens each panel
+    from it, :func:`flatten_pattern`; ``"rescale"`` only shortens the pattern to its median
+    stretch, :func:`rescale_pattern`; ``"pattern"`` keeps ISP's), and the returned garment keeps
+    that pattern."""
+    if rest not in REST_MODES:
+        raise ValueError(f"rest {rest!r}: expected one of {', '.join(REST_MODES)}")
     from dataclasses import replace
 
     t = {"start": time.perf_counter()}
@@ -334,13 +508,9 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     stages = {"raw": raw, "finetune": a, "vertex": b}
     if settle_frames > 0:
         ts = time.perf_counter()
-        if rescale:
-            garment, scale = rescale_pattern(garment, final)
-            problem.cloth = garment.cloth()
-        settled, stats = settle(garment, final, obs.body, frames=settle_frames,
-                                damping=settle_damping)
-        if rescale:
-            stats["pattern_scale"] = [round(float(v), 4) for v in scale]
+        garment, settled, stats = settle_fitted(garment, final, obs.body, rest=rest,
+                                                frames=settle_frames, damping=settle_damping)
+        problem.cloth = garment.cloth()
         with torch.no_grad():
             terms = problem.terms(torch.from_numpy(settled))
         stages["settle"] = StageResult("settle", settled, [{

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .fitter import SETTLE_FRAMES, STAGE_A, STAGE_B, FitResult, Observation, StageSettings, fit
+from .fitter import (REST_MODES, SETTLE_FRAMES, STAGE_A, STAGE_B, FitResult, Observation,
+                     StageSettings, fit)
 
 
 def overlay(obs: Observation, positions: np.ndarray, faces: np.ndarray, title: str) -> np.ndarray:
@@ -94,8 +95,11 @@ def _model(category: str, weights: str | None):
 
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
                 quiet: bool = False, stage_a: StageSettings = STAGE_A,
-                stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES) -> dict:
-    """Fit one image and write its files into ``out``; returns ``fit.json``'s content."""
+                stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
+                rest: str = "flatten") -> dict:
+    """Fit one image and write its files into ``out``; returns ``fit.json``'s content.
+    ``rest``: how the pattern is refined against the fit before settling
+    (:data:`warpgarment.fit.fitter.REST_MODES`)."""
     from ..export import write_garment_stage
     from ..io import atomic_folder, write_json, write_ply
     from ..pattern import CATEGORIES, draw_pattern
@@ -106,6 +110,8 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
         raise ValueError(f"--category {category!r}: expected one of {', '.join(CATEGORIES)}")
     if int(settle_frames) != settle_frames or settle_frames < 0:
         raise ValueError(f"--settle-frames {settle_frames!r}: expected 0 (off) or more frames")
+    if rest not in REST_MODES:
+        raise ValueError(f"--rest {rest!r}: expected one of {', '.join(REST_MODES)}")
     t0 = time.perf_counter()
     obs = read_observation(normal, mask, body_json)
     truth_arrays = None
@@ -120,7 +126,7 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
     model = _model(category, None if weights is None else str(weights))
     t_load = time.perf_counter()
     result = fit(obs, model, stage_a=stage_a, stage_b=stage_b,
-                 settle_frames=settle_frames, progress=not quiet)
+                 settle_frames=settle_frames, rest=rest, progress=not quiet)
     g = result.garment
     with atomic_folder(out) as tmp:
         write_ply(tmp / "garment.ply", g.positions, g.faces)
@@ -174,7 +180,8 @@ BATCH_FILES = ("normal.png", "mask.png", "body.json")
 
 
 def _fit_batch_item(folder: str, out: str, category: str, weights, settle_frames: int,
-                    stage_a: StageSettings, stage_b: StageSettings) -> dict:
+                    stage_a: StageSettings, stage_b: StageSettings,
+                    rest: str = "flatten") -> dict:
     """Fit one sub-folder; the image's own bad input becomes an ``error`` row, not a raise."""
     folder = Path(folder)
     truth = folder / "sample.npz"
@@ -183,7 +190,7 @@ def _fit_batch_item(folder: str, out: str, category: str, weights, settle_frames
         report = fit_command(*(folder / f for f in BATCH_FILES), category, out,
                              truth=truth if truth.is_file() else None, weights=weights,
                              quiet=True, settle_frames=settle_frames, stage_a=stage_a,
-                             stage_b=stage_b)
+                             stage_b=stage_b, rest=rest)
     except (ValueError, FileNotFoundError) as exc:
         return {"id": folder.name, "error": str(exc)}
     last = report["stages"]["settle" if "settle" in report["stages"] else "vertex"]
@@ -195,7 +202,8 @@ def _fit_batch_item(folder: str, out: str, category: str, weights, settle_frames
 def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
               executor: str = "local", ray_address: str | None = None,
               settle_frames: int = SETTLE_FRAMES, stage_a: StageSettings = STAGE_A,
-              stage_b: StageSettings = STAGE_B, quiet: bool = False) -> dict:
+              stage_b: StageSettings = STAGE_B, quiet: bool = False,
+              rest: str = "flatten") -> dict:
     """``fit --batch DIR``: fit every sub-folder of ``batch`` that holds an image
     (:data:`BATCH_FILES`) into ``out/<name>/``, on local workers or Ray.
 
@@ -216,7 +224,8 @@ def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
                          f"(expected one folder per image holding {', '.join(BATCH_FILES)})")
     out.mkdir(parents=True, exist_ok=True)
     todo = [f for f in folders if not (out / f.name / "fit.json").is_file()]
-    calls = [(str(f), str(out / f.name), category, weights, settle_frames, stage_a, stage_b)
+    calls = [(str(f), str(out / f.name), category, weights, settle_frames, stage_a, stage_b,
+              rest)
              for f in todo]
     rows, t0 = [], time.perf_counter()
     bar = tqdm(total=len(todo), desc=f"fit {category}", unit="image", disable=quiet)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..garment import WAISTBAND_STIFFNESS as WAISTBAND
 from .data import SIDES, lattice
 from .model import ISPConfig, ISPNet
 
@@ -172,15 +173,19 @@ class ShapePrior:
         return x.detach().double().numpy()
 
     def mesh(self, z, resolution: int = 128, spacing: float = 0.035, *, clear_of=None,
-             clearance: float = 0.002):
+             clearance: float = 0.002, waistband: float | None = WAISTBAND):
         """The sewn garment of a latent code: panels traced at ``resolution``, meshed at
         ``spacing`` [m], sewn by their labels, rest positions from the atlas (a seam vertex
         takes the mean of its two sides'). A :class:`warpgarment.garment.Garment`.
 
         ``clear_of``: a body (the canonical one) the rest positions are pushed out of, to
         ``clearance`` [m] along the body's distance gradient (the atlas is a few mm off where
-        the garment touches the body, so without this some vertices start inside it)."""
-        from ..garment import Garment, _merge, sew
+        the garment touches the body, so without this some vertices start inside it).
+
+        ``waistband``: the stiffness multiplier of the faces along a skirt's or trousers' waist
+        edge (:func:`warpgarment.garment.waistband_faces`), as the factory drapes them (None:
+        none)."""
+        from ..garment import Garment, _merge, sew, waistband_faces
         from ..pattern.mesh import triangle_angles
 
         z = self._z(z)
@@ -211,10 +216,16 @@ class ShapePrior:
                   "pushed_out_of_body": pushed,
                   "largest_angle_pattern_deg": float(triangle_angles(
                       face_uv.reshape(-1, 2), np.arange(3 * len(faces)).reshape(-1, 3)).max())}
+        stiffness = None
+        if waistband is not None:
+            band = waistband_faces(pattern, face_uv, sewing.panel_ids)
+            if band.any():
+                stiffness = np.where(band, float(waistband), 1.0)
+                report["waistband_faces"] = int(band.sum())
         return Garment(category=self.category, faces=faces, uv=uv, face_uv=face_uv,
                        panel_ids=sewing.panel_ids, panel_names=("front", "back"),
                        seam_edges=seam_edges, rest_positions=pos, positions=pos.copy(),
-                       pattern=pattern, report=report)
+                       pattern=pattern, report=report, face_stiffness=stiffness)
 
     # -- fitting and the prototype --------------------------------------------------------------
 

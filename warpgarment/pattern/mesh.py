@@ -63,11 +63,17 @@ def _resample(curve: np.ndarray, n: int) -> np.ndarray:
     return np.stack([np.interp(at, arc, curve[:, j]) for j in range(2)], axis=1)
 
 
+def segment_pieces(a: np.ndarray, b: np.ndarray, spacing: float) -> int:
+    """Pieces an outline segment from ``a`` to ``b`` is cut into at a spacing."""
+    return max(1, int(np.ceil(np.linalg.norm(b - a) / spacing - 1e-9)))
+
+
 def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6,
                counts: dict | None = None, split: set | None = None) -> PanelMesh:
     """Mesh a panel with edges of about ``spacing`` [m].
 
-    A panel with ``curves`` (a specification's) has each edge k cut into ``counts[k]`` equal
+    An outline segment i is cut into ``counts[i]`` pieces (default :func:`segment_pieces`). A
+    panel with ``curves`` (a specification's) has each edge k cut into ``counts[k]`` equal
     pieces along its arc (default :func:`edge_pieces`; the two sides of a stitch are given one
     count), ``segments`` per edge, chords split between the vertices of the edges in ``split``
     (one side of each stitch), and faces that follow its outline's orientation (clockwise:
@@ -81,7 +87,7 @@ def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6,
     pts, segments = [], []
     for i in range(len(poly)):
         a, b = poly[i], poly[(i + 1) % len(poly)]
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing - 1e-9)))
+        n = (counts or {}).get(i) or segment_pieces(a, b, spacing)
         start = len(pts)
         pts += [a + (b - a) * k / n for k in range(n)]
         segments.append(np.arange(start, start + n + 1))

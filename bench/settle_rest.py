@@ -1,0 +1,87 @@
+"""How the fitter refines the pattern before settling, measured on unseen samples (docs/FIT.md):
+each sample is fitted once (both stages), then settled from the same state on ISP's pattern as
+it is (``pattern``), on it shortened to the fit's median stretch (``rescale``) and on it
+re-flattened from the fit (``flatten``); for each: CD x 10^3 / IoU / deepest vertex inside the
+body [mm] after settling, its frames, and how far 10 frames of the simulator with the body held
+still then move it.
+
+    python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
+
+``DIR`` holds the factory's samples (``warpgarment synth --category shirt --count 10 --seed 1
+--samples-per-garment 1 --out DIR`` makes the ones of ``warpgarment eval``). Estimated normals on
+the true mask, as ``warpgarment eval`` uses them. One JSON line per sample; a summary line last.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import common  # noqa: F401  (kernel cache)
+import numpy as np
+import torch
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--data", required=True)
+    p.add_argument("ids", nargs="+")
+    p.add_argument("--category", default="shirt")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--modes", default="pattern,rescale,flatten")
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+
+    import sim
+    from warpgarment.deform import DeformationModel
+    from warpgarment.deform.data import sample_body
+    from warpgarment.fit import Observation, fit
+    from warpgarment.fit.fitter import settle_fitted
+    from warpgarment.fit.run import metrics
+    from warpgarment.render import Camera
+    from warpgarment.synth.corrupt import corrupt_normals
+    from warpgarment.synth.sample import read_sample
+
+    model = DeformationModel.load(args.category)
+    modes = args.modes.split(",")
+    rows = []
+    for sid in args.ids:
+        s = read_sample(Path(args.data) / sid)
+        rng = np.random.default_rng(int(hashlib.sha256(sid.encode()).hexdigest()[:8], 16) + 1)
+        n, m = corrupt_normals(s["normals"], s["mask"], rng, boundary=False)
+        obs = Observation(n, m, sample_body(s), Camera.from_dict(s["camera"]))
+        truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
+        r = fit(obs, model, settle_frames=0, progress=False)
+        x = r.stages["vertex"].positions
+        faces = r.garment.faces
+        mt = metrics(obs, x, faces, truth)
+        row = {"id": sid, "both": [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
+                                   round(mt["max_penetration_m"] * 1e3, 1)]}
+        for mode in modes:
+            t = time.perf_counter()
+            g, settled, st = settle_fitted(r.garment, x, obs.body, rest=mode)
+            mt = metrics(obs, settled, faces, truth)
+            still = sim.Simulator(g.cloth(), settled, obs.body.collider(query_radius=0.05),
+                                  dt=1.0 / 30.0)
+            for _ in range(10):
+                still.step()
+            row[mode] = [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
+                         round(mt["max_penetration_m"] * 1e3, 1), st["frames"],
+                         round(float(np.linalg.norm(still.x.numpy() - settled, axis=1).max())
+                               * 1e3, 2), round(time.perf_counter() - t, 1)]
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    summary = {"count": len(rows), "columns": "cd_x1e3, iou, (frames, still10_mm)"}
+    for mode in ["both"] + modes:
+        summary[mode] = [round(float(np.mean([r[mode][k] for r in rows])), 4) for k in (0, 1)]
+        if mode != "both":
+            summary[mode] += [round(float(np.mean([r[mode][k] for r in rows])), 1)
+                              for k in (3, 4)]
+    print(json.dumps(summary), flush=True)
+
+
+if __name__ == "__main__":
+    main()
