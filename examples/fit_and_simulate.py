@@ -3,12 +3,12 @@
     python examples/fit_and_simulate.py --out out/example
 
 1. The input: a normal map, a garment mask and ``body.json`` (body shape, pose, camera). Without
-   ``--input DIR``, the demo's scene is made first (a simulated shirt on a posed Anny body,
+   ``--input DIR``, the demo's scene is made first (a simulated loose skirt on a posed Anny body,
    rendered, its normals corrupted as an estimator's would be).
 2. The fit: D's prediction, fine-tuning D (stage A), refining the vertices (stage B), and
    settling with the simulator so that the garment starts at rest.
-3. The animation: ``sim.Simulator`` on the fitted garment (its rest state is the ISP pattern),
-   the body easing from the image's pose into a walk.
+3. The animation: ``sim.Simulator`` on the fitted garment (its rest state is the recovered
+   pattern, re-flattened from the fit), the body easing from the image's pose into a walk.
 4. The outputs: ``fitted.usdc`` (the fitted garment and its body, simulation-ready),
    ``walk.usdc`` (the animation: open it in Blender or usdview) and ``walk.png`` (a preview).
 """
@@ -26,7 +26,7 @@ import sim
 from warpgarment.body import body_model
 from warpgarment.body.motion import blend_between, builtin_motion
 from warpgarment.deform import DeformationModel
-from warpgarment.demo import make_scene
+from warpgarment.demo import DEMO_CATEGORY, make_scene
 from warpgarment.export import write_garment_stage
 from warpgarment.fit import STAGE_A, STAGE_B, fit
 from warpgarment.fit.observation import read_observation
@@ -39,7 +39,7 @@ def main(argv=None) -> dict:
     p.add_argument("--input", default=None,
                    help="a folder holding normal.png, mask.png and body.json "
                         "(default: make the demo's scene in OUT)")
-    p.add_argument("--category", default="shirt")
+    p.add_argument("--category", default=DEMO_CATEGORY)
     p.add_argument("--frames", type=int, default=60, help="frames of the walk, 30 per second")
     p.add_argument("--iterations", type=int, default=None,
                    help="cap on each fitting stage's iterations (default: the full schedule)")

@@ -1,4 +1,4 @@
-"""``warpgarment demo`` end to end with the shipped shirt model (fitting stages cut short), and
+"""``warpgarment demo`` end to end with the shipped skirt model (fitting stages cut short), and
 the example script that fits and animates, run on the demo's input."""
 
 import json

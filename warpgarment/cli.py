@@ -245,13 +245,15 @@ def _eval(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    from .demo import DEMO_SEED
+    from .demo import DEMO_CATEGORY, DEMO_SEEDS
 
     d = sub.add_parser("demo", help="the whole method on a scene made here: synthesise a dressed "
                                     "body, recover its garment from the image, simulate a walk")
     d.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    d.add_argument("--category", default="shirt", help="garment category (one with a shipped D)")
-    d.add_argument("--seed", type=int, default=DEMO_SEED, help="the scene's factory seed")
+    d.add_argument("--category", default=DEMO_CATEGORY,
+                   help=f"garment category (one with a shipped D; default {DEMO_CATEGORY})")
+    d.add_argument("--seed", type=int, default=None,
+                   help=f"the scene's factory seed (default {DEMO_SEEDS})")
     d.add_argument("--frames", type=int, default=45, help="frames of the walk (30 per second)")
     d.add_argument("--quiet", action="store_true", help="no progress bars")
     d.set_defaults(run=_demo)

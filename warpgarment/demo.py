@@ -88,8 +88,11 @@ def run_drape_demo(out: Path, *, frames: int = 90, resolution: int = 31, materia
     return report
 
 
-DEMO_SEED = 7
-"""The factory seed of the demo's scene (training uses 0, ``warpgarment eval`` by default 1)."""
+DEMO_CATEGORY = "skirt"
+"""The demo's garment: a loose skirt, as the issue asks."""
+DEMO_SEEDS = {"skirt": 13, "shirt": 7}
+"""The factory seed of each category's demo scene (training uses 0, ``warpgarment eval`` by
+default 1): skirt 13 is a loose one (flare 0.95 of the range, hem 52 cm below the waist)."""
 
 
 def _demo_picture(scene: dict, fit_dir: Path, last: str) -> np.ndarray:
@@ -123,10 +126,11 @@ def _demo_picture(scene: dict, fit_dir: Path, last: str) -> np.ndarray:
     return np.concatenate(tiles, axis=1)
 
 
-def make_scene(folder, *, category: str = "shirt", seed: int = DEMO_SEED,
+def make_scene(folder, *, category: str = DEMO_CATEGORY, seed: int | None = None,
                quiet: bool = True) -> dict:
     """The demo's scene in ``folder``: ``scene/`` (the factory's one sample: the true garment,
-    body, normal map and mask; garment ``seed`` of the factory) and ``input/`` (what the fitter
+    body, normal map and mask; garment ``seed`` of the factory, default :data:`DEMO_SEEDS`) and
+    ``input/`` (what the fitter
     reads: the normal map corrupted as an estimator's would be, the true mask, ``body.json``).
     Returns the paths: ``normal``, ``mask``, ``body``, ``truth`` (the sample's ``sample.npz``),
     ``scene`` (its id)."""
@@ -140,6 +144,7 @@ def make_scene(folder, *, category: str = "shirt", seed: int = DEMO_SEED,
     from .synth.sample import read_sample
 
     folder = Path(folder)
+    seed = DEMO_SEEDS.get(category, 7) if seed is None else seed
     config = SynthConfig(category=category, count=1, seed=seed, samples_per_garment=1)
     synthesize(config, folder / "scene", quiet=quiet)
     (sid,) = [p.name for p in (folder / "scene").iterdir() if (p / "sample.npz").is_file()]
@@ -156,7 +161,8 @@ def make_scene(folder, *, category: str = "shirt", seed: int = DEMO_SEED,
             "truth": sample / "sample.npz", "scene": sid}
 
 
-def run_demo(out: Path, *, category: str = "shirt", seed: int = DEMO_SEED, frames: int = 45,
+def run_demo(out: Path, *, category: str = DEMO_CATEGORY, seed: int | None = None,
+             frames: int = 45,
              stage_iterations: int | None = None, quiet: bool = False) -> dict:
     """Make a scene (:func:`make_scene`), recover its garment from the image, simulate it on a
     walk; write everything in ``out``: ``scene/`` and ``input/``, ``fit/`` (everything
@@ -176,6 +182,7 @@ def run_demo(out: Path, *, category: str = "shirt", seed: int = DEMO_SEED, frame
         raise ValueError(f"--category {category!r}: no shipped deformation model (D) for it yet")
     if int(frames) != frames or frames < 1:
         raise ValueError(f"--frames {frames!r}: expected at least 1")
+    seed = DEMO_SEEDS.get(category, 7) if seed is None else seed
     stages = {} if stage_iterations is None else {
         "stage_a": replace(STAGE_A, iterations=stage_iterations),
         "stage_b": replace(STAGE_B, iterations=stage_iterations)}

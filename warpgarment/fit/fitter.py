@@ -293,8 +293,12 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
         # vertex 0 held in place by a stiff spring (the panel keeps its place)
         hold = 1e3 * float(np.mean(np.diag(lap)))
         lap[0, 0] += hold
+        # and every vertex, very weakly, at its start (a panel in pieces stays solvable)
+        weak = 1e-9 * hold
+        lap[np.diag_indices(n)] += weak
         chol = np.linalg.cholesky(lap)
-        pin = hold * u[0]
+        pin = weak * u
+        pin[0] += hold * u[0]
         for _ in range(iterations):
             # local: the rotation closest to each triangle's map from its flat 3D shape to u
             du = np.stack([u[tri[:, 1]] - u[tri[:, 0]], u[tri[:, 2]] - u[tri[:, 0]]], axis=2)
@@ -312,7 +316,7 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
                 e = np.einsum("fab,fb->fa", r, q[:, (k + 1) % 3] - q[:, (k + 2) % 3])
                 np.add.at(rhs, i, w[:, None] * e)
                 np.add.at(rhs, j, -w[:, None] * e)
-            rhs[0] += pin
+            rhs += pin
             u = np.linalg.solve(chol.T, np.linalg.solve(chol, rhs))
         new[sel] = u[tri]
     uv = np.asarray(garment.uv, np.float64).copy()
@@ -375,7 +379,8 @@ def _carry_outline(panel, old: np.ndarray, new: np.ndarray, carry):
 
 
 def settle(garment, x: np.ndarray, body, *, frames: int = SETTLE_FRAMES, fps: float = 30.0,
-           tol: float = SETTLE_TOL, damping: float = SETTLE_DAMPING):
+           tol: float = SETTLE_TOL, damping: float = SETTLE_DAMPING,
+           first_tol: float | None = None):
     """Simulate the garment from ``x`` (V, 3) with the body held still, until a frame moves no
     vertex more than ``tol`` [m] and a new simulator started from the result does not move it
     either (its first frame), or after ``frames`` frames in all: the state that ``warpgarment
@@ -407,7 +412,7 @@ def settle(garment, x: np.ndarray, body, *, frames: int = SETTLE_FRAMES, fps: fl
             # a fresh start moves a vertex a dt^2 / 2 in its first frame, far less than in the
             # frames after it: it has to be stiller there to count as at rest (tol / 2: 10
             # frames of `still` then moved 0.6-0.8 mm on two fits; tol / 5 never stopped)
-            if move < (tol / 2 if first else tol):
+            if move < ((tol / 2 if first_tol is None else first_tol) if first else tol):
                 break
             first = False
         if first:  # a fresh simulator holds it: at rest
