@@ -215,3 +215,30 @@ def test_convnext_encoders(name, params):
     assert [o.shape[1] for o in out] == m.channels
     assert [o.shape[-1] for o in out] == [16, 8, 4, 2]
     assert next(k for k in m.state_dict()).startswith("stem_0")
+
+
+def test_shipped_skirt_model(tmp_path):
+    from warpgarment.deform.predict import WEIGHTS_DIR
+    from warpgarment.isp.train import chamfer_x1e3
+    from warpgarment.render import Camera
+    from warpgarment.synth import SynthConfig, synthesize
+    from warpgarment.synth.sample import read_sample
+
+    assert (WEIGHTS_DIR / "skirt.safetensors").stat().st_size < 15e6
+    model = DeformationModel.load("skirt")
+    card = model.card
+    assert card["category"] == "skirt" and card["eval"]
+    assert card["training_command"].startswith("warpgarment train-deform --category skirt")
+    # an unseen skirt (a seed training never used)
+    synthesize(SynthConfig(category="skirt", count=1, seed=4, samples_per_garment=1, size=128,
+                           spacing=0.05), tmp_path, quiet=True)
+    (folder,) = [p for p in tmp_path.iterdir() if (p / "sample.npz").is_file()]
+    s = read_sample(folder)
+    g = model.predict(s["normals"], s["mask"], sample_body(s),
+                      Camera.from_dict(s["camera"])).garment
+    assert np.isfinite(g.positions).all() and g.face_stiffness is not None  # its waistband
+    # nearer the true garment than its rest state, and within the goal (5.74: twice the
+    # paper's fitted skirt)
+    true = (s["positions"].astype(np.float64), s["faces"])
+    cd = chamfer_x1e3(g.positions, g.faces, *true)
+    assert cd < chamfer_x1e3(g.rest_positions, g.faces, *true) and cd < 5.74

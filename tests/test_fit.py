@@ -127,6 +127,18 @@ def test_flatten_pattern_keeps_the_fitted_lengths(shirt_prior):
     for k, panel in enumerate(flat.pattern.panels):
         faces_area = 0.5 * np.abs(signed(flat.face_uv[flat.panel_ids == k])).sum()
         assert abs(panel.area) == pytest.approx(faces_area, rel=0.03)
+    # a skirt's waistband faces are shrunk by the grip, the other faces not
+    from warpgarment.fit.fitter import WAISTBAND_GRIP
+    from warpgarment.isp import ShapePrior
+
+    prior = ShapePrior.load("skirt")
+    skirt = prior.mesh(prior.latents[7], spacing=0.05)
+    band = skirt.face_stiffness > 1
+    gripped, _ = flatten_pattern(skirt, skirt.rest_positions)
+    loose, _ = flatten_pattern(skirt, skirt.rest_positions, grip=1.0)
+    ratio = signed(gripped.face_uv) / signed(loose.face_uv)
+    np.testing.assert_allclose(ratio[band], WAISTBAND_GRIP ** 2)
+    np.testing.assert_allclose(ratio[~band], 1.0)
 
 
 @pytest.fixture(scope="module")

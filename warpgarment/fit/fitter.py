@@ -231,6 +231,11 @@ def rescale_pattern(garment, x: np.ndarray):
 
 FLATTEN_ITERATIONS = 30
 """Local-global iterations of :func:`flatten_pattern`."""
+WAISTBAND_GRIP = 0.97
+"""A re-flattened waistband's faces are shrunk to this fraction of the fitted size (each about
+its centre), so that the band grips the body as the factory's bands, cut to the body's girth,
+do: at the fitted length a skirt's band has no tension and the skirt slid 1-2 cm down while
+settling (the demo's scene: settled IoU 0.859 at 1, 0.902 at 0.97, 0.906 at 0.94; docs/FIT.md)."""
 
 
 def _local_frames(p: np.ndarray, sign: np.ndarray) -> np.ndarray:
@@ -246,7 +251,8 @@ def _local_frames(p: np.ndarray, sign: np.ndarray) -> np.ndarray:
     return out
 
 
-def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS):
+def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS,
+                    grip: float = WAISTBAND_GRIP):
     """The garment with each panel re-flattened from the fitted state ``x`` (V, 3): new pattern
     coordinates that keep the lengths and angles of ``x``'s triangles as far as a flat panel can
     (as-rigid-as-possible parameterisation: cotangent-weighted local-global iterations started at
@@ -256,7 +262,9 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
 
     ISP's pattern comes from the latent fitted to D's occupancy and is never refined against the
     image; settled on its own pattern, a fitted shirt hangs below the image (docs/FIT.md). The
-    outlines are carried over by the piecewise-linear map from the old to the new coordinates."""
+    outlines are carried over by the piecewise-linear map from the old to the new coordinates.
+    The faces of a waistband (``face_stiffness`` above 1) are then shrunk by ``grip`` each
+    (:data:`WAISTBAND_GRIP`); the outlines keep the flattened band."""
     from dataclasses import replace
 
     x = np.asarray(x, np.float64)
@@ -352,6 +360,10 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
             outline, labels = _carry_outline(q_, old[sel].reshape(-1, 2),
                                              new[sel].reshape(-1, 2), lambda pts: carry(pts, sel))
             panels.append(replace(q_, outline=outline, labels=labels))
+    if garment.face_stiffness is not None and grip != 1.0:
+        band = np.asarray(garment.face_stiffness) > 1.0
+        centre = new[band].mean(axis=1, keepdims=True)
+        new[band] = centre + (new[band] - centre) * grip
     stretch = pattern_stretch(garment, x)
     return replace(garment, uv=uv, face_uv=new,
                    pattern=replace(garment.pattern, panels=tuple(panels))), stretch
