@@ -403,7 +403,7 @@ def settle(garment, x: np.ndarray, body, *, frames: int = SETTLE_FRAMES, fps: fl
     (31 mm per iteration after 1,000 iterations on an unseen shirt) where 15 simulated frames
     came to rest (0.1 mm a frame; docs/FIT.md). Returns (positions, stats): ``frames``
     simulated, ``passes`` (simulators started), ``last_frame_move_m``, ``largest_move_m`` from
-    ``x``."""
+    ``x``. ``first_tol``: what a new simulator's first frame may move [m] (default ``tol / 2``)."""
     import sim
 
     cloth, collider = garment.cloth(), body.collider(query_radius=0.05)
