@@ -1,9 +1,10 @@
 """How the fitter refines the pattern before settling, measured on unseen samples (docs/FIT.md):
 each sample is fitted once (both stages), then settled from the same state on ISP's pattern as
-it is (``pattern``), on it shortened to the fit's median stretch (``rescale``) and on it
-re-flattened from the fit (``flatten``); for each: CD x 10^3 / IoU / deepest vertex inside the
-body [mm] after settling, its frames, and how far 10 frames of the simulator with the body held
-still then move it.
+it is (``pattern``), on it shortened to the fit's median stretch (``rescale``), on it
+re-flattened from the fit (``flatten``) and re-flattened with up to two strain corrections
+(``corrected``, the fitter's default: :func:`warpgarment.fit.fitter.settle_fitted`); for each:
+CD x 10^3 / IoU / deepest vertex inside the body [mm] after settling, its frames, how far 10
+frames of the simulator with the body held still then move it [mm], seconds, corrections kept.
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
 
@@ -31,7 +32,7 @@ def main() -> None:
     p.add_argument("ids", nargs="+")
     p.add_argument("--category", default="shirt")
     p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--modes", default="pattern,rescale,flatten")
+    p.add_argument("--modes", default="pattern,rescale,flatten,corrected")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -62,7 +63,9 @@ def main() -> None:
                                    round(mt["max_penetration_m"] * 1e3, 1)]}
         for mode in modes:
             t = time.perf_counter()
-            g, settled, st = settle_fitted(r.garment, x, obs.body, rest=mode)
+            rest, corrections = ("flatten", 2) if mode == "corrected" else (mode, 0)
+            g, settled, st = settle_fitted(r.garment, x, obs.body, rest=rest,
+                                           corrections=corrections)
             mt = metrics(obs, settled, faces, truth)
             still = sim.Simulator(g.cloth(), settled, obs.body.collider(query_radius=0.05),
                                   dt=1.0 / 30.0)
@@ -71,7 +74,7 @@ def main() -> None:
             row[mode] = [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
                          round(mt["max_penetration_m"] * 1e3, 1), st["frames"],
                          round(float(np.linalg.norm(still.x.numpy() - settled, axis=1).max())
-                               * 1e3, 2), round(time.perf_counter() - t, 1)]
+                               * 1e3, 2), round(time.perf_counter() - t, 1), st["corrections"]]
         rows.append(row)
         print(json.dumps(row), flush=True)
     summary = {"count": len(rows), "columns": "cd_x1e3, iou, (frames, still10_mm)"}

@@ -180,6 +180,14 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     assert _strain(r.garment, b.positions) < 0.5 * _strain(r.prediction.garment, b.positions)
     move = np.linalg.norm(settled.positions - b.positions, axis=1).max()
     assert settled.losses[0]["largest_move_m"] == pytest.approx(move)
+    mean = np.linalg.norm(settled.positions - b.positions, axis=1).mean()
+    assert settled.losses[0]["mean_move_m"] == pytest.approx(mean)
+    assert settled.losses[0]["corrections"] in (0, 1, 2)
+    # at rest only where 10 frames of a fresh simulator at its own damping moved it < 1 mm
+    st = settled.losses[0]
+    assert isinstance(st["at_rest"], bool)
+    if st["at_rest"]:
+        assert st["check_move_m"] <= 1e-3
     assert r.garment.positions.shape == r.garment.rest_positions.shape
     # the model's own head is left as it was (stage A fine-tunes a copy)
     assert all(torch.equal(p, q) for p, q in zip(before, model.net.head.parameters()))
@@ -313,6 +321,33 @@ def test_fit_batch_fits_each_folder_records_failures_and_resumes(tiny_model, shi
     assert "no such folder" in capsys.readouterr().err
     assert main(["fit", "--category", "shirt", "--out", str(out)]) == 2
     assert "--normal is required" in capsys.readouterr().err
+
+
+def test_carried_strain_and_a_prestressed_flattening(shirt_prior):
+    from warpgarment.fit.fitter import carried_strain, flatten_pattern
+
+    g = shirt_prior.mesh(shirt_prior.latents[0], spacing=0.05)
+    x = g.rest_positions
+    eye = np.broadcast_to(np.eye(2), (len(g.faces), 2, 2))
+    np.testing.assert_allclose(carried_strain(g, x, x), eye, atol=1e-9)
+    # a state 10% larger everywhere carries a stretch of 1.1; its inverse shrinks by 1 / 1.1
+    np.testing.assert_allclose(carried_strain(g, x, 1.1 * x), 1.1 * eye, atol=1e-9)
+    pre = carried_strain(g, x, 1.1 * x, power=-1.0)
+    np.testing.assert_allclose(pre, eye / 1.1, atol=1e-9)
+    # flattening with it is flattening the shrunk state; a stretch along one way of the
+    # pattern only shortens the pattern that way
+    a, _ = flatten_pattern(g, x, prestress=pre)
+    b, _ = flatten_pattern(g, x / 1.1)
+    np.testing.assert_allclose(a.face_uv, b.face_uv, atol=1e-6)
+    flat, _ = flatten_pattern(g, x)
+    one = eye.copy()
+    one[:, 0, 0] = 0.9  # each triangle's first edge shortened by 10%
+    c, _ = flatten_pattern(g, x, prestress=one)
+    e0 = np.linalg.norm(c.face_uv[:, 1] - c.face_uv[:, 0], axis=1) / np.linalg.norm(
+        flat.face_uv[:, 1] - flat.face_uv[:, 0], axis=1)
+    assert np.median(e0) < 0.95
+    assert a.pattern.panels[0].area == pytest.approx(flat.pattern.panels[0].area / 1.21,
+                                                     rel=0.02)
 
 
 def test_pattern_stretch_of_a_stretched_sheet():

@@ -227,3 +227,32 @@ def test_shipped_skirt_prior():
     top = g.rest_positions[g.faces].mean(1)[:, 1]
     assert top[band].min() > np.median(top) and g.report["waistband_faces"] == band.sum()
     assert prior.mesh(prior.latents[7], waistband=None).face_stiffness is None
+
+
+def test_shipped_trousers_prior():
+    from warpgarment.garment import WAISTBAND_STIFFNESS
+    from warpgarment.isp.prior import WEIGHTS_DIR
+
+    assert (WEIGHTS_DIR / "trousers.safetensors").stat().st_size < 5e6
+    prior = ShapePrior.load("trousers")
+    assert prior.card["category"] == "trousers" and prior.card["training_command"]
+    assert prior.card["eval"][0]["panel_iou"] >= 0.97
+    z = prior.latents[3]
+    g = prior.mesh(z)
+    g.cloth()  # manifold
+    assert {lab for p in g.pattern.panels for lab in p.labels} >= {
+        "waist", "inseam_l", "inseam_r", "outseam_l", "outseam_r", "hem_l", "hem_r"}
+    # sewn into two legs: three open edges (the waist and two hems), the waist's the highest
+    import trimesh
+
+    mesh = trimesh.Trimesh(g.rest_positions, g.faces, process=False)
+    edges = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
+    loops = trimesh.graph.connected_components(edges)
+    assert len(loops) == 3
+    heights = sorted(float(g.rest_positions[list(c), 1].mean()) for c in loops)
+    assert heights[2] - heights[1] > 0.3  # the hems far below the waist
+    band = g.face_stiffness == WAISTBAND_STIFFNESS
+    assert band.any() and g.report["waistband_faces"] == band.sum()
+    occ = prior.panels(z, 128).occupancy
+    fitted = prior.panels(prior.fit_latent(occ[0], occ[1], iterations=50), 128).occupancy
+    assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97

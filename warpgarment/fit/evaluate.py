@@ -61,7 +61,9 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     if "settle" in both.stages:
         st = both.stages["settle"].losses[0]
         rec["settle"] = {"frames": st["frames"],
-                         "last_frame_move_m": round(st["last_frame_move_m"], 6)}
+                         "last_frame_move_m": round(st["last_frame_move_m"], 6),
+                         "corrections": st.get("corrections", 0),
+                         "check_move_m": st.get("check_move_m")}
     return (rec, overlay(obs, positions["both"], faces, f"{sid} both"),
             overlay(obs, positions["settled"], faces, f"{sid} settled"))
 

@@ -175,8 +175,9 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
     return result
 
 
-SETTLE_FRAMES = 150
-"""Most frames :func:`settle` simulates."""
+SETTLE_FRAMES = 250
+"""Most frames :func:`settle` simulates (150 until the at-rest check: then a swinging skirt's
+fit reached 150 still moving 2.4 mm in 10 frames of ``still``, and came to rest in 250)."""
 SETTLE_TOL = 1e-4
 """Settling stops once a frame moves no vertex more than this [m]."""
 SETTLE_DAMPING = 10.0
@@ -251,8 +252,27 @@ def _local_frames(p: np.ndarray, sign: np.ndarray) -> np.ndarray:
     return out
 
 
+def triangle_frames(garment, x: np.ndarray) -> np.ndarray:
+    """Each triangle of the state ``x`` (V, 3) laid flat (:func:`_local_frames`, turning as its
+    pattern face does): (F, 2, 2), its two edges from corner 0 as columns."""
+    d = np.asarray(garment.face_uv, np.float64)
+    signed = ((d[:, 1, 0] - d[:, 0, 0]) * (d[:, 2, 1] - d[:, 0, 1])
+              - (d[:, 2, 0] - d[:, 0, 0]) * (d[:, 1, 1] - d[:, 0, 1]))
+    q = _local_frames(np.asarray(x, np.float64)[garment.faces], np.where(signed < 0, -1.0, 1.0))
+    return np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)
+
+
+def carried_strain(garment, x: np.ndarray, moved: np.ndarray, power: float = 1.0) -> np.ndarray:
+    """How each triangle of ``x`` (V, 3) is stretched in ``moved`` (V, 3): (F, 2, 2), the right
+    stretch tensor of the map between their flat frames (:func:`triangle_frames`) raised to
+    ``power`` (symmetric, in ``x``'s frames; -1: its inverse)."""
+    a = triangle_frames(garment, moved) @ np.linalg.inv(triangle_frames(garment, x))
+    w, v = np.linalg.eigh(np.swapaxes(a, 1, 2) @ a)
+    return np.einsum("fik,fk,fjk->fij", v, np.maximum(w, 1e-12) ** (0.5 * power), v)
+
+
 def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS,
-                    grip: float = WAISTBAND_GRIP):
+                    grip: float = WAISTBAND_GRIP, prestress: np.ndarray | None = None):
     """The garment with each panel re-flattened from the fitted state ``x`` (V, 3): new pattern
     coordinates that keep the lengths and angles of ``x``'s triangles as far as a flat panel can
     (as-rigid-as-possible parameterisation: cotangent-weighted local-global iterations started at
@@ -264,7 +284,10 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
     image; settled on its own pattern, a fitted shirt hangs below the image (docs/FIT.md). The
     outlines are carried over by the piecewise-linear map from the old to the new coordinates.
     The faces of a waistband (``face_stiffness`` above 1) are then shrunk by ``grip`` each
-    (:data:`WAISTBAND_GRIP`); the outlines keep the flattened band."""
+    (:data:`WAISTBAND_GRIP`); the outlines keep the flattened band. ``prestress`` (F, 2, 2):
+    a linear map applied to each fitted triangle in its own flat frame (:func:`triangle_frames`)
+    before the flattening, e.g. :func:`carried_strain`'s inverse: the pattern then comes out
+    shorter where the cloth has to be stretched to carry its weight."""
     from dataclasses import replace
 
     x = np.asarray(x, np.float64)
@@ -284,6 +307,9 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
         signed = 0.5 * ((d[:, 1, 0] - d[:, 0, 0]) * (d[:, 2, 1] - d[:, 0, 1])
                         - (d[:, 2, 0] - d[:, 0, 0]) * (d[:, 1, 1] - d[:, 0, 1]))
         q = _local_frames(x[faces[sel]], np.where(signed < 0, -1.0, 1.0))
+        if prestress is not None:
+            # the target triangle: the fitted one mapped by ``prestress`` (F, 2, 2) in its frame
+            q = np.einsum("fab,fkb->fka", prestress[sel], q)
         # cotangent weight of each corner's opposite edge (clamped: obtuse corners)
         cot = np.zeros((len(sel), 3))
         for k in range(3):
@@ -390,25 +416,37 @@ def _carry_outline(panel, old: np.ndarray, new: np.ndarray, carry):
     return np.asarray(points), tuple(labels)
 
 
+CHECK_FRAMES = 10
+"""Frames of the at-rest check ending :func:`settle` (the issue's ``simulate --motion still``)."""
+CHECK_TOL = 1e-3
+"""What those frames may move a vertex [m]: half the goal of 2 mm."""
+
+
 def settle(garment, x: np.ndarray, body, *, frames: int = SETTLE_FRAMES, fps: float = 30.0,
            tol: float = SETTLE_TOL, damping: float = SETTLE_DAMPING,
-           first_tol: float | None = None):
+           first_tol: float | None = None, check_frames: int = CHECK_FRAMES,
+           check_tol: float = CHECK_TOL):
     """Simulate the garment from ``x`` (V, 3) with the body held still, until a frame moves no
-    vertex more than ``tol`` [m] and a new simulator started from the result does not move it
-    either (its first frame), or after ``frames`` frames in all: the state that ``warpgarment
-    simulate --motion still`` then keeps, so a simulation started from it does not jump.
+    vertex more than ``tol`` [m], a new simulator started from the result does not move it
+    either (its first frame), and ``check_frames`` frames of a new simulator at its own damping
+    (what ``warpgarment simulate --motion still`` runs) move no vertex more than ``check_tol``;
+    or after ``frames`` frames in all (the check's frames count, and where it moves more, the
+    settling goes on from where it got to). The result is the state that a simulation started
+    from it keeps, so it does not jump.
 
     The simulator's static solve (:meth:`sim.Simulator.solve_static`) is not used: from a fit's
     state (vertices a few mm inside the body, faces stretched up to x2) it did not converge
     (31 mm per iteration after 1,000 iterations on an unseen shirt) where 15 simulated frames
     came to rest (0.1 mm a frame; docs/FIT.md). Returns (positions, stats): ``frames``
     simulated, ``passes`` (simulators started), ``last_frame_move_m``, ``largest_move_m`` from
-    ``x``. ``first_tol``: what a new simulator's first frame may move [m] (default ``tol / 2``)."""
+    ``x``, ``check_move_m`` (the last check's largest move; None if none ran), ``at_rest``
+    (whether the conditions ended it, not the frame cap). ``first_tol``:
+    what a new simulator's first frame may move [m] (default ``tol / 2``)."""
     import sim
 
     cloth, collider = garment.cloth(), body.collider(query_radius=0.05)
     x = np.asarray(x, np.float64)
-    now, move, k, passes = x, float("inf"), 0, 0
+    now, move, k, passes, check, at_rest = x, float("inf"), 0, 0, None, False
     while k < frames:
         # each pass starts a new simulator, as a later simulation will: it resolves afresh what
         # the last one's tracked contacts let through (a vertex that slipped inside a thin part)
@@ -427,24 +465,58 @@ def settle(garment, x: np.ndarray, body, *, frames: int = SETTLE_FRAMES, fps: fl
             if move < ((tol / 2 if first_tol is None else first_tol) if first else tol):
                 break
             first = False
-        if first:  # a fresh simulator holds it: at rest
+        if not first:
+            continue
+        if check_frames <= 0:
+            at_rest = True
             break
+        if k + check_frames > frames:
+            break  # no room left for a whole check: not known to be at rest
+        # a fresh simulator holds it: check it as a simulation at its own damping will run it
+        s = sim.Simulator(cloth, now, collider, dt=1.0 / fps)
+        passes += 1
+        for _ in range(check_frames):
+            s.step()
+        k += check_frames
+        after = s.x.numpy().astype(np.float64)
+        check = float(np.linalg.norm(after - now, axis=1).max())
+        if check <= check_tol:
+            at_rest = True
+            break
+        now = after  # slow creep the damped frames hid: settle on from there
     return now.copy(), {"frames": k, "passes": passes, "last_frame_move_m": move,
-                        "largest_move_m": float(np.linalg.norm(now - x, axis=1).max())}
+                        "largest_move_m": float(np.linalg.norm(now - x, axis=1).max()),
+                        "check_move_m": check, "at_rest": at_rest}
 
 
 REST_MODES = ("flatten", "rescale", "pattern")
 """How :func:`fit` refines the pattern against the fitted state before settling."""
 
 
+STRAIN_CORRECTIONS = 2
+"""Most strain corrections :func:`settle_fitted` tries after settling on a re-flattened pattern."""
+
+
 def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
-                  frames: int = SETTLE_FRAMES, damping: float = SETTLE_DAMPING):
+                  frames: int = SETTLE_FRAMES, damping: float = SETTLE_DAMPING,
+                  corrections: int = STRAIN_CORRECTIONS):
     """The pattern refined against the fitted state ``x`` by ``rest`` (:data:`REST_MODES`),
     then :func:`settle` on it: (garment with that pattern, settled positions, stats). Stats
     add ``pattern_scale`` (the median stretch of ``x`` against ISP's pattern along its two axes;
-    with ``"rescale"``, the factors applied) and ``rest``."""
+    with ``"rescale"``, the factors applied), ``rest``, ``mean_move_m`` (the settled state's mean
+    distance from ``x``) and ``corrections`` (those kept).
+
+    A pattern flattened from ``x`` holds ``x`` without tension, so the cloth stretches under its
+    weight as it settles and hangs lower than the fit. With ``"flatten"``, up to ``corrections``
+    times: the strain the settled state carries (:func:`carried_strain`) is taken out of the
+    fitted triangles before flattening again (``prestress``), and the garment settled again from
+    ``x``; a correction is kept while it lands nearer ``x`` on average than the one before (and
+    comes to rest where that one did). ``frames`` and the other stats of :func:`settle` are the
+    kept settling's."""
+    pre = None
     if rest == "flatten":
-        garment, scale = flatten_pattern(garment, x)
+        base = garment
+        garment, scale = flatten_pattern(base, x)
     elif rest == "rescale":
         garment, scale = rescale_pattern(garment, x)
     elif rest == "pattern":
@@ -452,15 +524,29 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
     else:
         raise ValueError(f"rest {rest!r}: expected one of {', '.join(REST_MODES)}")
     settled, stats = settle(garment, x, body, frames=frames, damping=damping)
+    move = float(np.linalg.norm(settled - x, axis=1).mean())
+    kept = 0
+    for _ in range(corrections if rest == "flatten" else 0):
+        step = carried_strain(garment, x, settled, power=-1.0)
+        pre = step if pre is None else step @ pre
+        pre = 0.5 * (pre + np.swapaxes(pre, 1, 2))
+        g, _ = flatten_pattern(base, x, prestress=pre)
+        s, st = settle(g, x, body, frames=frames, damping=damping)
+        m = float(np.linalg.norm(s - x, axis=1).mean())
+        if m >= move or (stats["at_rest"] and not st["at_rest"]):
+            break
+        garment, settled, stats, move, kept = g, s, st, m, kept + 1
     stats["pattern_scale"] = [round(float(v), 4) for v in scale]
     stats["rest"] = rest
+    stats["mean_move_m"] = move
+    stats["corrections"] = kept
     return garment, settled, stats
 
 
 def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
         stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
         settle_damping: float = SETTLE_DAMPING, rest: str = "flatten",
-        progress: bool = True) -> FitResult:
+        corrections: int = STRAIN_CORRECTIONS, progress: bool = True) -> FitResult:
     """Fit one image with a :class:`warpgarment.deform.DeformationModel`.
 
     After stage B the garment is settled (:func:`settle`, at most ``settle_frames`` frames; 0:
@@ -468,8 +554,8 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     result does not jump; stage ``settle`` records it. Before settling the pattern is refined
     against the fitted state (``rest``, :data:`REST_MODES`: ``"flatten"`` re-flattens each panel
     from it, :func:`flatten_pattern`; ``"rescale"`` only shortens the pattern to its median
-    stretch, :func:`rescale_pattern`; ``"pattern"`` keeps ISP's), and the returned garment keeps
-    that pattern."""
+    stretch, :func:`rescale_pattern`; ``"pattern"`` keeps ISP's; :func:`settle_fitted`, with up
+    to ``corrections`` strain corrections), and the returned garment keeps that pattern."""
     if rest not in REST_MODES:
         raise ValueError(f"rest {rest!r}: expected one of {', '.join(REST_MODES)}")
     from dataclasses import replace
@@ -526,7 +612,8 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     if settle_frames > 0:
         ts = time.perf_counter()
         garment, settled, stats = settle_fitted(garment, final, obs.body, rest=rest,
-                                                frames=settle_frames, damping=settle_damping)
+                                                frames=settle_frames, damping=settle_damping,
+                                                corrections=corrections)
         problem.cloth = garment.cloth()
         with torch.no_grad():
             terms = problem.terms(torch.from_numpy(settled))
