@@ -366,3 +366,41 @@ def test_pattern_stretch_of_a_stretched_sheet():
     c, s = np.cos(0.7), np.sin(0.7)
     x = x @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]).T
     np.testing.assert_allclose(pattern_stretch(sheet, x), [1.1, 0.9], rtol=1e-9)
+
+
+def test_fit_processed_folder(tiny_model, tmp_path, monkeypatch, capsys):
+    """``fit --processed``: the published layout in, the fit and the inputs made from it out."""
+    from test_processed import anny_as_smpl, published_scene
+
+    import warpgarment.fit.processed as processed
+    import warpgarment.fit.run as run
+
+    _, weights = tiny_model
+    smpl = anny_as_smpl(tmp_path / "ANNY_AS_SMPL.npz")
+    published_scene(tmp_path / "photo", smpl, label=60)
+    real_fit, real_convert = run.fit_command, processed.convert_processed
+
+    def short_fit(*args, **kwargs):
+        return real_fit(*args, **kwargs, stage_a=replace(STAGE_A, iterations=3),
+                        stage_b=replace(STAGE_B, iterations=3))
+
+    def short_convert(*args, **kwargs):
+        return real_convert(*args, **kwargs, registration={"joint_iterations": 20,
+                                                           "surface_iterations": 20})
+
+    monkeypatch.setattr(run, "fit_command", short_fit)
+    monkeypatch.setattr(processed, "convert_processed", short_convert)
+    out = tmp_path / "fit"
+    base = ["fit", "--processed", str(tmp_path / "photo"), "--category", "shirt", "--weights",
+            str(weights), "--out", str(out), "--quiet", "--settle-frames", "2"]
+    assert main(base) == 2
+    assert "needs --smpl-model" in capsys.readouterr().err and not out.exists()
+    assert main(base + ["--smpl-model", str(smpl), "--normal", "n.png"]) == 2
+    assert "not --normal" in capsys.readouterr().err and not out.exists()
+    assert main(base + ["--smpl-model", str(smpl)]) == 0
+    report = json.loads((out / "fit.json").read_text())
+    assert report["processed"]["image"] == "img"
+    assert report["processed"]["label_agreement_iou"] > 0.9
+    for name in ("normal.png", "mask.png", "body.json", "processed.json"):
+        assert (out / "inputs" / name).is_file(), name
+    assert (out / "garment.usdc").is_file()

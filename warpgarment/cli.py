@@ -216,11 +216,31 @@ def _fit(args) -> int:
                             ray_address=args.ray_address, quiet=args.quiet, **settle)
         print(json.dumps(summary))
         return 1 if summary["failed"] else 0
-    missing = [n for n in ("normal", "mask", "body") if getattr(args, n) is None]
-    if missing:
-        raise ValueError(f"fit: --{missing[0]} is required (or --batch DIR)")
-    report = fit_command(args.normal, args.mask, args.body, args.category, args.out,
-                         truth=args.truth, weights=args.weights, quiet=args.quiet, **settle)
+    if args.processed is not None:
+        import tempfile
+        from pathlib import Path
+
+        from .fit.processed import convert_processed
+
+        given = [n for n in ("normal", "mask", "body") if getattr(args, n) is not None]
+        if given:
+            raise ValueError(f"--processed: its folder holds the image, not --{given[0]}")
+        with tempfile.TemporaryDirectory(prefix="warpgarment-processed-") as tmp:
+            inputs = Path(tmp) / "inputs"
+            info = convert_processed(args.processed, args.category, args.smpl_model, inputs,
+                                     name=args.image, progress=not args.quiet)
+            report = fit_command(inputs / "normal.png", inputs / "mask.png",
+                                 inputs / "body.json", args.category, args.out,
+                                 truth=args.truth, weights=args.weights, quiet=args.quiet,
+                                 inputs=inputs, extra={"processed": info}, **settle)
+    else:
+        missing = [n for n in ("normal", "mask", "body") if getattr(args, n) is None]
+        if missing:
+            raise ValueError(f"fit: --{missing[0]} is required (or --batch DIR, or "
+                             "--processed DIR)")
+        report = fit_command(args.normal, args.mask, args.body, args.category, args.out,
+                             truth=args.truth, weights=args.weights, quiet=args.quiet,
+                             **settle)
     last = report["stages"]["settle" if "settle" in report["stages"] else "vertex"]
     print(json.dumps({"out": str(args.out), "iou": last["iou"],
                       "cd_x1e3": last.get("cd_x1e3"), "seconds": report["seconds"]["total"]}))
@@ -406,6 +426,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead of one image: a folder with one sub-folder per image (normal.png,"
                         " mask.png, body.json, and sample.npz as truth if present), as synth "
                         "writes them; each is fitted into OUT/<name>/, resumable")
+    f.add_argument("--processed", default=None,
+                   help="instead of --normal/--mask/--body: a folder in the published code's "
+                        "processed layout (align/NAME_normal_align.png, align/NAME_bni_v2.npz, "
+                        "segmentation/NAME-sam-labeled.png); needs --smpl-model")
+    f.add_argument("--image", default=None,
+                   help="with --processed: which image NAME (needed when it holds several)")
+    f.add_argument("--smpl-model", default=None,
+                   help="with --processed: the SMPL model file (.pkl or .npz) of its bodies")
     f.add_argument("--workers", type=int, default=1, help="with --batch: local worker processes")
     f.add_argument("--executor", default="local", choices=["local", "ray"],
                    help="with --batch: run the images on a Ray cluster")

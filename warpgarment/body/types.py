@@ -6,7 +6,7 @@ Frame: metres, Y up, the body facing +Z, its left hand towards +X.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -71,6 +71,18 @@ class Body:
         import sim
 
         return sim.Collider.from_mesh(self.vertices, self.faces, **kwargs)
+
+
+def translated(body: Body, offset) -> Body:
+    """A body moved by ``offset`` (3,) [m] (vertices, joints and transforms)."""
+    offset = np.asarray(offset, np.float64)
+    if not np.any(offset):
+        return body
+    shift = np.eye(4)
+    shift[:3, 3] = offset
+    jt = None if body.joint_transforms is None else shift @ body.joint_transforms
+    return replace(body, vertices=body.vertices + offset, joints=body.joints + offset,
+                   vertex_transforms=shift @ body.vertex_transforms, joint_transforms=jt)
 
 
 def lbs(rest_vertices: np.ndarray, joint_transforms: np.ndarray, skin_indices: np.ndarray,

@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..body.types import translated  # noqa: F401  (re-exported: readers import it here)
 from ..isp.data import SIDES, interpolate_in_faces
 
 IMAGE_SIZE = 128
@@ -53,17 +54,6 @@ def sample_body(sample: dict):
         raise ValueError(f"body.json: backend {spec.get('backend')!r}; the training data is Anny's")
     body = body_model("anny").body(shape=spec["shape"], pose=spec["pose"])
     return translated(body, np.asarray(spec.get("offset", (0.0, 0.0, 0.0)), np.float64))
-
-
-def translated(body, offset: np.ndarray):
-    """A body moved by ``offset`` (3,) [m] (vertices, joints and transforms)."""
-    if not np.any(offset):
-        return body
-    shift = np.eye(4)
-    shift[:3, 3] = offset
-    jt = None if body.joint_transforms is None else shift @ body.joint_transforms
-    return replace(body, vertices=body.vertices + offset, joints=body.joints + offset,
-                   vertex_transforms=shift @ body.vertex_transforms, joint_transforms=jt)
 
 
 def resize(image: np.ndarray, size: int = IMAGE_SIZE) -> np.ndarray:

@@ -96,10 +96,12 @@ def _model(category: str, weights: str | None):
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
                 quiet: bool = False, stage_a: StageSettings = STAGE_A,
                 stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
-                rest: str = "flatten") -> dict:
+                rest: str = "flatten", inputs=None, extra: dict | None = None) -> dict:
     """Fit one image and write its files into ``out``; returns ``fit.json``'s content.
     ``rest``: how the pattern is refined against the fit before settling
-    (:data:`warpgarment.fit.fitter.REST_MODES`)."""
+    (:data:`warpgarment.fit.fitter.REST_MODES`); ``inputs``: a folder copied into
+    ``out/inputs`` (what ``--processed`` made the image's inputs from); ``extra``: more keys
+    for ``fit.json``."""
     from ..export import write_garment_stage
     from ..io import atomic_folder, write_json, write_ply
     from ..pattern import CATEGORIES, draw_pattern
@@ -148,7 +150,11 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
                   "stages": stages, "seconds": {**result.seconds,
                                                 "load": round(t_load - t0, 2),
                                                 "total": round(time.perf_counter() - t0, 2)},
-                  "prediction_seconds": result.prediction.seconds}
+                  "prediction_seconds": result.prediction.seconds, **(extra or {})}
+        if inputs is not None:
+            import shutil
+
+            shutil.copytree(inputs, tmp / "inputs")
         write_json(tmp / "fit.json", report)
     return report
 

@@ -1,0 +1,200 @@
+"""Registering an Anny body to a body given by another model (an SMPL body, say).
+
+The shape prior's skinning field and the deformation model D are built on Anny's canonical body
+and its skeleton, so a body that comes from another model cannot pose their garments directly.
+:func:`register_anny` finds the Anny body nearest to it instead: the phenotypes, the rotations of
+:data:`JOINT_NAMES` and a translation that bring Anny's semantic joints and surface onto the
+given ones (Adam on Anny's own differentiable forward pass; first the joints alone, then joints
+and a two-way surface Chamfer, which settles the twists that joint positions leave open).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .types import JOINT_NAMES, Body, translated
+
+JOINT_ITERATIONS = 100
+"""Adam steps on the joints alone (the pose's large rotations)."""
+SURFACE_ITERATIONS = 150
+"""Adam steps on joints and surface together."""
+SAMPLES = 2000
+"""Vertices of each surface in the Chamfer term."""
+TRUNK_WEIGHT = 0.25
+"""Weight of the pelvis, spine, neck, head and collar joints against the limbs' 1: models place
+their trunk joints at different depths in the body; the surface term settles the trunk."""
+
+
+@dataclass(frozen=True)
+class Registration:
+    """An Anny body registered to a target body."""
+
+    body: Body
+    """The Anny body (posed, translated by ``offset``)."""
+    shape: dict
+    """Anny phenotypes, each in [0, 1]."""
+    pose: dict
+    """Rotation vector [rad] per semantic joint (:data:`JOINT_NAMES`)."""
+    offset: np.ndarray
+    """Translation [m] added to the posed Anny body, (3,)."""
+    joint_rms_m: float
+    """RMS distance between Anny's and the target's semantic joints [m]."""
+    surface_mean_m: float
+    """Mean distance from a target vertex to the nearest Anny vertex [m]."""
+    surface_p95_m: float
+    """Its 95th percentile [m]."""
+
+
+def _rodrigues(r):
+    import torch
+
+    theta = torch.sqrt((r * r).sum(-1, keepdim=True) + 1e-16)
+    k = r / theta
+    kx, ky, kz = k.unbind(-1)
+    zero = torch.zeros_like(kx)
+    K = torch.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], -1).reshape(*r.shape[:-1], 3, 3)
+    s, c = torch.sin(theta)[..., None], torch.cos(theta)[..., None]
+    eye = torch.eye(3, dtype=r.dtype).expand_as(K)
+    return eye + s * K + (1 - c) * (K @ K)
+
+
+def _rest_arm_angle(model) -> float:
+    """How far below horizontal Anny's rest pose holds its left upper arm [rad]."""
+    from .anny_model import _JOINTS
+
+    rest = model.body()
+    j = {n: rest.joints[rest.joint_names.index(b)] for n, b in _JOINTS.items()}
+    d = j["elbow_l"] - j["shoulder_l"]
+    return float(np.arctan2(-d[1], d[0]))
+
+
+def smpl_initial_pose(theta: np.ndarray, rest_arm_angle: float) -> dict:
+    """A starting Anny pose from SMPL's 24 axis-angles (72,): the semantic joints' rotations,
+    with the shoulders turned from SMPL's T-pose rest to Anny's A-pose rest (the arms' world
+    rotations kept)."""
+    from scipy.spatial.transform import Rotation
+
+    from .smpl_model import _SEMANTIC
+
+    theta = np.asarray(theta, np.float64).reshape(24, 3)
+    pose = {name: theta[_SEMANTIC[name]].copy() for name in JOINT_NAMES}
+    for name, sign in (("shoulder_l", 1.0), ("shoulder_r", -1.0)):
+        # the A-pose arm, turned up by the rest angle, lies where SMPL's rest arm does
+        lift = Rotation.from_rotvec([0.0, 0.0, sign * rest_arm_angle])
+        pose[name] = (Rotation.from_rotvec(pose[name]) * lift).as_rotvec()
+    return pose
+
+
+def register_anny(vertices, joints: dict, *, init_pose: dict | None = None,
+                  joint_iterations: int = JOINT_ITERATIONS,
+                  surface_iterations: int = SURFACE_ITERATIONS, samples: int = SAMPLES,
+                  seed: int = 0, progress: bool = False) -> Registration:
+    """The Anny body nearest a target body.
+
+    Args:
+        vertices: the target's surface vertices [m], (N, 3), in the project's frame (Y up,
+            facing +Z).
+        joints: semantic joint name (:data:`JOINT_NAMES`) -> target position [m], (3,); at
+            least the limbs' joints (hips, knees, ankles, shoulders, elbows, wrists).
+        init_pose: a starting pose (semantic joint -> rotation vector); zeros by default.
+        joint_iterations, surface_iterations: Adam steps of the two phases.
+        samples: target and Anny vertices used by the surface term.
+        seed: picks those samples.
+        progress: show a progress bar.
+    """
+    import torch
+    from tqdm import tqdm
+
+    from .anny_model import _JOINTS, Z_UP_TO_Y_UP, AnnyModel
+
+    target = np.asarray(vertices, np.float64)
+    if target.ndim != 2 or target.shape[1] != 3 or len(target) < 10 or \
+            not np.isfinite(target).all():
+        raise ValueError(f"vertices: expected finite (N, 3) points, N >= 10, got {target.shape}")
+    unknown = sorted(set(joints) - set(JOINT_NAMES))
+    if unknown:
+        raise ValueError(f"joints: unknown semantic joint(s) {unknown}")
+    limbs = [f"{j}_{s}" for j in ("hip", "knee", "ankle", "shoulder", "elbow", "wrist")
+             for s in "lr"]
+    missing = [j for j in limbs if j not in joints]
+    if missing:
+        raise ValueError(f"joints: missing the limb joint(s) {missing}")
+    names = [j for j in JOINT_NAMES if j in joints]
+    goal = np.array([joints[j] for j in names], np.float64)
+    if goal.shape != (len(names), 3) or not np.isfinite(goal).all():
+        raise ValueError("joints: expected a finite (3,) position per joint")
+
+    model = AnnyModel()
+    m = model._model
+    dt = m.dtype
+    bones = torch.tensor([model.bone_names.index(_JOINTS[j]) for j in JOINT_NAMES])
+    picked = torch.tensor([JOINT_NAMES.index(j) for j in names])
+    weight = torch.tensor([1.0 if j in limbs else TRUNK_WEIGHT for j in names], dtype=dt)
+    conv = torch.from_numpy(Z_UP_TO_Y_UP).to(dt)
+    rng = np.random.default_rng(seed)
+    t_idx = rng.choice(len(target), min(samples, len(target)), replace=False)
+    goal_t = torch.from_numpy(goal).to(dt)
+    target_t = torch.from_numpy(target[t_idx]).to(dt)
+
+    r0 = np.zeros((len(JOINT_NAMES), 3))
+    for j, r in (init_pose or {}).items():
+        if j not in JOINT_NAMES:
+            raise ValueError(f"init_pose: unknown joint {j!r}")
+        r0[JOINT_NAMES.index(j)] = np.asarray(r, np.float64)
+    rot = torch.tensor(r0, dtype=dt, requires_grad=True)
+    logits = torch.zeros(len(model.phenotype_names), dtype=dt, requires_grad=True)
+    offset = torch.zeros(3, dtype=dt, requires_grad=True)
+    eye4 = torch.eye(4, dtype=dt)[None, None].repeat(1, len(model.bone_names), 1, 1)
+
+    def forward():
+        delta = eye4.clone()
+        # rotations about the rest pose's world axes, in Anny's Z-up frame
+        delta[0, bones, :3, :3] = _rodrigues(rot @ conv)
+        ph = {k: torch.sigmoid(logits[i])[None] for i, k in enumerate(model.phenotype_names)}
+        out = m(pose_parameters=delta, phenotype_kwargs=ph)
+        v = out["vertices"][0] @ conv.T + offset
+        j = out["bone_poses"][0, bones[picked], :3, 3] @ conv.T + offset
+        return v, j
+
+    with torch.no_grad():
+        v, j = forward()
+        offset += (goal_t - j).mean(0)
+    a_idx = torch.from_numpy(rng.choice(len(v), min(samples, len(v)), replace=False))
+
+    def chamfer(a, b):
+        d = torch.cdist(a, b)
+        return (d.min(1).values ** 2).mean() + (d.min(0).values ** 2).mean()
+
+    steps = [(joint_iterations, 0.05, False), (surface_iterations, 0.01, True)]
+    bar = tqdm(total=joint_iterations + surface_iterations, desc="register Anny", unit="step",
+               disable=not progress, leave=False)
+    for count, lr, surface in steps:
+        opt = torch.optim.Adam([rot, logits, offset], lr=lr)
+        for _ in range(count):
+            v, j = forward()
+            loss = (weight * ((j - goal_t) ** 2).sum(-1)).sum() / weight.sum()
+            if surface:
+                loss = loss + chamfer(v[a_idx], target_t)
+            loss = loss + 1e-5 * (rot ** 2).sum()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            bar.update(1)
+            bar.set_postfix(loss_mm=f"{np.sqrt(max(loss.item(), 0.0)) * 1e3:.1f}")
+    bar.close()
+
+    shape = {k: float(torch.sigmoid(logits[i].detach()))
+             for i, k in enumerate(model.phenotype_names)}
+    pose = {name: rot[i].detach().numpy().tolist() for i, name in enumerate(JOINT_NAMES)}
+    off = offset.detach().numpy().copy()
+    body = translated(model.body(shape=shape, pose=pose), off)
+    got = np.array([body.joints[body.joint_names.index(_JOINTS[n])] for n in names])
+    from scipy.spatial import cKDTree
+
+    dist = cKDTree(body.vertices).query(target)[0]
+    return Registration(body=body, shape=shape, pose=pose, offset=off,
+                        joint_rms_m=float(np.sqrt(((got - goal) ** 2).sum(-1).mean())),
+                        surface_mean_m=float(dist.mean()),
+                        surface_p95_m=float(np.percentile(dist, 95)))
