@@ -2,9 +2,13 @@
 each sample is fitted once (both stages), then settled from the same state on ISP's pattern as
 it is (``pattern``), on it shortened to the fit's median stretch (``rescale``), on it
 re-flattened from the fit (``flatten``) and re-flattened with up to two strain corrections
-(``corrected``, the fitter's default: :func:`warpgarment.fit.fitter.settle_fitted`); for each:
+(``corrected``, the fitter's default: :func:`warpgarment.fit.fitter.settle_fitted`, each
+correction kept while it raises the IoU with the input mask); for each:
 CD x 10^3 / IoU / deepest vertex inside the body [mm] after settling, its frames, how far 10
 frames of the simulator with the body held still then move it [mm], seconds, corrections kept.
+Mode ``criteria`` settles with 0, 1 and 2 corrections and reports which each way of choosing
+among them would keep (the mean distance from the fit, the image loss, the IoU with the input
+mask, and the true CD as an oracle).
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
 
@@ -40,7 +44,7 @@ def main() -> None:
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body
     from warpgarment.fit import Observation, fit
-    from warpgarment.fit.fitter import settle_fitted
+    from warpgarment.fit.fitter import mask_score, settle_fitted
     from warpgarment.fit.run import metrics
     from warpgarment.render import Camera
     from warpgarment.synth.corrupt import corrupt_normals
@@ -62,10 +66,14 @@ def main() -> None:
         row = {"id": sid, "both": [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
                                    round(mt["max_penetration_m"] * 1e3, 1)]}
         for mode in modes:
+            if mode == "criteria":
+                row[mode] = criteria(r.garment, x, obs, truth)
+                continue
             t = time.perf_counter()
             rest, corrections = ("flatten", 2) if mode == "corrected" else (mode, 0)
             g, settled, st = settle_fitted(r.garment, x, obs.body, rest=rest,
-                                           corrections=corrections)
+                                           corrections=corrections,
+                                           score=mask_score(obs, faces))
             mt = metrics(obs, settled, faces, truth)
             still = sim.Simulator(g.cloth(), settled, obs.body.collider(query_radius=0.05),
                                   dt=1.0 / 30.0)
@@ -78,12 +86,53 @@ def main() -> None:
         rows.append(row)
         print(json.dumps(row), flush=True)
     summary = {"count": len(rows), "columns": "cd_x1e3, iou, (frames, still10_mm)"}
+    if "criteria" in modes:
+        summary["criteria"] = {name: [round(float(np.mean([r["criteria"][name][k] for r in rows])),
+                                            4) for k in (1, 2)] + [[r["criteria"][name][0]
+                                                                    for r in rows]]
+                               for name in rows[0]["criteria"]}
+        modes = [m for m in modes if m != "criteria"]
     for mode in ["both"] + modes:
         summary[mode] = [round(float(np.mean([r[mode][k] for r in rows])), 4) for k in (0, 1)]
         if mode != "both":
             summary[mode] += [round(float(np.mean([r[mode][k] for r in rows])), 1)
                               for k in (3, 4)]
     print(json.dumps(summary), flush=True)
+
+
+def criteria(garment, x, obs, truth) -> dict:
+    """Settle with 0, 1 and 2 strain corrections (none skipped) and say which each criterion of
+    keeping a correction would keep: name -> (corrections, CD x 10^3, IoU). A correction is kept
+    while the criterion falls and the settling comes to rest where the one before did."""
+    from warpgarment.fit.fitter import (carried_strain, flatten_pattern, image_score,
+                                        mask_score, settle)
+    from warpgarment.fit.run import metrics
+
+    scores = {"mean_distance": lambda s: float(np.linalg.norm(s - x, axis=1).mean()),
+              "image_loss": image_score(obs, garment.faces),
+              "mask_iou": mask_score(obs, garment.faces)}
+    g, _ = flatten_pattern(garment, x)
+    pre, states = None, []
+    for c in range(3):
+        settled, st = settle(g, x, obs.body)
+        mt = metrics(obs, settled, garment.faces, truth)
+        states.append({"cd": mt["cd_x1e3"], "iou": mt["iou_true_mask"], "at_rest": st["at_rest"],
+                       **{k: f(settled) for k, f in scores.items()}})
+        step = carried_strain(g, x, settled, power=-1.0)
+        pre = step if pre is None else step @ pre
+        pre = 0.5 * (pre + np.swapaxes(pre, 1, 2))
+        g, _ = flatten_pattern(garment, x, prestress=pre)
+    out = {}
+    for name in list(scores) + ["truth_cd"]:
+        key = "cd" if name == "truth_cd" else name
+        kept = 0
+        for c in (1, 2):
+            if states[c][key] >= states[kept][key] or (states[0]["at_rest"] and
+                                                       not states[c]["at_rest"]):
+                break
+            kept = c
+        out[name] = [kept, round(states[kept]["cd"], 4), round(states[kept]["iou"], 4)]
+    return out
 
 
 if __name__ == "__main__":

@@ -217,28 +217,29 @@ def test_convnext_encoders(name, params):
     assert next(k for k in m.state_dict()).startswith("stem_0")
 
 
-def test_shipped_skirt_model(tmp_path):
+@pytest.mark.parametrize("category, goal", [("skirt", 5.74), ("trousers", 0.56)])
+def test_shipped_model_on_an_unseen_garment(tmp_path, category, goal):
+    """The shipped skirt and trousers models: an unseen garment (a seed training never used) is
+    moved nearer its truth than its rest state and within the issue's goal (twice the paper's
+    fitted CD: skirt 2.87, trousers 0.28), with the prior's stiff waistband."""
     from warpgarment.deform.predict import WEIGHTS_DIR
     from warpgarment.isp.train import chamfer_x1e3
     from warpgarment.render import Camera
     from warpgarment.synth import SynthConfig, synthesize
     from warpgarment.synth.sample import read_sample
 
-    assert (WEIGHTS_DIR / "skirt.safetensors").stat().st_size < 15e6
-    model = DeformationModel.load("skirt")
+    assert (WEIGHTS_DIR / f"{category}.safetensors").stat().st_size < 15e6
+    model = DeformationModel.load(category)
     card = model.card
-    assert card["category"] == "skirt" and card["eval"]
-    assert card["training_command"].startswith("warpgarment train-deform --category skirt")
-    # an unseen skirt (a seed training never used)
-    synthesize(SynthConfig(category="skirt", count=1, seed=4, samples_per_garment=1, size=128,
+    assert card["category"] == category and card["eval"]
+    assert card["training_command"].startswith(f"warpgarment train-deform --category {category}")
+    synthesize(SynthConfig(category=category, count=1, seed=4, samples_per_garment=1, size=128,
                            spacing=0.05), tmp_path, quiet=True)
     (folder,) = [p for p in tmp_path.iterdir() if (p / "sample.npz").is_file()]
     s = read_sample(folder)
     g = model.predict(s["normals"], s["mask"], sample_body(s),
                       Camera.from_dict(s["camera"])).garment
     assert np.isfinite(g.positions).all() and g.face_stiffness is not None  # its waistband
-    # nearer the true garment than its rest state, and within the issue's goal (5.74: twice the
-    # paper's fitted skirt)
     true = (s["positions"].astype(np.float64), s["faces"])
     cd = chamfer_x1e3(g.positions, g.faces, *true)
-    assert cd < chamfer_x1e3(g.rest_positions, g.faces, *true) and cd < 5.74
+    assert cd < chamfer_x1e3(g.rest_positions, g.faces, *true) and cd < goal

@@ -497,9 +497,50 @@ STRAIN_CORRECTIONS = 2
 """Most strain corrections :func:`settle_fitted` tries after settling on a re-flattened pattern."""
 
 
+def image_score(obs: Observation, faces, weights: dict | None = None):
+    """A score of garment states (V, 3) [m] of ``faces``, lower is better: the image terms
+    (``cd``, ``normal``) of a stage's loss ``weights`` (stage B's by default), visibility
+    recomputed for each state (compared with :func:`mask_score` in ``bench/settle_rest.py``)."""
+    from ..render import visible_faces
+
+    weights = STAGE_B.weights if weights is None else weights
+    target = ImageTarget.from_maps(obs.normal_map, obs.mask)
+    f = torch.from_numpy(np.asarray(faces, np.int64))
+    body = (np.asarray(obs.body.vertices), np.asarray(obs.body.faces))
+
+    def score(x) -> float:
+        x = np.asarray(x, np.float64)
+        visible = visible_faces((x, f.numpy()), body, obs.camera)
+        with torch.no_grad():
+            terms = image_losses(torch.from_numpy(x), f, visible, obs.camera, target)
+        return float(sum(weights.get(k, 0.0) * float(v) for k, v in terms.items()))
+
+    return score
+
+
+def mask_score(obs: Observation, faces):
+    """A score of garment states (V, 3) [m] of ``faces`` for :func:`settle_fitted`, lower is
+    better: 1 - IoU between the state's rendered mask (the body in front of it where it is) and
+    the input mask. Chosen over the image loss (``cd`` + 2 ``normal``) and the mean distance
+    from the fit by measurement (docs/FIT.md, "Strain corrections")."""
+    from ..render import render
+    from ..synth.factory import GARMENT_DEPTH_OFFSET
+
+    target = np.asarray(obs.mask, bool)
+    f = np.asarray(faces, np.int64)
+
+    def score(x) -> float:
+        r = render([(np.asarray(x, np.float64), f), obs.body], obs.camera,
+                   depth_offsets=(GARMENT_DEPTH_OFFSET, 0.0))
+        m = r.mask(0)
+        return 1.0 - float((m & target).sum() / max((m | target).sum(), 1))
+
+    return score
+
+
 def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
                   frames: int = SETTLE_FRAMES, damping: float = SETTLE_DAMPING,
-                  corrections: int = STRAIN_CORRECTIONS):
+                  corrections: int = STRAIN_CORRECTIONS, score=None):
     """The pattern refined against the fitted state ``x`` by ``rest`` (:data:`REST_MODES`),
     then :func:`settle` on it: (garment with that pattern, settled positions, stats). Stats
     add ``pattern_scale`` (the median stretch of ``x`` against ISP's pattern along its two axes;
@@ -510,9 +551,10 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
     weight as it settles and hangs lower than the fit. With ``"flatten"``, up to ``corrections``
     times: the strain the settled state carries (:func:`carried_strain`) is taken out of the
     fitted triangles before flattening again (``prestress``), and the garment settled again from
-    ``x``; a correction is kept while it lands nearer ``x`` on average than the one before (and
-    comes to rest where that one did). ``frames`` and the other stats of :func:`settle` are the
-    kept settling's."""
+    ``x``; a correction is kept while it lowers ``score`` (a settled state (V, 3) -> a number;
+    :func:`fit` passes :func:`mask_score`; by default the mean distance from ``x``) and comes to
+    rest where the one before did. ``frames`` and the other stats of :func:`settle` are the kept
+    settling's; ``score`` is the kept state's."""
     pre = None
     if rest == "flatten":
         base = garment
@@ -523,8 +565,11 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
         scale = pattern_stretch(garment, x)
     else:
         raise ValueError(f"rest {rest!r}: expected one of {', '.join(REST_MODES)}")
+    if score is None:
+        def score(state):
+            return float(np.linalg.norm(state - x, axis=1).mean())
     settled, stats = settle(garment, x, body, frames=frames, damping=damping)
-    move = float(np.linalg.norm(settled - x, axis=1).mean())
+    value = score(settled)
     kept = 0
     for _ in range(corrections if rest == "flatten" else 0):
         step = carried_strain(garment, x, settled, power=-1.0)
@@ -532,13 +577,14 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
         pre = 0.5 * (pre + np.swapaxes(pre, 1, 2))
         g, _ = flatten_pattern(base, x, prestress=pre)
         s, st = settle(g, x, body, frames=frames, damping=damping)
-        m = float(np.linalg.norm(s - x, axis=1).mean())
-        if m >= move or (stats["at_rest"] and not st["at_rest"]):
+        v = score(s)
+        if v >= value or (stats["at_rest"] and not st["at_rest"]):
             break
-        garment, settled, stats, move, kept = g, s, st, m, kept + 1
+        garment, settled, stats, value, kept = g, s, st, v, kept + 1
     stats["pattern_scale"] = [round(float(v), 4) for v in scale]
     stats["rest"] = rest
-    stats["mean_move_m"] = move
+    stats["mean_move_m"] = float(np.linalg.norm(settled - x, axis=1).mean())
+    stats["score"] = float(value)
     stats["corrections"] = kept
     return garment, settled, stats
 
@@ -611,9 +657,9 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     stages = {"raw": raw, "finetune": a, "vertex": b}
     if settle_frames > 0:
         ts = time.perf_counter()
-        garment, settled, stats = settle_fitted(garment, final, obs.body, rest=rest,
-                                                frames=settle_frames, damping=settle_damping,
-                                                corrections=corrections)
+        garment, settled, stats = settle_fitted(
+            garment, final, obs.body, rest=rest, frames=settle_frames, damping=settle_damping,
+            corrections=corrections, score=mask_score(obs, garment.faces))
         problem.cloth = garment.cloth()
         with torch.no_grad():
             terms = problem.terms(torch.from_numpy(settled))
