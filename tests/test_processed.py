@@ -174,6 +174,11 @@ def test_convert_processed_refuses_bad_folders(tmp_path, smpl_file):
              scale=np.ones((1, 3)))
     with pytest.raises(ValueError, match="do not belong together"):
         convert_processed(tmp_path / "b", "skirt", smpl_file, tmp_path / "o")
+    np.savez(tmp_path / "b" / "processed" / "align" / "img_bni_v2.npz",
+             pose=POSE.reshape(1, 72), beta=np.zeros((1, 16)), trans=np.zeros((1, 3)),
+             scale=np.ones((1, 3)))
+    with pytest.raises(ValueError, match="img_bni_v2.npz with model .*at most 10 finite betas"):
+        convert_processed(tmp_path / "b", "skirt", smpl_file, tmp_path / "o")
     (tmp_path / "b" / "processed" / "align" / "img_bni_v2.npz").unlink()
     with pytest.raises(ValueError, match="img_bni_v2.npz: no such file"):
         convert_processed(tmp_path / "b", "skirt", smpl_file, tmp_path / "o")

@@ -60,7 +60,7 @@ def _rodrigues(r):
     return eye + s * K + (1 - c) * (K @ K)
 
 
-def _rest_arm_angle(model) -> float:
+def rest_arm_angle(model) -> float:
     """How far below horizontal Anny's rest pose holds its left upper arm [rad]."""
     from .anny_model import _JOINTS
 
@@ -70,10 +70,10 @@ def _rest_arm_angle(model) -> float:
     return float(np.arctan2(-d[1], d[0]))
 
 
-def smpl_initial_pose(theta: np.ndarray, rest_arm_angle: float) -> dict:
+def smpl_initial_pose(theta: np.ndarray, arm_angle: float) -> dict:
     """A starting Anny pose from SMPL's 24 axis-angles (72,): the semantic joints' rotations,
-    with the shoulders turned from SMPL's T-pose rest to Anny's A-pose rest (the arms' world
-    rotations kept)."""
+    with the shoulders turned from SMPL's T-pose rest to Anny's A-pose rest, whose upper arms
+    hang ``arm_angle`` [rad] below horizontal (:func:`rest_arm_angle`)."""
     from scipy.spatial.transform import Rotation
 
     from .smpl_model import _SEMANTIC
@@ -82,7 +82,7 @@ def smpl_initial_pose(theta: np.ndarray, rest_arm_angle: float) -> dict:
     pose = {name: theta[_SEMANTIC[name]].copy() for name in JOINT_NAMES}
     for name, sign in (("shoulder_l", 1.0), ("shoulder_r", -1.0)):
         # the A-pose arm, turned up by the rest angle, lies where SMPL's rest arm does
-        lift = Rotation.from_rotvec([0.0, 0.0, sign * rest_arm_angle])
+        lift = Rotation.from_rotvec([0.0, 0.0, sign * arm_angle])
         pose[name] = (Rotation.from_rotvec(pose[name]) * lift).as_rotvec()
     return pose
 

@@ -90,6 +90,7 @@ def _smpl_params(root: Path, name: str) -> dict:
             raise ValueError(f"SMPL parameters {path}: {k} is not finite")
     if (out["scale"] <= 0).any():
         raise ValueError(f"SMPL parameters {path}: scale {out['scale'].tolist()} must be positive")
+    out["path"] = path
     return out
 
 
@@ -143,7 +144,7 @@ def convert_processed(folder, category: str, smpl_model, out, *, name: str | Non
     import cv2
 
     from ..body import body_model
-    from ..body.register import _rest_arm_angle, register_anny, smpl_initial_pose
+    from ..body.register import register_anny, rest_arm_angle, smpl_initial_pose
     from ..body.smpl_model import _SEMANTIC, SMPLModel
     from ..io import write_json
     from ..render import Camera, decode_normals, encode_normals, save_png
@@ -181,7 +182,11 @@ def convert_processed(folder, category: str, smpl_model, out, *, name: str | Non
                          f"({category})")
 
     smpl = SMPLModel(smpl_model)
-    body = smpl.body(shape=params["beta"], pose=params["pose"])
+    try:
+        body = smpl.body(shape=params["beta"], pose=params["pose"])
+    except ValueError as exc:
+        raise ValueError(f"SMPL parameters {params['path']} with model {smpl_model}: "
+                         f"{exc}") from None
     root_joint = body.joints[0].copy()
     warp = published_alignment(body.joints, params["scale"], params["trans"])
     label = cv2.warpAffine(garment.astype(np.uint8), warp, (ALIGNED_SIZE, ALIGNED_SIZE),
@@ -195,7 +200,7 @@ def convert_processed(folder, category: str, smpl_model, out, *, name: str | Non
 
     vertices = body.vertices - root_joint
     joints = {n: body.joints[i] - root_joint for n, i in _SEMANTIC.items()}
-    init = smpl_initial_pose(params["pose"], _rest_arm_angle(body_model("anny")))
+    init = smpl_initial_pose(params["pose"], rest_arm_angle(body_model("anny")))
     reg = register_anny(vertices, joints, init_pose=init, progress=progress,
                         **(registration or {}))
 
