@@ -404,3 +404,19 @@ def test_fit_processed_folder(tiny_model, tmp_path, monkeypatch, capsys):
     for name in ("normal.png", "mask.png", "body.json", "processed.json"):
         assert (out / "inputs" / name).is_file(), name
     assert (out / "garment.usdc").is_file()
+
+
+def test_correction_scores_rank_the_truth_first(shirts, tiny_table):
+    """``mask_score`` (the rule that keeps strain corrections) and ``image_score``: the true
+    deformed garment scores best against its own image, a copy moved 2 cm aside worse."""
+    from warpgarment.deform.data import sample_body
+    from warpgarment.fit.fitter import image_score, mask_score
+    from warpgarment.synth.sample import read_sample
+
+    s = read_sample(shirts / tiny_table.ids[0])
+    obs = Observation(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
+    x = s["positions"].astype(np.float64)
+    moved = x + [0.02, 0.0, 0.0]
+    m, i = mask_score(obs, s["faces"]), image_score(obs, s["faces"])
+    assert m(x) < 0.05 < m(moved)
+    assert i(x) < i(moved)
