@@ -47,7 +47,7 @@ def main() -> None:
     parser.add_argument("--patterns", default=str(root.parent / "shared" / "patterns"))
     parser.add_argument("--spacing", type=float, default=0.04)
     args = parser.parse_args()
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)
     body = body_model().body()
     files = sorted(Path(args.patterns).glob("*.json"))
     rows, record = [], {}

@@ -9,9 +9,11 @@ d^2G/dx_v^2 built from the same element formulas as the physics loss (``kernels_
 is a plain Gauss-Seidel loop in a single launch: no graph colouring and no launch per colour.
 
 Contact: each vertex keeps, for the whole step, the body face found at the step's start; the
-signed distance to that face is re-evaluated exactly at every visit. Friction is the smoothed
-Coulomb model of IPC (Li et al. 2020), lagged on the current normal force. Self-collision would
-add one more term to ``vertex_force_hessian``; it is not modelled yet.
+signed distance to that face is re-evaluated exactly at every visit. A vertex with no contact at
+the step's start is kept within the ball the query proves clear of the body (``vbd_sweeps``).
+Friction is the smoothed Coulomb model of IPC (Li et al. 2020), lagged on the current normal
+force. Self-collision would add one more term to ``vertex_force_hessian``; it is not modelled
+yet.
 """
 
 import functools
@@ -134,9 +136,18 @@ def vbd_kernels(scalar) -> SimpleNamespace:
         eps_u: scalar, ground: scalar, use_ground: int,
         seam_start: wp.array(dtype=wp.int32), seam_list: wp.array(dtype=wp.int32),
         seam_k: scalar, max_step: scalar, last_move: wp.array(dtype=scalar),
+        known_x: wp.array(dtype=wp.vec3f), known_distance: wp.array(dtype=float),
+        known_drift: wp.array(dtype=float), drift: float,
     ):
         """``iterations`` Gauss-Seidel sweeps over all free vertices, in one thread. Each local
-        step is capped at ``max_step`` [m]; ``last_move`` gets the largest step of the last sweep."""
+        step is capped at ``max_step`` [m]; ``last_move`` gets the largest step of the last sweep.
+
+        A vertex that was out of contact at its last contact query (``known_*``, see
+        ``closest_face``: farther than ``margin`` from the body at ``known_x``) stays, until the
+        next query, within the ball around ``known_x`` that the query proves clear of the body
+        to half the margin (the distance is 1-Lipschitz; the body's motion since is ``drift -
+        known_drift``): a free vertex cannot step through the body's surface (into a crease, as
+        the armpit's, where the face it was pushed off is not the one it crosses)."""
         for it in range(iterations):
             largest = zero
             for i in range(vertex_count):
@@ -152,6 +163,15 @@ def vbd_kernels(scalar) -> SimpleNamespace:
                     if step > max_step:
                         dx = dx * (max_step / step)
                         step = max_step
+                    clear = scalar(known_distance[i] - (drift - known_drift[i])) - margin
+                    if clear > zero:
+                        k = known_x[i]
+                        centre = vec3(scalar(k[0]), scalar(k[1]), scalar(k[2]))
+                        off = x[i] + dx - centre
+                        reach = margin * scalar(0.5) + clear
+                        if wp.length(off) > reach:
+                            dx = centre + off * (reach / wp.length(off)) - x[i]
+                            step = wp.length(dx)
                     x[i] = x[i] + dx
                     largest = wp.max(largest, step)
             last_move[0] = largest

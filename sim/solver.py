@@ -254,8 +254,12 @@ class Simulator:
         return [iterations, self.cloth.vertex_count, self._fixed_wp, self._x_wp, *args]
 
     def _sweep(self, h: float, iterations: int, friction_eps: float) -> float:
+        t = self._t
+        drift = self.collider.drift if self.collider is not None else 0.0
         wp.launch(vbd_kernels(self.scalar).vbd_sweeps, 1,
-                  inputs=self._args(iterations, 1.0 / (h * h), friction_eps), device=DEVICE)
+                  inputs=self._args(iterations, 1.0 / (h * h), friction_eps)
+                  + [warp_view(t["known_x"], wp.vec3f), warp_view(t["known_distance"], wp.float32),
+                     warp_view(t["known_drift"], wp.float32), float(drift)], device=DEVICE)
         return float(self._t["last_move"][0])
 
     def step(self, collider_vertices=None, pinned_positions=None) -> FrameStats:

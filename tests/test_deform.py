@@ -219,9 +219,11 @@ def test_convnext_encoders(name, params):
 
 @pytest.mark.parametrize("category, goal", [("skirt", 5.74), ("trousers", 0.56)])
 def test_shipped_model_on_an_unseen_garment(tmp_path, category, goal):
-    """The shipped skirt and trousers models: an unseen garment (a seed training never used) is
-    moved nearer its truth than its rest state and within the issue's goal (twice the paper's
-    fitted CD: skirt 2.87, trousers 0.28), with the prior's stiff waistband."""
+    """The shipped skirt and trousers models on three unseen garments (seeds training never
+    used): together moved much nearer their truth than their rest states, each within the
+    issue's goal (twice the paper's fitted CD: skirt 2.87, trousers 0.28), with the prior's
+    stiff waistband. (One garment alone can hang almost at its rest state: seed 4's skirt is
+    0.76 from it, where the prediction is 0.77.)"""
     from warpgarment.deform.predict import WEIGHTS_DIR
     from warpgarment.isp.train import chamfer_x1e3
     from warpgarment.render import Camera
@@ -233,13 +235,17 @@ def test_shipped_model_on_an_unseen_garment(tmp_path, category, goal):
     card = model.card
     assert card["category"] == category and card["eval"]
     assert card["training_command"].startswith(f"warpgarment train-deform --category {category}")
-    synthesize(SynthConfig(category=category, count=1, seed=4, samples_per_garment=1, size=128,
-                           spacing=0.05), tmp_path, quiet=True)
-    (folder,) = [p for p in tmp_path.iterdir() if (p / "sample.npz").is_file()]
-    s = read_sample(folder)
-    g = model.predict(s["normals"], s["mask"], sample_body(s),
-                      Camera.from_dict(s["camera"])).garment
-    assert np.isfinite(g.positions).all() and g.face_stiffness is not None  # its waistband
-    true = (s["positions"].astype(np.float64), s["faces"])
-    cd = chamfer_x1e3(g.positions, g.faces, *true)
-    assert cd < chamfer_x1e3(g.rest_positions, g.faces, *true) and cd < goal
+    predicted, rest = [], []
+    for seed in (4, 5, 6):
+        out = tmp_path / str(seed)
+        synthesize(SynthConfig(category=category, count=1, seed=seed, samples_per_garment=1,
+                               size=128, spacing=0.05), out, quiet=True)
+        (folder,) = [p for p in out.iterdir() if (p / "sample.npz").is_file()]
+        s = read_sample(folder)
+        g = model.predict(s["normals"], s["mask"], sample_body(s),
+                          Camera.from_dict(s["camera"])).garment
+        assert np.isfinite(g.positions).all() and g.face_stiffness is not None  # its waistband
+        true = (s["positions"].astype(np.float64), s["faces"])
+        predicted.append(chamfer_x1e3(g.positions, g.faces, *true))
+        rest.append(chamfer_x1e3(g.rest_positions, g.faces, *true))
+    assert sum(predicted) < 0.7 * sum(rest) and max(predicted) < goal

@@ -256,3 +256,43 @@ def test_shipped_trousers_prior():
     occ = prior.panels(z, 128).occupancy
     fitted = prior.panels(prior.fit_latent(occ[0], occ[1], iterations=50), 128).occupancy
     assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
+
+
+def test_shipped_dress_prior():
+    from warpgarment.isp.prior import WEIGHTS_DIR
+
+    assert (WEIGHTS_DIR / "dress.safetensors").stat().st_size < 5e6
+    prior = ShapePrior.load("dress")
+    assert prior.card["category"] == "dress" and prior.card["training_command"]
+    assert all(e["panel_iou"] >= 0.97 and e["rest_cd_x1e3"] <= 0.2 for e in prior.card["eval"])
+    z = prior.latents[5]
+    g = prior.mesh(z)
+    g.cloth()  # manifold
+    assert {"side_l", "side_r", "top_l", "top_r", "hem", "neck"} <= {
+        lab for p in g.pattern.panels for lab in p.labels}
+    assert g.face_stiffness is None  # a dress has no waistband
+    # one tube from the shoulders down: the hem, the neck and two arm openings are its open
+    # edges, the hem the lowest, far below the neck
+    import trimesh
+
+    mesh = trimesh.Trimesh(g.rest_positions, g.faces, process=False)
+    edges = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
+    loops = trimesh.graph.connected_components(edges)
+    assert len(loops) == 4
+    heights = sorted(float(g.rest_positions[list(c), 1].mean()) for c in loops)
+    assert heights[-1] - heights[0] > 0.6
+    occ = prior.panels(z, 128).occupancy
+    fitted = prior.panels(prior.fit_latent(occ[0], occ[1], iterations=50), 128).occupancy
+    assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
+
+
+def test_fit_latent_keeps_a_code_with_panels_on_empty_maps():
+    """Maps with no inside on a side (a failed prediction) would fit a code with no panel there,
+    which cannot be meshed: the starting training code is returned instead."""
+    prior = ShapePrior.load("shirt")
+    occ = prior.panels(prior.latents[2], 64).occupancy
+    # a fast fit (lr 0.3) to an empty front map empties the front panel (0 cells at 64 x 64)
+    z = prior.fit_latent(np.zeros_like(occ[0]), occ[1], iterations=100, lr=0.3)
+    panels = prior.panels(z, 64).occupancy
+    assert panels[0].any() and panels[1].any()
+    prior.mesh(z).cloth()  # it meshes and sews

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from warpgarment.garment import hem_evenness, hem_opening
 from warpgarment.pattern.spec import STITCH_MAX_RATIO, SpecError, euler_xyz, read_spec
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "patterns"
@@ -251,7 +252,11 @@ def test_shared_templates_drape(name, anny):
     placed at an angle); docs/spec_drapes.py drapes all of them at four variations."""
     from warpgarment.garment import drape
 
-    g = drape(read_spec(SHARED / f"{name}.json").to_pattern(), anny, spacing=0.05)
+    # at 4 cm, a tee vertex pulled into Anny's right armpit used to step through the body's
+    # surface beside the face it was pushed off and settle 1.2 mm inside (the simulator now
+    # keeps a free vertex in the ball its contact query proves clear)
+    spacing = 0.04 if name == "tee" else 0.05
+    g = drape(read_spec(SHARED / f"{name}.json").to_pattern(), anny, spacing=spacing)
     assert_drape_checks(g, anny)
     if name == "tee":  # it rests on the shoulders
         assert g.rest_positions[:, 1].max() > 0.4
@@ -295,13 +300,6 @@ def test_usd_stage_keeps_the_pattern_and_the_waistband(tmp_path, anny):
             np.testing.assert_allclose(c, d, atol=1e-9)
 
 
-def hem_evenness(g, centre_z):
-    """Spread [m] of the hem's height around the body (the std over 16 directions of the lowest
-    vertex in each): two flared panels hang in side "wings", gores fall evenly around."""
-    x = g.rest_positions
-    angle = np.arctan2(x[:, 0], x[:, 2] - centre_z)
-    bins = np.minimum(((angle + np.pi) / (2 * np.pi) * 16).astype(int), 15)
-    return float(np.std([x[bins == b, 1].min() for b in range(16) if (bins == b).any()]))
 
 
 def test_a_gored_skirt_falls_evenly_around_the_body(anny):
@@ -310,17 +308,50 @@ def test_a_gored_skirt_falls_evenly_around_the_body(anny):
     from warpgarment.pattern import make_pattern
 
     m = measure(anny)
-    with pytest.raises(ValueError, match="only a skirt"):
+    with pytest.raises(ValueError, match="only a skirt or a dress"):
         make_pattern("shirt", m, panels=4)
     two = drape(make_pattern("skirt", m, seed=0, flare=1.0, length=0.6), anny, spacing=0.06)
     gored = make_pattern("skirt", m, seed=0, flare=1.0, length=0.6, panels=6)
     assert len(gored.panels) == 6 and len(gored.stitches) == 12
     six = drape(gored, anny, spacing=0.06)
     assert_drape_checks(six, anny, drop_cm=2.0)
-    assert hem_evenness(six, m.centre_z) < 0.7 * hem_evenness(two, m.centre_z)
+    assert hem_evenness(six) < 0.7 * hem_evenness(two)
     assert abs(six.report["pattern_area"] - two.report["pattern_area"]) < \
         0.1 * two.report["pattern_area"]
     assert waist_drop(six, anny) is not None
+
+
+def test_a_gored_dress_is_a_bodice_sewn_to_gores(anny):
+    """A full dress in 6 gores: the bodice's waist is cut where the gores' seams meet it (and
+    the gores' tops where its side seams do), every stitch joins pieces of one length, and it
+    drapes with its hem open around the body, where the two-panel dress's flare folds flat."""
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import drape
+    from warpgarment.pattern import make_pattern
+
+    m = measure(anny)
+    design = dict(seed=0, flare=1.0, length=0.6, sleeve=0.3)
+    gored = make_pattern("dress", m, panels=6, **design)
+    names = [p.name for p in gored.panels]
+    assert names == ["front", "back"] + [f"gore_{k}" for k in range(6)]
+    for st in gored.stitches:
+        (pa, ea), ((pb, eb),) = st.a, st.b
+        la = np.linalg.norm(np.diff(gored.panels[pa].curves[ea], axis=0))
+        lb = np.linalg.norm(np.diff(gored.panels[pb].curves[eb], axis=0))
+        assert la == pytest.approx(lb, abs=2e-3), (names[pa], ea, names[pb], eb)
+    waist = [st for st in gored.stitches if names[st.b[0][0]].startswith("gore")
+             and not names[st.a[0]].startswith("gore")]
+    # the waist (girth waist_girth + ease) is cut at 6 gore seams and 2 side seams: 8 pieces
+    assert len(waist) == 8
+    total = sum(np.linalg.norm(np.diff(gored.panels[st.a[0]].curves[st.a[1]], axis=0))
+                for st in waist)
+    assert total == pytest.approx(m.waist_girth + gored.design["ease"], rel=1e-6)
+    two = drape(make_pattern("dress", m, **design), anny, spacing=0.06)
+    six = drape(gored, anny, spacing=0.06)
+    assert_drape_checks(six, anny)
+    # two flared panels fold flat at the side seams (the hem's hull 1.12 m round), six gores
+    # open around the body (1.44 m)
+    assert hem_opening(six) > 1.2 * hem_opening(two)
 
 
 def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):

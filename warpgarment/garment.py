@@ -437,6 +437,30 @@ COARSE_SPACING = 0.04
 """Mesh spacing [m] of the coarse drape that finer drapes start from."""
 
 
+def hem_evenness(garment: Garment, directions: int = 16) -> float:
+    """Spread [m] of a skirt's or dress's hem height around the body: the standard deviation,
+    over ``directions`` equal sectors around the vertical axis through the centre of the
+    garment's lowest 10 cm, of the lowest vertex in each. Two flared panels hang in side
+    "wings" (their hem high in front and behind), gores fall evenly around."""
+    x = garment.rest_positions
+    low = x[x[:, 1] < x[:, 1].min() + 0.1]
+    centre = (low.max(0) + low.min(0)) / 2
+    angle = np.arctan2(x[:, 0] - centre[0], x[:, 2] - centre[2])
+    bins = np.minimum(((angle + np.pi) / (2 * np.pi) * directions).astype(int), directions - 1)
+    return float(np.std([x[bins == b, 1].min() for b in range(directions) if (bins == b).any()]))
+
+
+def hem_opening(garment: Garment) -> float:
+    """How far a skirt's or dress's hem opens around the body [m]: the perimeter of the convex
+    hull, seen from above, of the garment's lowest 10 cm. A flare that falls around the body
+    opens wide; one that collapses into flat folds at two side seams does not."""
+    import cv2
+
+    x = garment.rest_positions
+    low = x[x[:, 1] < x[:, 1].min() + 0.1][:, [0, 2]].astype(np.float32)
+    return float(cv2.arcLength(cv2.convexHull(low), True))
+
+
 def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
           max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 150,
           settle_damping: float = 3.0, settle_dt: float = 1.0 / 15.0, still: float = 1e-3,

@@ -240,7 +240,9 @@ class ShapePrior:
         Starts from the training code whose panels agree best with the maps, then minimises a
         hinge on the signed distance's sign (inside cells pushed below -1 mm, outside cells above
         +1 mm) plus a small norm penalty, with Adam, on ``points`` cells per side and iteration
-        (half of them within 2 cells of the maps' outlines).
+        (half of them within 2 cells of the maps' outlines). A code whose panel comes out empty
+        on a side (maps with almost no inside there: a weak or failed prediction) cannot be
+        meshed; the starting code is returned then.
         """
         occ = [np.asarray(o, np.float32) for o in (occupancy_front, occupancy_back)]
         if occ[0].ndim != 2 or occ[0].shape[0] != occ[0].shape[1] or occ[0].shape != occ[1].shape:
@@ -249,7 +251,8 @@ class ShapePrior:
         res = occ[0].shape[0]
         grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
         target = [torch.from_numpy(o.reshape(-1) > 0.5) for o in occ]
-        z = self._best_training_code(occ).clone().requires_grad_(True)
+        start = self._best_training_code(occ)
+        z = start.clone().requires_grad_(True)
         opt = torch.optim.Adam([z], lr=lr)
         gen = torch.Generator().manual_seed(seed)
         bands = [torch.from_numpy(np.flatnonzero(_band(o > 0.5, 2).reshape(-1))) for o in occ]
@@ -268,7 +271,11 @@ class ShapePrior:
             opt.zero_grad()
             loss.backward()
             opt.step()
-        return z.detach().numpy()
+        coarse = torch.from_numpy(self.lattice(BEST_CODE_RESOLUTION).reshape(-1, 2)).float()
+        with torch.no_grad():
+            empty = any(not bool((self.sdf(side, coarse, z)[0] < 0).any())
+                        for side in range(len(SIDES)))
+        return (start if empty else z).detach().numpy().copy()
 
     def _best_training_code(self, occ) -> torch.Tensor:
         """The training code whose panels (on a coarse lattice) agree best with the maps."""

@@ -302,19 +302,13 @@ def _panels_gored(m, d, count: int) -> list:
     hem_y = top - d["length"]
     hem_half = hip_half * (1.0 + 1.5 * d["flare"])
     hip_y = m.hip_y - 0.04
-    outline = np.array([[-hem_half, hem_y], [hem_half, hem_y], [hip_half, hip_y],
-                        [waist_half, top], [-waist_half, top], [-hip_half, hip_y]])
-    radius_x = m.hip_girth / (2 * np.pi) + 0.03
+    outline = _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top)
     panels = []
     for k in range(count):
-        angle = 2 * np.pi * k / count
-        c, s_ = np.cos(angle), np.sin(angle)
-        rotation = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])
-        translation = np.array([radius_x * s_, 0.0, m.centre_z + radius_x * c])
+        rotation, translation = _gore_placement(m, count, k)
         labels = ("hem", f"seam_{k}", f"seam_{k}", "waist", f"seam_{(k - 1) % count}",
                   f"seam_{(k - 1) % count}")
-        curves = tuple(np.stack([outline[i], outline[(i + 1) % 6]]) for i in range(6))
-        panels.append(Panel(f"gore_{k}", outline.copy(), labels, 1, curves, rotation,
+        panels.append(Panel(f"gore_{k}", outline.copy(), labels, 1, _edges(outline), rotation,
                             translation))
     # gore k's right side (edges 1, 2: hem -> hip -> waist) runs against gore k+1's left side
     # (edges 4, 5: waist -> hip -> hem), hip corner to hip corner
@@ -322,6 +316,111 @@ def _panels_gored(m, d, count: int) -> list:
     for k in range(count):
         j = (k + 1) % count
         stitches += [Stitch((k, 1), ((j, 5),)), Stitch((k, 2), ((j, 4),))]
+    return panels, tuple(stitches)
+
+
+def _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top, top_cuts=()):
+    """A gore's outline (counter-clockwise, u across): hem, right side (hem -> hips -> top), the
+    top from +u to -u through the points ``top_cuts`` (u values, descending), left side."""
+    return np.array([[-hem_half, hem_y], [hem_half, hem_y], [hip_half, hip_y], [waist_half, top]]
+                    + [[u, top] for u in top_cuts] + [[-waist_half, top], [-hip_half, hip_y]])
+
+
+def _gore_placement(m, count: int, k: int, offset: float = 0.0):
+    """Rotation and translation of gore k of ``count`` around the torso's vertical axis (its
+    centre at the angle 2 pi (k + offset) / count from the front towards +x)."""
+    angle = 2 * np.pi * (k + offset) / count
+    c, s_ = np.cos(angle), np.sin(angle)
+    radius = m.hip_girth / (2 * np.pi) + 0.03
+    return (np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]]),
+            np.array([radius * s_, 0.0, m.centre_z + radius * c]))
+
+
+def _edges(outline: np.ndarray) -> tuple:
+    """Each segment of a closed outline as a straight two-point edge."""
+    return tuple(np.stack([outline[i], outline[(i + 1) % len(outline)]])
+                 for i in range(len(outline)))
+
+
+def _panels_gored_dress(m, d, count: int) -> tuple[list, tuple]:
+    """A dress of a bodice (front and back cut at the waist, with the two-panel dress's
+    sleeves and neckline) and a skirt of ``count`` gores around the body (each flaring from
+    its share of the waist and hips to its share of the two-panel dress's hem), sewn to the
+    bodice along the waist.
+
+    The waist is measured by s in [0, 1) around the body, from the centre front towards +x:
+    the bodice front spans s in [-1/4, 1/4] and its back [1/4, 3/4] (side seams at 1/4 and
+    3/4), gore k [k / count, (k + 1) / count]. Every waist edge is cut where a seam of the other
+    side meets it, so that each piece of the waist seam joins one bodice piece to one gore
+    piece of the same share of the girth; both run with s, the bodice forwards and the gore
+    backwards, as stitched edges do."""
+    waist_half = m.waist_girth / 4 + d["ease"] / 4
+    hip_half = m.hip_girth / 4 + d["ease"] / 4
+    hem_y = m.waist_y - d["length"]
+    hem_half = hip_half * (1.0 + 1.2 * d["flare"]) + 0.02
+    seams = [k / count for k in range(count)]
+    sides = [0.0, 0.25, 0.5, 0.75]
+    panels, stitches = [], []
+    waist_pieces = {}  # (s0, s1) -> (panel, edge) of the bodice
+    mirror_pairs = []
+    for index, (name, depth, centre) in enumerate((("front", d["neckline"], 0.0),
+                                                   ("back", 0.025, 0.5))):
+        half, labels = _top_half(m, d, depth, waist_half, m.waist_y)
+        outline, labs = _mirror(half, labels)
+        n = len(half) - 1  # segments per half; segment i's mirror is 2n - 1 - i
+        inner = sorted(((s_ - centre + 0.5) % 1.0 - 0.5) for s_ in seams
+                       if 1e-9 < abs((s_ - centre + 0.5) % 1.0 - 0.5) < 0.25 - 1e-9)
+        right = [4 * waist_half * t for t in inner if t > 0]
+        left = [4 * waist_half * t for t in inner if t < 0]
+        pts = ([outline[0]] + [np.array([u, m.waist_y]) for u in right] + list(outline[1:])
+               + [np.array([u, m.waist_y]) for u in left])
+        r, ell = len(right), len(left)
+        edge_labels = (["waist_seam"] * (r + 1) + list(labs[1:2 * n - 1])
+                       + ["waist_seam"] * (ell + 1))
+        # the waist pieces in the order of s: the left ones (from the -u side corner), then
+        # the right ones
+        us = [-waist_half] + left + [0.0] + right + [waist_half]
+        edges = list(range(2 * n - 1 + r, 2 * n + r + ell)) + list(range(r + 1))
+        for (u0, u1), e in zip(zip(us[:-1], us[1:]), edges):
+            key = tuple(round((centre + u / (4 * waist_half)) % 1.0, 9) for u in (u0, u1))
+            waist_pieces[key] = (index, e)
+        mirror_pairs.append([(r + i, r + 2 * n - 1 - i) for i in range(1, n)
+                             if labs[i] not in FREE])
+        rotation = np.eye(3) if centre == 0.0 else np.diag([-1.0, 1.0, -1.0])
+        outline = np.asarray(pts, float)
+        panels.append(Panel(name, outline, tuple(edge_labels), 1, _edges(outline), rotation,
+                            np.array([0.0, 0.0, m.centre_z])))
+    # side and shoulder seams: a segment on the front's +u half meets its mirror on the back's
+    # -u half (the back is turned to face backwards), and the other way round
+    for (fa, fb), (ba, bb) in zip(*mirror_pairs):
+        stitches += [Stitch((0, fa), ((1, bb),)), Stitch((0, fb), ((1, ba),))]
+    scale = 2 / count
+    top_pieces = []
+    for k in range(count):
+        s0, s1 = k / count, (k + 1) / count
+        cuts = sorted((s_ for s_ in sides if s0 + 1e-9 < s_ < s1 - 1e-9), reverse=True)
+        top_cuts = [waist_half * scale * (2 * (s_ - s0) * count - 1) for s_ in cuts]
+        outline = _gore_outline(hem_half * scale, hem_y, hip_half * scale, m.hip_y - 0.04,
+                                waist_half * scale, m.waist_y, top_cuts)
+        t = len(top_cuts)
+        labels = (("hem", f"seam_{k}", f"seam_{k}") + ("waist_seam",) * (t + 1)
+                  + (f"seam_{(k - 1) % count}",) * 2)
+        rotation, translation = _gore_placement(m, count, k, offset=0.5)
+        panels.append(Panel(f"gore_{k}", outline, labels, 1, _edges(outline), rotation,
+                            translation))
+        bounds = [s1] + cuts + [s0]  # the top runs from s1 down to s0
+        top_pieces.append([((round(b % 1.0, 9), round(a % 1.0, 9)), 3 + i)
+                           for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))])
+    for k in range(count):  # gore k's right side against gore k + 1's left side
+        j = (k + 1) % count
+        t = len(panels[2 + j].outline) - 6
+        stitches += [Stitch((2 + k, 1), ((2 + j, 5 + t),)), Stitch((2 + k, 2), ((2 + j, 4 + t),))]
+        for key, e in top_pieces[k]:
+            if key not in waist_pieces:
+                raise AssertionError(f"gore {k}: no bodice piece for the waist piece {key}")
+            stitches.append(Stitch(waist_pieces.pop(key), ((2 + k, e),)))
+    if waist_pieces:
+        raise AssertionError(f"bodice waist pieces without a gore: {sorted(waist_pieces)}")
     return panels, tuple(stitches)
 
 
@@ -334,14 +433,15 @@ def make_pattern(category: str, measurements: Measurements, seed: int | None = N
         measurements: of the rest-pose body the garment is for (:func:`warpgarment.body.measure`).
         seed: draws every design parameter not given from its range in :data:`DESIGN_RANGES`
             (the range's middle when seed is None).
-        panels: a skirt's panel count (:data:`GORES`): 2 (front and back, what the priors are
-            trained on) or 4, 6, 8 gores around the body, placed by their own 3D rotation and
-            sewn by stitches (:func:`_panels_gored`).
+        panels: a skirt's or a dress's panel count (:data:`GORES`): 2 (front and back, what
+            the priors are trained on) or 4, 6, 8 gores around the body, placed by their own 3D
+            rotation and sewn by stitches (:func:`_panels_gored`; a dress's gores are sewn to a
+            bodice at the waist, :func:`_panels_gored_dress`).
         **design: design parameters by name.
     """
-    if panels != 2 and (category != "skirt" or panels not in GORES):
-        raise ValueError(f"panels={panels!r}: only a skirt is cut in more than two panels "
-                         f"(one of {list(GORES)})")
+    if panels != 2 and (category not in ("skirt", "dress") or panels not in GORES):
+        raise ValueError(f"panels={panels!r}: only a skirt or a dress is cut in more than two "
+                         f"panels (one of {list(GORES)})")
     if category not in DESIGN_RANGES:
         raise ValueError(f"category {category!r}: expected one of {list(CATEGORIES)}")
     ranges = DESIGN_RANGES[category]
@@ -358,7 +458,8 @@ def make_pattern(category: str, measurements: Measurements, seed: int | None = N
             raise ValueError(f"design: {name}={value} is outside its range [{lo}, {hi}]")
         values[name] = value
     if panels != 2:
-        gores, stitches = _panels_gored(measurements, values, panels)
+        gored = _panels_gored_dress if category == "dress" else _panels_gored
+        gores, stitches = gored(measurements, values, panels)
         return Pattern(category, {**values, "panels": panels}, tuple(gores), seed,
                        dict(measurements.__dict__), stitches=stitches, frame="body")
     if category in ("shirt", "jacket", "dress"):
