@@ -217,13 +217,15 @@ def test_convnext_encoders(name, params):
     assert next(k for k in m.state_dict()).startswith("stem_0")
 
 
-@pytest.mark.parametrize("category, goal", [("skirt", 5.74), ("trousers", 0.56)])
+@pytest.mark.parametrize("category, goal", [("skirt", 5.74), ("trousers", 0.56),
+                                            ("dress", 5.74)])
 def test_shipped_model_on_an_unseen_garment(tmp_path, category, goal):
-    """The shipped skirt and trousers models on three unseen garments (seeds training never
-    used): together moved much nearer their truth than their rest states, each within the
-    issue's goal (twice the paper's fitted CD: skirt 2.87, trousers 0.28), with the prior's
-    stiff waistband. (One garment alone can hang almost at its rest state: seed 4's skirt is
-    0.76 from it, where the prediction is 0.77.)"""
+    """The shipped skirt, trousers and dress models on three unseen garments (seeds training
+    never used): together moved much nearer their truth than their rest states, each within the
+    issue's goal (twice the paper's fitted CD: skirt 2.87, trousers 0.28; the paper has no
+    dress, which is held to the skirt's), skirts and trousers with the prior's stiff waistband.
+    (One garment alone can hang almost at its rest state: seed 4's skirt is 0.76 from it, where
+    the prediction is 0.77.)"""
     from warpgarment.deform.predict import WEIGHTS_DIR
     from warpgarment.isp.train import chamfer_x1e3
     from warpgarment.render import Camera
@@ -244,7 +246,8 @@ def test_shipped_model_on_an_unseen_garment(tmp_path, category, goal):
         s = read_sample(folder)
         g = model.predict(s["normals"], s["mask"], sample_body(s),
                           Camera.from_dict(s["camera"])).garment
-        assert np.isfinite(g.positions).all() and g.face_stiffness is not None  # its waistband
+        assert np.isfinite(g.positions).all()
+        assert (g.face_stiffness is not None) == (category != "dress")  # the waistband
         true = (s["positions"].astype(np.float64), s["faces"])
         predicted.append(chamfer_x1e3(g.positions, g.faces, *true))
         rest.append(chamfer_x1e3(g.rest_positions, g.faces, *true))
