@@ -38,7 +38,8 @@ def main() -> None:
 
     from warpgarment.body import body_model
     from warpgarment.isp import ShapePrior
-    from warpgarment.isp.data import SIDES, occupancy, read_garments, side_panels
+    from warpgarment.isp.data import (SIDES, occupancy, pattern_in_layout, read_garments,
+                                      side_panels)
     from warpgarment.render.preview import PreviewMesh, preview
 
     prior = ShapePrior.load(args.category, args.weights)
@@ -52,7 +53,7 @@ def main() -> None:
     for row, rec in zip(axes, tests):
         truth = [occupancy(side_panels(rec.pattern, s), grid) for s in SIDES]
         z = prior.fit_latent(truth[0], truth[1])
-        pattern = prior.pattern(z, 256)
+        pattern = pattern_in_layout(prior.pattern(z, 256))   # drawn in the prior's layout
         garment = prior.mesh(z)
         for ax, side, name in zip(row[:2], SIDES, ("front", "back")):
             for p in side_panels(rec.pattern, side):
@@ -81,7 +82,7 @@ def main() -> None:
     steps = np.linspace(0, 1, 6)
     fig, axes = plt.subplots(2, len(steps), figsize=(2.2 * len(steps), 4.6), dpi=90)
     for k, t in enumerate(steps):
-        pattern = prior.pattern((1 - t) * a + t * b, 192)
+        pattern = pattern_in_layout(prior.pattern((1 - t) * a + t * b, 192))
         for r, side in enumerate(SIDES):
             ax = axes[r, k]
             for p in side_panels(pattern, side):

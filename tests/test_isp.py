@@ -296,3 +296,89 @@ def test_fit_latent_keeps_a_code_with_panels_on_empty_maps():
     panels = prior.panels(z, 64).occupancy
     assert panels[0].any() and panels[1].any()
     prior.mesh(z).cloth()  # it meshes and sews
+
+
+def _open_jacket(body, seed, spacing=0.05, apart=0.05):
+    """A jacket's record in the prior's layout, its rest positions placed (not draped) with the
+    two front halves moved ``apart`` [m] each away from the centre, as an open jacket hangs."""
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import _merge, place, sew
+    from warpgarment.isp.data import pattern_in_layout, to_layout
+    from warpgarment.pattern import make_pattern
+
+    pattern = make_pattern("jacket", measure(body), seed=seed)
+    sewing = sew(pattern, spacing)
+    pos, faces, face_uv, _, _ = _merge(sewing, place(sewing, body))
+    names = [p.name for p in pattern.panels]
+    assert names == ["front_l", "front_r", "back"]
+    for k, sign in ((0, 1.0), (1, -1.0)):
+        on = np.unique(faces[sewing.panel_ids == k])
+        seam = np.unique(faces[sewing.panel_ids == 2])
+        pos[np.setdiff1d(on, seam), 0] += sign * apart   # the side seams stay sewn to the back
+    return GarmentRecord(f"jacket_{seed}", "train", pattern_in_layout(pattern), pos, faces,
+                         to_layout(face_uv, sewing.panel_ids, names), sewing.panel_ids)
+
+
+def test_an_open_front_is_two_halves_apart_in_the_layout_and_meshes_open(anny_rest_body):
+    """The jacket's front halves meet at u = 0 in the pattern; in the prior's layout they lie
+    OPEN_FRONT_GAP apart, so a tiny prior learns the opening, meshes the front as two panels
+    with free centre edges and puts those edges where the training garment's hang."""
+    from warpgarment.isp.data import OPEN_FRONT_GAP
+
+    records = [_open_jacket(anny_rest_body, 3), _open_jacket(anny_rest_body, 8)]
+    front = side_panels(records[0].pattern, 1)
+    assert [p.name for p in front] == ["front_l", "front_r"]
+    assert front[0].outline[:, 0].min() == pytest.approx(OPEN_FRONT_GAP)
+    assert front[1].outline[:, 0].max() == pytest.approx(-OPEN_FRONT_GAP)
+    torch.manual_seed(0)
+    labels = labels_of(records)
+    assert {"opening_l", "opening_r"} <= set(labels)
+    table = build_table(records, labels, sdf_points=2048, atlas_points=1024)
+    # the layout's gap is outside the front panels (positive distance) and inside the back
+    gap = np.array([[0.0, 0.2]])
+    assert signed_distance(gap, front)[0] > 0.9 * OPEN_FRONT_GAP
+    net = ISPNet(ISPConfig(latent=8, width=64, shared=2, sdf_layers=2, label_layers=1,
+                           atlas_layers=4), len(labels))
+    latents = torch.nn.Parameter(torch.randn(2, 8) * 0.01)
+    opt = torch.optim.Adam([{"params": net.parameters(), "lr": 2e-3},
+                            {"params": [latents], "lr": 2e-3}])
+    t = {k: torch.from_numpy(np.asarray(getattr(table, k))) for k in
+         ("sdf_uv", "sdf", "label", "atlas_uv", "atlas_xyz")}
+    gen = torch.Generator().manual_seed(0)
+    settings = TrainSettings(sdf_points=512, atlas_points=256)
+    for it in range(500):
+        if it == 350:
+            for g in opt.param_groups:
+                g["lr"] *= 0.3
+        losses = _step(net, latents, t, torch.arange(2), settings, gen)
+        opt.zero_grad()
+        losses["total"].backward()
+        opt.step()
+    proto, count = coverage_maps(records, table.domain, 32)
+    prior = ShapePrior("jacket", net, latents.detach(), labels, table.domain, proto, count)
+    assert prior.open_front
+    iou, _ = _iou(prior, prior.latents[0], records[0])
+    assert iou > 0.95
+    g = prior.mesh(prior.latents[0], resolution=128, spacing=0.05)
+    assert g.panel_names == ("front_l", "front_r", "back")
+    g.cloth()   # manifold
+    # the halves meet at u = 0 again in the mesh's pattern coordinates (within the traced
+    # outline's precision), the left one at u > 0
+    fl = g.face_uv[g.panel_ids == 0].reshape(-1, 2)
+    fr = g.face_uv[g.panel_ids == 1].reshape(-1, 2)
+    assert abs(fl[:, 0].min()) < 0.01 and abs(fr[:, 0].max()) < 0.01
+    assert fl[:, 0].mean() > 0.1 and fr[:, 0].mean() < -0.1
+    # the centre edges are free (boundary) edges, not welded to each other
+    edges = np.sort(np.concatenate([g.faces[:, [0, 1]], g.faces[:, [1, 2]], g.faces[:, [2, 0]]]), 1)
+    uniq, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = np.unique(uniq[counts == 1])
+    lefts = np.unique(g.faces[g.panel_ids == 0])
+    rights = np.unique(g.faces[g.panel_ids == 1])
+    assert not np.intersect1d(lefts, rights).size
+    centre_l = np.intersect1d(boundary, lefts[np.abs(g.uv[lefts, 0]) < 0.01])
+    centre_r = np.intersect1d(boundary, rights[np.abs(g.uv[rights, 0]) < 0.01])
+    assert len(centre_l) >= 5 and len(centre_r) >= 5
+    # the atlas puts the two centre edges where the training jacket's hang: 2 x 5 cm apart
+    x_l = g.rest_positions[centre_l, 0].mean()
+    x_r = g.rest_positions[centre_r, 0].mean()
+    assert 0.08 < x_l - x_r < 0.12, (x_l, x_r)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..body.types import translated  # noqa: F401  (re-exported: readers import it here)
-from ..isp.data import SIDES, interpolate_in_faces
+from ..isp.data import SIDES, interpolate_in_faces, to_layout
 
 IMAGE_SIZE = 128
 """Side [px] of the network's input images (the factory renders 256; see docs/DEFORM.md)."""
@@ -151,7 +151,8 @@ def sample_targets(sample: dict, prior, body, grid: int = GRID, binding=None, *,
     row["pix_front"] = np.stack([normalised_pixels(camera, p) for p in posed]).astype(np.float32)
     row["pix_back"] = np.stack([normalised_pixels(back, p) for p in posed]).astype(np.float32)
     names = [str(n) for n in sample["panel_names"]]
-    faces, face_uv = sample["faces"], sample["face_uv"].astype(np.float64)
+    faces = sample["faces"]
+    face_uv = to_layout(sample["face_uv"], sample["panel_ids"], names)
     pos = sample["positions"].astype(np.float64)
     side_of_panel = np.array([panel_side(n, sample["category"]) for n in names])
     occ, xyz = [], []

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..isp.data import SIDES
+from ..isp.data import SIDES, to_layout
 from .data import GRID, bilinear_map, canonical_field, input_images, normalised_pixels
 from .model import DeformConfig, DeformNet
 
@@ -129,7 +129,8 @@ class DeformationModel:
                           for n in garment.panel_names])
         corner_side = np.repeat(sides[garment.panel_ids], 3)
         corner_vertex = garment.faces.reshape(-1)
-        corner_uv = garment.face_uv.reshape(-1, 2)
+        corner_uv = to_layout(garment.face_uv, garment.panel_ids,
+                              garment.panel_names).reshape(-1, 2)
         key = corner_vertex * 2 + (corner_side < 0)
         _, first = np.unique(key, return_index=True)
         vertex, side, uv = corner_vertex[first], corner_side[first], corner_uv[first]

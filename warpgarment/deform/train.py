@@ -293,7 +293,8 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
     ground-truth normals and with ``corrupt_normals`` input (seeded by the sample id): IoU of the
     true mask against the rendered mask of the predicted garment (with the body in front of
     it where it is), and the Chamfer distance x 10^3 between the predicted and the true deformed
-    meshes."""
+    meshes. ``failures`` counts the predictions that raised, ``failed`` names each (sample id,
+    input kind, error)."""
     import hashlib
 
     from tqdm import tqdm
@@ -346,6 +347,7 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
                      for k, v in result[kind].items()}
     out["seconds_per_image"] = round(float(np.mean(seconds)), 3) if seconds else None
     out["failures"] = len(failures)
+    out["failed"] = failures
     return out
 
 

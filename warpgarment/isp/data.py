@@ -3,7 +3,11 @@ regenerated from the sample's design on the canonical body), signed distances an
 sample points of UV space, and rest positions at points on its panels.
 
 UV space is the pattern space of :mod:`warpgarment.pattern` (metres, the front view, the body's own
-heights); the front side holds the panels with ``side`` +1, the back side those with -1.
+heights); the front side holds the panels with ``side`` +1, the back side those with -1. An open
+front's two halves (``front_l``, ``front_r``: the jacket) meet at u = 0 in the pattern but hang
+apart on the body, so the prior's UV layout moves them :data:`OPEN_FRONT_GAP` apart
+(:func:`layout_offsets`): the signed distance then shows the opening, and the atlas and D map the
+two centre edges to their own places.
 
 Dimensions: G garments, S = 2 sides (front, back), Q sample points, L seam labels.
 """
@@ -18,6 +22,36 @@ import numpy as np
 
 SIDES = (1, -1)
 """Front, back."""
+
+OPEN_FRONT_GAP = 0.04
+"""How far [m] the prior's UV layout moves each half of an open front away from u = 0 (the
+opening is twice this wide in the layout)."""
+OPEN_FRONT = {"front_l": 1.0, "front_r": -1.0}
+"""The halves of an open front and the direction along u each is moved in the layout."""
+
+
+def layout_offsets(panel_names) -> np.ndarray:
+    """Where each panel lies in the prior's UV layout relative to its pattern coordinates,
+    (P, 2) [m]: an open front's halves move :data:`OPEN_FRONT_GAP` apart, the rest stay."""
+    return np.array([[OPEN_FRONT.get(str(n), 0.0) * OPEN_FRONT_GAP, 0.0] for n in panel_names])
+
+
+def to_layout(face_uv: np.ndarray, panel_ids: np.ndarray, panel_names) -> np.ndarray:
+    """Face corner UVs (F, 3, 2) or per-point UVs (Q, 2) of the panels ``panel_ids`` moved
+    into the prior's layout."""
+    off = layout_offsets(panel_names)[np.asarray(panel_ids)]
+    return np.asarray(face_uv, np.float64) + (off[:, None] if np.ndim(face_uv) == 3 else off)
+
+
+def pattern_in_layout(pattern):
+    """The pattern with each panel's outline moved into the prior's layout."""
+    from dataclasses import replace
+
+    off = layout_offsets([p.name for p in pattern.panels])
+    if not off.any():
+        return pattern
+    return replace(pattern, panels=tuple(replace(p, outline=p.outline + o)
+                                         for p, o in zip(pattern.panels, off)))
 
 
 @dataclass(frozen=True)
@@ -50,7 +84,8 @@ def _canonical():
 
 
 def read_garments(data: Path, category: str, splits=("train",)) -> list[GarmentRecord]:
-    """The garments of ``category`` in a synth folder, one record each, in id order.
+    """The garments of ``category`` in a synth folder, one record each, in id order, their
+    patterns and face UVs in the prior's layout (:func:`pattern_in_layout`).
 
     ``splits`` selects by the manifest's split; ``None`` takes every garment.
     """
@@ -78,11 +113,15 @@ def read_garments(data: Path, category: str, splits=("train",)) -> list[GarmentR
         with np.load(path, allow_pickle=False) as d:
             design = json.loads(str(d["design"]))
             pattern = make_pattern(category, m, **design)
-            out.append(GarmentRecord(gid, row["split"], pattern,
+            panel_ids = d["panel_ids"].astype(np.int64)
+            names = [p.name for p in pattern.panels]
+            if [str(n) for n in d["panel_names"]] != names:
+                raise ValueError(f"{path}: panels {list(d['panel_names'])} differ from its "
+                                 f"design's {names}")
+            out.append(GarmentRecord(gid, row["split"], pattern_in_layout(pattern),
                                      d["rest_positions"].astype(np.float64),
                                      d["faces"].astype(np.int64),
-                                     d["face_uv"].astype(np.float64),
-                                     d["panel_ids"].astype(np.int64)))
+                                     to_layout(d["face_uv"], panel_ids, names), panel_ids))
     return out
 
 

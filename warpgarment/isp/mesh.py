@@ -5,7 +5,9 @@ cells), every contour point is moved onto the zero level by Newton steps on the 
 and labelled by its arg-max seam label (a running mode along the outline removes single-point
 flicker). Runs of one label become the outline's segments; a seam run found on both sides (the
 panels are drawn in the same front view, so a seam lies at the same place on both) is replaced on
-both by the mean of the two, so the two sides of every seam have the same geometry. The outlines
+both by the mean of the two, so the two sides of every seam have the same geometry. An open
+front (the jacket) is traced as its two largest regions, moved back from the prior's layout to
+the pattern's coordinates before the seams are matched. The outlines
 then go through the pattern pipeline's own mesher and sewing (:func:`warpgarment.garment.sew`),
 which gives both sides of a seam the same boundary samples and checks that the mesh is manifold,
 has no angle above 130 degrees and that each seam joins exactly two panels. This replaces the
@@ -25,18 +27,23 @@ SIMPLIFY = 0.0015
 """Largest distance [m] of a traced outline from its simplified polygon."""
 
 
-def trace(inside: np.ndarray, lattice: np.ndarray) -> np.ndarray:
+def trace(inside: np.ndarray, lattice: np.ndarray, count: int = 1):
     """The outline (C, 2) [m] of the largest inside region of a lattice mask (R, R) bool,
-    counter-clockwise in UV (v up), at the inside cells' centres."""
+    counter-clockwise in UV (v up), at the inside cells' centres; with ``count`` > 1 a list of
+    the ``count`` largest regions' outlines, largest first."""
     contours, _ = cv2.findContours(inside.astype(np.uint8), cv2.RETR_EXTERNAL,
                                    cv2.CHAIN_APPROX_NONE)
-    if not contours:
-        raise ValueError("panel: the predicted signed distance has no inside region")
-    c = max(contours, key=cv2.contourArea)[:, 0, :]          # (C, 2) as (column, row)
-    pts = lattice[c[:, 1], c[:, 0]]
-    if _area(pts) < 0:
-        pts = pts[::-1]
-    return pts
+    contours = sorted((c for c in contours if cv2.contourArea(c) > 0), key=cv2.contourArea,
+                      reverse=True)
+    if len(contours) < count:
+        found = f"{len(contours)} inside regions" if contours else "no inside region"
+        raise ValueError(f"panel: the predicted signed distance has {found}; expected {count}")
+    out = []
+    for c in contours[:count]:
+        c = c[:, 0, :]                                          # (C, 2) as (column, row)
+        pts = lattice[c[:, 1], c[:, 0]]
+        out.append(pts[::-1] if _area(pts) < 0 else pts)
+    return out[0] if count == 1 else out
 
 
 def _area(p: np.ndarray) -> float:
@@ -109,32 +116,42 @@ def simplify(line: np.ndarray, tolerance: float = SIMPLIFY, min_edge: float = 0.
 
 
 def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
-             labels: tuple[str, ...], free_label: str, *, tolerance: float = SIMPLIFY,
+             labels: tuple[str, ...], free_label: str, *, sides=None, tolerance: float = SIMPLIFY,
              min_edge: float = 0.0) -> list[tuple[np.ndarray, tuple[str, ...]]]:
-    """Front and back outlines with a label per segment, both sides of each seam made identical.
+    """Panel outlines with a label per segment, both sides of each seam made identical.
 
     Args:
-        contours: per side (front, back) the outline points (C, 2) [m], on the zero level.
-        point_labels: per side the label index of each point (C,).
+        contours: per panel the outline points (C, 2) [m], on the zero level.
+        point_labels: per panel the label index of each point (C,).
         labels: the category's label names.
         free_label: the label given to a seam run found on one side only (it cannot be sewn).
+        sides: per panel its side, 0 (front) or 1 (back); None: one panel per side, front then
+            back. A seam joins the one run of its label on each side.
         tolerance, min_edge: of :func:`simplify`.
     """
-    side_runs = [runs(lab) for lab in point_labels]
-    names = [[labels[r[0]] for r in rs] for rs in side_runs]
-    # corners: the transition into each run, keyed by (label before, label after)
-    corners = []
-    for pts, rs, nm in zip(contours, side_runs, names):
-        keys = [(nm[k - 1], nm[k]) for k in range(len(rs))]
-        corners.append({key: pts[r[1] % len(pts)] for key, r in zip(keys, rs)
-                        if keys.count(key) == 1})
+    sides = list(range(len(contours))) if sides is None else [int(s) for s in sides]
+    if len(sides) != len(contours) or sorted(set(sides)) != [0, 1]:
+        raise ValueError(f"sides {sides}: expected 0 or 1 for each of the {len(contours)} "
+                         "contours, both sides present")
+    panel_runs = [runs(lab) for lab in point_labels]
+    names = [[labels[r[0]] for r in rs] for rs in panel_runs]
+    side_names = [[n for k, nm in enumerate(names) if sides[k] == s for n in nm] for s in (0, 1)]
+    # corners: the transition into each run, keyed by (label before, label after), kept where
+    # the key is unique on its side
+    corners: list[dict] = [{}, {}]
+    for s in (0, 1):
+        found = [((nm[k - 1], nm[k]), pts[r[1] % len(pts)])
+                 for pts, rs, nm, ps in zip(contours, panel_runs, names, sides) if ps == s
+                 for k, r in enumerate(rs)]
+        keys = [key for key, _ in found]
+        corners[s] = {key: pt for key, pt in found if keys.count(key) == 1}
     shared = {key: (corners[0][key] + corners[1][key]) / 2 for key in corners[0]
               if key in corners[1]}
-    seams = {lab for lab in names[0] if lab not in FREE and names[0].count(lab) == 1 and
-             names[1].count(lab) == 1}
+    seams = {lab for lab in side_names[0] if lab not in FREE and side_names[0].count(lab) == 1
+             and side_names[1].count(lab) == 1}
     lines: list[list[np.ndarray]] = []
-    for pts, rs, nm in zip(contours, side_runs, names):
-        side_lines = []
+    for pts, rs, nm in zip(contours, panel_runs, names):
+        panel_lines = []
         for k, (_, a, b) in enumerate(rs):
             line = _polyline(pts, a, b).copy()
             start_key, end_key = (nm[k - 1], nm[k]), (nm[k], nm[(k + 1) % len(rs)])
@@ -142,19 +159,24 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
                 line[0] = shared[start_key]
             if end_key in shared:
                 line[-1] = shared[end_key]
-            side_lines.append(line)
-        lines.append(side_lines)
+            panel_lines.append(line)
+        lines.append(panel_lines)
+
+    def where(lab, side):
+        return next((k, nm.index(lab)) for k, nm in enumerate(names)
+                    if sides[k] == side and lab in nm)
+
     for lab in seams:
-        kf, kb = names[0].index(lab), names[1].index(lab)
-        f, b = lines[0][kf], lines[1][kb]
+        (pf, kf), (pb, kb) = where(lab, 0), where(lab, 1)
+        f, b = lines[pf][kf], lines[pb][kb]
         count = max(len(f), len(b), 2)
         mean = (_resample(f, count) + _resample(b, count)) / 2
         mean[0], mean[-1] = f[0], f[-1]   # the shared corners (equal on both sides)
-        lines[0][kf] = lines[1][kb] = mean
+        lines[pf][kf] = lines[pb][kb] = mean
     out = []
-    for side_lines, nm in zip(lines, names):
+    for panel_lines, nm in zip(lines, names):
         pts, segs = [], []
-        for line, lab in zip(side_lines, nm):
+        for line, lab in zip(panel_lines, nm):
             lab = lab if lab in FREE or lab in seams else free_label
             poly = simplify(line, tolerance, min_edge)
             pts.append(poly[:-1])
@@ -163,8 +185,12 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
     return out
 
 
-def pattern_from_outlines(category: str, sides, design: dict | None = None) -> Pattern:
-    """A two-panel Pattern (front, back) from :func:`outlines`."""
-    (front, flab), (back, blab) = sides
+def pattern_from_outlines(category: str, panels, design: dict | None = None, *,
+                          names=("front", "back"), sides=(1, -1)) -> Pattern:
+    """A Pattern from :func:`outlines`: one Panel per (outline, labels), named ``names``, on
+    ``sides`` (+1 front, -1 back)."""
+    if not len(panels) == len(names) == len(sides):
+        raise ValueError(f"{len(panels)} outlines for panels {list(names)} on sides "
+                         f"{list(sides)}")
     return Pattern(category, dict(design or {}),
-                   (Panel("front", front, flab, 1), Panel("back", back, blab, -1)))
+                   tuple(Panel(n, o, lab, s) for (o, lab), n, s in zip(panels, names, sides)))

@@ -54,11 +54,12 @@ class PatternMLP(nn.Module):
         self.label = nn.Sequential(_mlp(config.width + n_in, config.width, config.label_layers),
                                    nn.Linear(config.width, labels))
 
-    def forward(self, uv: torch.Tensor, z: torch.Tensor):
-        """uv (B, Q, 2) [m], z (B, Z) -> sdf (B, Q) [m], logits (B, Q, L)."""
+    def forward(self, uv: torch.Tensor, z: torch.Tensor, labels: bool = True):
+        """uv (B, Q, 2) [m], z (B, Z) -> sdf (B, Q) [m], logits (B, Q, L) (None without
+        ``labels``: the label branch is skipped)."""
         x = torch.cat([10 * uv, z[:, None].expand(-1, uv.shape[1], -1)], -1)
         h = torch.cat([self.shared(x), x], -1)
-        return self.sdf(h)[..., 0] / 10, self.label(h)
+        return self.sdf(h)[..., 0] / 10, (self.label(h) if labels else None)
 
 
 class AtlasMLP(nn.Module):

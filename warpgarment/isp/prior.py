@@ -13,10 +13,12 @@ import numpy as np
 import torch
 
 from ..garment import WAISTBAND_STIFFNESS as WAISTBAND
-from .data import SIDES, lattice
+from .data import SIDES, lattice, layout_offsets, to_layout
 from .model import ISPConfig, ISPNet
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+SIDE_NAMES = ("front", "back")
+"""The panel of each side of a one-panel-per-side prior."""
 BEST_CODE_RESOLUTION = 40
 """Lattice on which fit_latent compares the maps with every training code's panels."""
 
@@ -45,7 +47,9 @@ class ShapePrior:
     def __init__(self, category: str, net: ISPNet, latents: torch.Tensor, labels, domain,
                  prototype: np.ndarray, coverage: np.ndarray, card: dict | None = None) -> None:
         self.category = category
-        self.net = net.eval()
+        # a prior is used, not trained: its parameters take no gradient, so fitting a code
+        # differentiates the code alone (a third less work per step)
+        self.net = net.eval().requires_grad_(False)
         self._latents = latents.detach().clone()
         self.labels = tuple(labels)
         self.domain = np.asarray(domain, np.float64)
@@ -125,6 +129,11 @@ class ShapePrior:
         s, logits = self.net.pattern[side](uv[None], z[None])
         return s[0], logits[0]
 
+    def signed_distance(self, side: int, uv: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """Signed distance (Q,) [m] of UV points (Q, 2) on a side, without the labels;
+        differentiable in z and uv."""
+        return self.net.pattern[side](uv[None], z[None], labels=False)[0][0]
+
     def atlas(self, side: int, uv: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """Rest positions (Q, 3) [m] of UV points (Q, 2) on a side."""
         return self.net.atlas[side](uv[None], z[None])[0]
@@ -142,32 +151,51 @@ class ShapePrior:
                 lab.append(torch.cat(logits).argmax(-1).numpy().reshape(resolution, resolution))
         return Panels(grid, np.stack(sdf), np.stack(lab), self.labels)
 
+    @property
+    def open_front(self) -> bool:
+        """Whether the category's front is two halves with an opening between them (the
+        jacket: :data:`warpgarment.isp.data.OPEN_FRONT`)."""
+        return all(f"opening_{h}" in self.labels for h in "lr")
+
     def pattern(self, z, resolution: int = 128, *, tolerance: float = 0.0015,
                 min_edge: float = 0.01):
-        """The sewing pattern (front and back panels with seam labels) of a latent code: outlines
-        simplified to within ``tolerance`` [m], with edges of at least ``min_edge`` [m] next to
-        the corners."""
+        """The sewing pattern (front and back panels with seam labels, in pattern coordinates)
+        of a latent code: outlines simplified to within ``tolerance`` [m], with edges of at
+        least ``min_edge`` [m] next to the corners. An open front's two regions become the
+        panels ``front_l`` and ``front_r``, moved back from the layout to meet at u = 0."""
         from .mesh import outlines, pattern_from_outlines, trace
 
         z = self._z(z)
         p = self.panels(z, resolution)
-        contours, point_labels = [], []
+        contours, point_labels, sides, names = [], [], [], []
         for side in range(len(SIDES)):
-            pts = self._project(side, trace(p.occupancy[side], p.lattice), z)
-            with torch.no_grad():
-                _, logits = self.sdf(side, torch.from_numpy(pts).float(), z)
-            contours.append(pts)
-            point_labels.append(logits.argmax(-1).numpy())
-        free = "hem" if "hem" in self.labels else next(l for l in self.labels if l.startswith("hem"))
-        return pattern_from_outlines(self.category, outlines(
-            contours, point_labels, self.labels, free, tolerance=tolerance, min_edge=min_edge))
+            halves = self.open_front and SIDES[side] == 1
+            found = trace(p.occupancy[side], p.lattice, 2) if halves else \
+                [trace(p.occupancy[side], p.lattice)]
+            if halves:   # front_l lies at u > 0, front_r at u < 0
+                found = sorted(found, key=lambda c: -c[:, 0].mean())
+            for k, pts in enumerate(found):
+                pts = self._project(side, pts, z)
+                with torch.no_grad():
+                    _, logits = self.sdf(side, torch.from_numpy(pts).float(), z)
+                name = ("front_l", "front_r")[k] if halves else SIDE_NAMES[side]
+                contours.append(pts - layout_offsets([name])[0])
+                point_labels.append(logits.argmax(-1).numpy())
+                sides.append(side)
+                names.append(name)
+        free = "hem" if "hem" in self.labels else \
+            next(lab for lab in self.labels if lab.startswith("hem"))
+        return pattern_from_outlines(
+            self.category, outlines(contours, point_labels, self.labels, free, sides=sides,
+                                    tolerance=tolerance, min_edge=min_edge),
+            names=names, sides=[SIDES[s] for s in sides])
 
     def _project(self, side: int, pts: np.ndarray, z: torch.Tensor, steps: int = 4) -> np.ndarray:
         """Newton steps of points (C, 2) onto the zero level of a side's signed distance."""
         x = torch.from_numpy(pts).float()
         for _ in range(steps):
             x = x.detach().requires_grad_(True)
-            s, _ = self.sdf(side, x, z)
+            s = self.signed_distance(side, x, z)
             (g,) = torch.autograd.grad(s.sum(), x)
             x = x - (s / (g * g).sum(1).clamp_min(1e-6))[:, None] * g
         return x.detach().double().numpy()
@@ -204,10 +232,14 @@ class ShapePrior:
             raise ValueError(f"ISP {self.category}: the predicted panels could not be sewn: "
                              f"{problems[-1]}")
         x = np.zeros((len(sewing.points), 3))
+        point_panel = np.zeros(len(sewing.points), np.int64)
+        point_panel[sewing.faces] = sewing.panel_ids[:, None]
+        names = tuple(q.name for q in pattern.panels)
+        layout = to_layout(sewing.points, point_panel, names)
         with torch.no_grad():
             for s, side in enumerate(SIDES):
                 sel = sewing.sides == side
-                x[sel] = self.atlas(s, torch.from_numpy(sewing.points[sel]).float(), z).numpy()
+                x[sel] = self.atlas(s, torch.from_numpy(layout[sel]).float(), z).numpy()
         pos, faces, face_uv, uv, seam_edges = _merge(sewing, x)
         pushed = 0
         if clear_of is not None:
@@ -223,7 +255,7 @@ class ShapePrior:
                 stiffness = np.where(band, float(waistband), 1.0)
                 report["waistband_faces"] = int(band.sum())
         return Garment(category=self.category, faces=faces, uv=uv, face_uv=face_uv,
-                       panel_ids=sewing.panel_ids, panel_names=("front", "back"),
+                       panel_ids=sewing.panel_ids, panel_names=names,
                        seam_edges=seam_edges, rest_positions=pos, positions=pos.copy(),
                        pattern=pattern, report=report, face_stiffness=stiffness)
 
@@ -265,7 +297,7 @@ class ShapePrior:
                     idx = torch.cat([idx, bands[side][torch.randint(len(bands[side]),
                                                                     (points // 2,),
                                                                     generator=gen)]])
-                s, _ = self.sdf(side, grid[idx], z)
+                s = self.signed_distance(side, grid[idx], z)
                 sign = torch.where(target[side][idx], 1.0, -1.0)
                 loss = loss + torch.relu(sign * s + margin).mean() * 10
             opt.zero_grad()
@@ -273,7 +305,7 @@ class ShapePrior:
             opt.step()
         coarse = torch.from_numpy(self.lattice(BEST_CODE_RESOLUTION).reshape(-1, 2)).float()
         with torch.no_grad():
-            empty = any(not bool((self.sdf(side, coarse, z)[0] < 0).any())
+            empty = any(not bool((self.signed_distance(side, coarse, z) < 0).any())
                         for side in range(len(SIDES)))
         return (start if empty else z).detach().numpy().copy()
 
@@ -284,7 +316,7 @@ class ShapePrior:
             grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
             with torch.no_grad():
                 self._code_occupancy = np.stack([
-                    np.stack([(self.sdf(side, grid, z)[0] < 0).numpy()
+                    np.stack([(self.signed_distance(side, grid, z) < 0).numpy()
                               for side in range(len(SIDES))]) for z in self._latents])
         small = np.stack([cv2_resize(o, res).reshape(-1) > 0.5 for o in occ])   # (S, res^2)
         codes = self._code_occupancy                                            # (G, S, res^2)

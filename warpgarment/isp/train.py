@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .data import SIDES, build_table, coverage_maps, labels_of, read_garments
+from .data import OPEN_FRONT, SIDES, build_table, coverage_maps, labels_of, read_garments
 from .model import ISPConfig, ISPNet
 from .prior import WEIGHTS_DIR, ShapePrior
 
@@ -68,11 +68,11 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
                          "need at least 2")
     for rec in records[:1]:
         for side in SIDES:
-            count = sum(p.side == side for p in rec.pattern.panels)
-            if count != 1:
-                raise ValueError(f"--category {category}: {count} panels on one side (an open "
-                                 "front); the prior models one panel per side, so it would "
-                                 "close the opening: not supported yet")
+            names = sorted(p.name for p in rec.pattern.panels if p.side == side)
+            if len(names) != 1 and names != sorted(OPEN_FRONT):
+                raise ValueError(f"--category {category}: panels {names} on one side; the "
+                                 "prior models one panel per side, or an open front's two "
+                                 f"halves {sorted(OPEN_FRONT)}")
     labels = labels_of(records)
     table_path = workdir / "table.npz"
     table = None
