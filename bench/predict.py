@@ -1,7 +1,8 @@
 """D's whole inference on one image (``DeformationModel.predict``, the shipped weights) per stage,
-on unseen samples, and the latent fit's cost with the code alone differentiated against a full
-backward pass through the prior's parameters (the earlier implementation), interleaved in one
-run.
+on unseen samples; and, interleaved in one run against the earlier implementations, the latent
+fit's cost with the code alone differentiated (against a full backward pass through the prior's
+parameters) and the skinning kernel's for a garment's points (one matrix product and in-place
+work, against a (P, A, 3) difference).
 
     python bench/predict.py --data data/synth_seed1 [--category dress] [--count 6]
 
@@ -45,6 +46,34 @@ def _latent_ratio(prior, occ, repeats: int = 4) -> dict:
             "same_code": bool(np.array_equal(codes["code_only"], codes["full_backward"]))}
 
 
+def _kernel_ratio(points: np.ndarray, repeats: int = 4) -> dict:
+    """Median seconds of the skinning kernel over a garment's points, as shipped and as it was
+    (squared distances from a broadcast (P, A, 3) difference); the largest weight difference."""
+    from warpgarment.deform.data import canonical_field
+
+    field = canonical_field()
+    x = torch.from_numpy(np.asarray(points, np.float64))
+
+    def broadcast(x):
+        d2 = ((x[:, None, :] - field.anchor_positions[None]) ** 2).sum(-1)
+        d2min = d2.min(1, keepdim=True).values
+        s = torch.clamp(field.growth * torch.sqrt(d2min + 1e-18), min=field.sigma_min)
+        return torch.softmax(-(d2 - d2min) / (2 * s * s), dim=1)
+
+    times: dict[str, list[float]] = {"shipped": [], "broadcast": []}
+    with torch.no_grad():
+        for _ in range(repeats):
+            for mode, fn in (("shipped", field._kernel), ("broadcast", broadcast)):
+                t0 = time.perf_counter()
+                fn(x)
+                times[mode].append(time.perf_counter() - t0)
+        diff = float((field._kernel(x) - broadcast(x)).abs().max())
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    return {"kernel_points": len(x), "kernel_s": {k: round(v, 4) for k, v in med.items()},
+            "kernel_ratio": round(med["shipped"] / med["broadcast"], 3),
+            "kernel_max_weight_diff": diff}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", required=True)
@@ -82,6 +111,7 @@ def main() -> None:
                "median_s": {k: round(float(np.median(v)), 3) for k, v in parts.items()},
                "mean_total_s": round(float(np.mean(parts["total"])), 3)}
         out.update(_latent_ratio(model.prior, first.occupancy))
+        out.update(_kernel_ratio(first.garment.rest_positions))
         print(json.dumps(out), flush=True)
 
 

@@ -286,6 +286,41 @@ def test_shipped_dress_prior():
     assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
 
 
+def test_shipped_jacket_prior():
+    """The jacket's front is two halves: the prior meshes them open, each centre edge free,
+    hanging apart as the training jackets' do."""
+    import trimesh
+
+    from warpgarment.isp.prior import WEIGHTS_DIR
+
+    assert (WEIGHTS_DIR / "jacket.safetensors").stat().st_size < 5e6
+    prior = ShapePrior.load("jacket")
+    assert prior.open_front and prior.card["training_command"]
+    assert all(e["panel_iou"] >= 0.97 and e["rest_cd_x1e3"] <= 0.2 for e in prior.card["eval"])
+    z = prior.latents[5]
+    g = prior.mesh(z)
+    g.cloth()  # manifold
+    assert g.panel_names == ("front_l", "front_r", "back")
+    assert {"opening_l", "opening_r", "side_l", "side_r", "top_l", "top_r"} <= {
+        lab for p in g.pattern.panels for lab in p.labels}
+    # open edges: the hem, the two openings and the neck make one loop, the cuffs two more
+    mesh = trimesh.Trimesh(g.rest_positions, g.faces, process=False)
+    edges = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
+    assert len(trimesh.graph.connected_components(edges)) == 3
+    # the two centre edges hang apart below the chest
+    x = g.rest_positions
+    ends = []
+    for k in (0, 1):
+        on = np.unique(g.faces[g.panel_ids == k])
+        centre = on[np.abs(g.uv[on, 0]) < 0.01]
+        low = centre[x[centre, 1] < np.median(x[centre, 1])]
+        ends.append(x[low, 0].mean())
+    assert abs(ends[0] - ends[1]) > 0.05, ends
+    occ = prior.panels(z, 128).occupancy
+    fitted = prior.panels(prior.fit_latent(occ[0], occ[1], iterations=50), 128).occupancy
+    assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
+
+
 def test_fit_latent_keeps_a_code_with_panels_on_empty_maps():
     """Maps with no inside on a side (a failed prediction) would fit a code with no panel there,
     which cannot be meshed: the starting training code is returned instead."""
