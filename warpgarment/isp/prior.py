@@ -48,7 +48,7 @@ class ShapePrior:
                  prototype: np.ndarray, coverage: np.ndarray, card: dict | None = None) -> None:
         self.category = category
         # a prior is used, not trained: its parameters take no gradient, so fitting a code
-        # differentiates the code alone (a third less work per step)
+        # differentiates the code alone (x0.57-0.64 the time: bench/predict.py)
         self.net = net.eval().requires_grad_(False)
         self._latents = latents.detach().clone()
         self.labels = tuple(labels)
