@@ -417,3 +417,53 @@ def test_an_open_front_is_two_halves_apart_in_the_layout_and_meshes_open(anny_re
     x_l = g.rest_positions[centre_l, 0].mean()
     x_r = g.rest_positions[centre_r, 0].mean()
     assert 0.08 < x_l - x_r < 0.12, (x_l, x_r)
+
+
+def _square_outline(runs_, step=0.005):
+    """Points (C, 2) and label names along a closed polyline through corners, densely: runs_ is
+    [(label, start corner)], each run going to the next run's corner."""
+    pts, names = [], []
+    for k, (label, a) in enumerate(runs_):
+        b = np.asarray(runs_[(k + 1) % len(runs_)][1], float)
+        a = np.asarray(a, float)
+        n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+        t = np.arange(n)[:, None] / n
+        pts.append(a + t * (b - a))
+        names += [label] * n
+    return np.concatenate(pts), names
+
+
+def test_a_seam_ending_at_a_corner_found_on_one_side_only_sews_consistently_oriented():
+    """A predicted seam (top_r) whose end corner differs between the sides (the front's turns into
+    the cuff at the panel's corner, the back's into an armhole 5 cm before it) ends at one common
+    corner on both sides: neither outline turns back on itself, and the sewn mesh is consistently
+    oriented (this code's dresses failed Garment.cloth() before)."""
+    from sim.cloth import _hinges
+    from warpgarment.garment import _merge, sew
+    from warpgarment.isp.mesh import outlines, pattern_from_outlines
+
+    labels = ("hem", "side_l", "top_l", "neck", "top_r", "armhole_r", "cuff_r", "side_r")
+    common = [("hem", (-0.2, -0.3)), ("side_l", (0.2, -0.3)), ("top_l", (0.2, 0.3)),
+              ("neck", (0.05, 0.3)), ("top_r", (-0.05, 0.3))]
+    front = common + [("cuff_r", (-0.2, 0.3)), ("side_r", (-0.2, 0.1))]
+    back = common + [("armhole_r", (-0.15, 0.3)), ("cuff_r", (-0.2, 0.2)),
+                     ("side_r", (-0.2, 0.1))]
+    contours, point_labels = [], []
+    for runs_ in (front, back):
+        pts, names = _square_outline(runs_)
+        contours.append(pts)
+        point_labels.append(np.array([labels.index(n) for n in names]))
+    panels = outlines(contours, point_labels, labels, "hem", tolerance=0.0015, min_edge=0.01)
+    ends = []
+    for outline, segs in panels:
+        k = segs.index("top_r")
+        stop = k + segs.count("top_r")
+        run = outline[k:stop + 1]
+        ends.append(run[-1])
+        # the run goes one way along the top edge (u falls), never back
+        assert np.all(np.diff(run[:, 0]) < 0), run
+    assert np.allclose(ends[0], ends[1]) and ends[0][0] == pytest.approx(-0.175, abs=0.01)
+    pattern = pattern_from_outlines("dress", panels)
+    sewing = sew(pattern, 0.035)
+    _, faces, _, _, _ = _merge(sewing, np.zeros((len(sewing.points), 3)))
+    _hinges(faces, int(faces.max()) + 1)   # raises when two faces of an edge disagree

@@ -171,8 +171,14 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
         f, b = lines[pf][kf], lines[pb][kb]
         count = max(len(f), len(b), 2)
         mean = (_resample(f, count) + _resample(b, count)) / 2
-        mean[0], mean[-1] = f[0], f[-1]   # the shared corners (equal on both sides)
-        lines[pf][kf] = lines[pb][kb] = mean
+        # a corner found on one side only (its neighbouring run differs between the sides) is
+        # moved to the mean too, in the neighbouring runs as well, so that no outline turns back
+        # on itself where one side's seam would otherwise end at the other side's corner
+        for p, k in ((pf, kf), (pb, kb)):
+            n = len(lines[p])
+            lines[p][k] = mean.copy()
+            lines[p][(k + 1) % n][0] = mean[-1]
+            lines[p][k - 1][-1] = mean[0]
     out = []
     for panel_lines, nm in zip(lines, names):
         pts, segs = [], []
