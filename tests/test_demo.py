@@ -47,9 +47,15 @@ def test_demo_writes_the_scene_the_fit_and_the_walk(demo):
     assert np.abs(given - true)[inside].mean() > 2
 
 
-def test_demo_bad_arguments(tmp_path, capsys):
+def test_demo_bad_arguments(tmp_path, capsys, monkeypatch):
+    import warpgarment.deform.predict as predict
+
+    # every category ships a model: a weights folder without the jacket's stands for one that
+    # does not
+    monkeypatch.setattr(predict, "WEIGHTS_DIR", tmp_path / "weights")
     assert main(["demo", "--out", str(tmp_path / "d"), "--category", "jacket", "--quiet"]) == 2
     assert "no shipped deformation model" in capsys.readouterr().err
+    monkeypatch.undo()
     assert main(["demo", "--out", str(tmp_path / "d"), "--frames", "0", "--quiet"]) == 2
     assert not (tmp_path / "d").exists()
 

@@ -177,8 +177,9 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
         for p, k in ((pf, kf), (pb, kb)):
             n = len(lines[p])
             lines[p][k] = mean.copy()
-            lines[p][(k + 1) % n][0] = mean[-1]
-            lines[p][k - 1][-1] = mean[0]
+            if n > 1:
+                lines[p][(k + 1) % n][0] = mean[-1]
+                lines[p][k - 1][-1] = mean[0]
     out = []
     for panel_lines, nm in zip(lines, names):
         pts, segs = [], []
