@@ -39,14 +39,16 @@ def main() -> None:
     from warpgarment.synth.sample import read_sample
 
     from warpgarment.body.measure import measure
-    from warpgarment.isp.data import _canonical
+    from warpgarment.isp.data import _canonical, pattern_in_layout
     from warpgarment.pattern import make_pattern
 
     measures = measure(_canonical())
     model = DeformationModel.load(args.category, args.weights)
     rows = sample_rows(Path(args.data), args.category)
-    test = [r for r in rows if r["split"] == "test"] or rows
-    pick = [test[k] for k in np.linspace(0, len(test) - 1, args.count).astype(int)]
+    test = [r for r in rows if r["split"] == "test"]
+    if len(test) < args.count:   # a folder of unseen garments: few of them fall in the test split
+        test = rows
+    pick = [test[k] for k in np.unique(np.linspace(0, len(test) - 1, args.count).astype(int))]
     fig, axes = plt.subplots(len(pick), 5, figsize=(15, 3.2 * len(pick)), dpi=90,
                              squeeze=False)
     for row, ax in zip(pick, axes):
@@ -61,7 +63,8 @@ def main() -> None:
         ax[0].imshow(encode_normals(est_n, est_m))
         ax[0].set_title(f"{row['id']}: input (estimated)", fontsize=8)
         lo, hi = model.prior.domain
-        pattern = make_pattern(args.category, measures, **s["design"])
+        # the occupancy maps are in the prior's UV layout (an open front's halves apart)
+        pattern = pattern_in_layout(make_pattern(args.category, measures, **s["design"]))
         for k, name in enumerate(("front", "back")):
             ax[1 + k].imshow(pred.occupancy[k], cmap="gray", vmin=0, vmax=1,
                              extent=(lo[0], hi[0], lo[1], hi[1]))

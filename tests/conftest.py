@@ -96,8 +96,8 @@ def tiny_deform(tiny_table):
     idx = np.array([0, 2])
     rng = np.random.default_rng(0)
     history = []
-    for step in range(300):
-        if step == 200:
+    for step in range(400):
+        if step == 300:
             for g in opt.param_groups:
                 g["lr"] = 5e-4
         images, t = _batch(tiny_table, idx, rng, settings, augment=False,

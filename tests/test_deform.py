@@ -110,7 +110,9 @@ def test_network_shapes_and_dtypes():
 
 def test_tiny_model_overfits_two_samples(tiny_deform):
     _, history = tiny_deform
-    first, last = history[0], history[-1]
+    # each step draws 128 random points per sample: judge the last 20 steps, not one draw
+    first = history[0]
+    last = {k: float(np.mean([h[k] for h in history[-20:]])) for k in first}
     assert last["error_mm"] < 0.25 * first["error_mm"] and last["error_mm"] < 8.0
     assert last["occupancy_acc"] > 0.9 and last["bce"] < 0.3
 
@@ -218,12 +220,13 @@ def test_convnext_encoders(name, params):
 
 
 @pytest.mark.parametrize("category, goal", [("skirt", 5.74), ("trousers", 0.56),
-                                            ("dress", 5.74)])
+                                            ("dress", 5.74), ("jacket", 0.88)])
 def test_shipped_model_on_an_unseen_garment(tmp_path, category, goal):
-    """The shipped skirt, trousers and dress models on three unseen garments (seeds training
-    never used): together moved much nearer their truth than their rest states, each within the
-    issue's goal (twice the paper's fitted CD: skirt 2.87, trousers 0.28; the paper has no
-    dress, which is held to the skirt's), skirts and trousers with the prior's stiff waistband.
+    """The shipped skirt, trousers, dress and jacket models on three unseen garments (seeds
+    training never used): together moved much nearer their truth than their rest states, each
+    within the issue's goal (twice the paper's fitted CD: skirt 2.87, trousers 0.28; the paper
+    has no dress or jacket, held to the skirt's and the shirt's, 0.44), skirts and trousers with
+    the prior's stiff waistband.
     (One garment alone can hang almost at its rest state: seed 4's skirt is 0.76 from it, where
     the prediction is 0.77.)"""
     from warpgarment.deform.predict import WEIGHTS_DIR
@@ -247,7 +250,9 @@ def test_shipped_model_on_an_unseen_garment(tmp_path, category, goal):
         g = model.predict(s["normals"], s["mask"], sample_body(s),
                           Camera.from_dict(s["camera"])).garment
         assert np.isfinite(g.positions).all()
-        assert (g.face_stiffness is not None) == (category != "dress")  # the waistband
+        assert (g.face_stiffness is not None) == (category in ("skirt", "trousers"))  # waistband
+        if category == "jacket":   # the open front: two halves
+            assert g.panel_names == ("front_l", "front_r", "back")
         true = (s["positions"].astype(np.float64), s["faces"])
         predicted.append(chamfer_x1e3(g.positions, g.faces, *true))
         rest.append(chamfer_x1e3(g.rest_positions, g.faces, *true))
