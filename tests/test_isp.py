@@ -437,7 +437,7 @@ def test_a_seam_ending_at_a_corner_found_on_one_side_only_sews_consistently_orie
     """A predicted seam (top_r) whose end corner differs between the sides (the front's turns into
     the cuff at the panel's corner, the back's into an armhole 5 cm before it) ends at one common
     corner on both sides: neither outline turns back on itself, and the sewn mesh is consistently
-    oriented (this code's dresses failed Garment.cloth() before)."""
+    oriented (such dresses failed Garment.cloth() before)."""
     from sim.cloth import _hinges
     from warpgarment.garment import _merge, sew
     from warpgarment.isp.mesh import outlines, pattern_from_outlines
