@@ -333,6 +333,33 @@ def test_fit_latent_keeps_a_code_with_panels_on_empty_maps():
     prior.mesh(z).cloth()  # it meshes and sews
 
 
+def test_a_code_that_cannot_be_sewn_moves_toward_a_training_code(monkeypatch):
+    """``mesh_toward``: where a code's panels cannot be sewn, the first code on the way to the
+    anchor that can is meshed (and recorded); ``best_training_code`` finds a training code
+    from its own panels."""
+    prior = ShapePrior.load("shirt")
+    assert np.array_equal(prior.best_training_code(*prior.panels(prior.latents[5], 64).occupancy),
+                          prior.latents[5])
+    anchor = prior.latents[1]
+    far = anchor + 2 * (prior.latents[2] - anchor)
+    real = ShapePrior.mesh
+
+    def mesh(self, z, **kwargs):   # codes more than 0.6 of the way out fail to sew
+        if np.linalg.norm(np.asarray(z) - anchor) > 0.6 * np.linalg.norm(far - anchor):
+            raise ValueError("could not be sewn (a stand-in)")
+        return real(self, z, **kwargs)
+
+    monkeypatch.setattr(ShapePrior, "mesh", mesh)
+    garment, code = prior.mesh_toward(far, anchor)
+    assert garment.report["latent_blend"] == 0.5
+    np.testing.assert_allclose(code, anchor + 0.5 * (far - anchor), atol=1e-6)
+    garment.cloth()
+    garment, code = prior.mesh_toward(anchor + 0.1 * (far - anchor), anchor)
+    assert "latent_blend" not in garment.report
+    with pytest.raises(ValueError, match="a stand-in"):
+        prior.mesh_toward(far, anchor, steps=(1.0, 0.75))
+
+
 def _open_jacket(body, seed, spacing=0.05, apart=0.05):
     """A jacket's record in the prior's layout, its rest positions placed (not draped) with the
     two front halves moved ``apart`` [m] each away from the centre, as an open jacket hangs."""

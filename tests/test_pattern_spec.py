@@ -315,7 +315,7 @@ def test_a_gored_skirt_falls_evenly_around_the_body(anny):
     assert len(gored.panels) == 6 and len(gored.stitches) == 12
     six = drape(gored, anny, spacing=0.06)
     assert_drape_checks(six, anny, drop_cm=2.0)
-    assert hem_evenness(six) < 0.7 * hem_evenness(two)
+    assert hem_evenness(six) < 0.5 * hem_evenness(two)
     assert abs(six.report["pattern_area"] - two.report["pattern_area"]) < \
         0.1 * two.report["pattern_area"]
     assert waist_drop(six, anny) is not None

@@ -440,14 +440,33 @@ COARSE_SPACING = 0.04
 def hem_evenness(garment: Garment, directions: int = 16) -> float:
     """Spread [m] of a skirt's or dress's hem height around the body: the standard deviation,
     over ``directions`` equal sectors around the vertical axis through the centre of the
-    garment's lowest 10 cm, of the lowest vertex in each. Two flared panels hang in side
-    "wings" (their hem high in front and behind), gores fall evenly around."""
+    garment's lowest 10 cm, of the lowest point in each of the hem (the open boundary of
+    lowest mean height, each of its edges sampled 8 times, so that a sector narrower than the
+    mesh spacing still holds points of it). Two flared panels hang in side "wings" (their hem
+    high in front and behind), gores fall evenly around."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     x = garment.rest_positions
+    edges = np.sort(garment.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    unique, count = np.unique(edges, axis=0, return_counts=True)
+    border = unique[count == 1]
+    if len(border) == 0:
+        raise ValueError(f"hem_evenness: the {garment.category} has no open boundary (no hem)")
+    n = len(x)
+    _, label = connected_components(coo_matrix((np.ones(len(border)), border.T), (n, n)),
+                                    directed=False)
+    loop = label[border[:, 0]]
+    heights = [x[border[loop == k]][..., 1].mean() for k in np.unique(loop)]
+    hem = border[loop == np.unique(loop)[int(np.argmin(heights))]]
+    t = np.linspace(0.0, 1.0, 8, endpoint=False)[None, :, None]
+    points = (x[hem[:, 0], None] * (1 - t) + x[hem[:, 1], None] * t).reshape(-1, 3)
     low = x[x[:, 1] < x[:, 1].min() + 0.1]
     centre = (low.max(0) + low.min(0)) / 2
-    angle = np.arctan2(x[:, 0] - centre[0], x[:, 2] - centre[2])
+    angle = np.arctan2(points[:, 0] - centre[0], points[:, 2] - centre[2])
     bins = np.minimum(((angle + np.pi) / (2 * np.pi) * directions).astype(int), directions - 1)
-    return float(np.std([x[bins == b, 1].min() for b in range(directions) if (bins == b).any()]))
+    return float(np.std([points[bins == b, 1].min() for b in range(directions)
+                         if (bins == b).any()]))
 
 
 def hem_opening(garment: Garment) -> float:
@@ -570,8 +589,8 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
         "largest_penetration": float(settle.penetration().max()),
         "pattern_area": pattern.area,
         "draped_area": float(_area(rest, faces)),
-        "largest_angle_pattern_deg": float(triangle_angles(face_uv.reshape(-1, 2),
-                                                           np.arange(3 * len(faces)).reshape(-1, 3)).max()),
+        "largest_angle_pattern_deg": float(triangle_angles(
+            face_uv.reshape(-1, 2), np.arange(3 * len(faces)).reshape(-1, 3)).max()),
     }
     report["area_ratio"] = report["draped_area"] / report["pattern_area"]
     report["waistband_faces"] = 0 if stiffness is None else int((stiffness != 1.0).sum())

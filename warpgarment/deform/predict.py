@@ -193,7 +193,9 @@ class DeformationModel:
         z = self.prior.fit_latent(occ[0], occ[1], iterations=latent_iterations,
                                   points=latent_points)
         t["latent"] = time.perf_counter()
-        garment = self.prior.mesh(z)
+        # a code fitted to a poor prediction may not sew: move it toward the training code
+        # the occupancy agrees with best until it does
+        garment, z = self.prior.mesh_toward(z, self.prior.best_training_code(occ[0], occ[1]))
         t["mesh"] = time.perf_counter()
         pts = self.garment_points(garment, body, camera)
         feats = self.features(pyramids, pts)
@@ -224,7 +226,10 @@ def _to_world(camera, x_cam: np.ndarray) -> np.ndarray:
 
 def _points(vertex, uvs, posed, camera) -> Points:
     back = camera.turned()
-    f = lambda a: torch.from_numpy(np.asarray(a, np.float32))[None]
+
+    def f(a):
+        return torch.from_numpy(np.asarray(a, np.float32))[None]
+
     return Points(np.asarray(vertex, np.int64), f(uvs), f(camera.to_camera(posed)),
                   f(normalised_pixels(camera, posed)), f(normalised_pixels(back, posed)))
 

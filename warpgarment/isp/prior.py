@@ -309,6 +309,33 @@ class ShapePrior:
                         for side in range(len(SIDES)))
         return (start if empty else z).detach().numpy().copy()
 
+    def mesh_toward(self, z, anchor, steps=(1.0, 0.5, 0.25, 0.0), **kwargs):
+        """:meth:`mesh` of ``z``, or where its panels cannot be sewn (a code far from the
+        training codes, fitted to a poor prediction, can trace a spike or a reversed corner that
+        no simplification removes), of the first code ``anchor + t (z - anchor)``, t in
+        ``steps``, that can: (garment, the code meshed). ``anchor`` is a code known to sew (a
+        training code: :meth:`best_training_code`); the garment's report records t as
+        ``latent_blend`` where it is below 1. Raises the last failure when none sews."""
+        z, anchor = self._z(z), self._z(anchor)
+        error = None
+        for t in steps:
+            code = anchor + float(t) * (z - anchor)
+            try:
+                garment = self.mesh(code, **kwargs)
+            except ValueError as exc:
+                error = exc
+                continue
+            if t < 1:
+                garment.report["latent_blend"] = float(t)
+            return garment, code.detach().numpy().copy()
+        raise error
+
+    def best_training_code(self, occupancy_front, occupancy_back) -> np.ndarray:
+        """The training code whose panels agree best (IoU on a coarse lattice) with occupancy
+        maps (R, R) on :meth:`lattice`: :meth:`fit_latent`'s start."""
+        occ = [np.asarray(o, np.float32) for o in (occupancy_front, occupancy_back)]
+        return self._best_training_code(occ).detach().numpy().copy()
+
     def _best_training_code(self, occ) -> torch.Tensor:
         """The training code whose panels (on a coarse lattice) agree best with the maps."""
         res = BEST_CODE_RESOLUTION
