@@ -275,11 +275,26 @@ def test_eval_command(tiny_model, tmp_path, capsys):
     assert main(args) == 0
     line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert line["count"] == 1 and line["normals"] == "estimated"
-    for row in ("raw", "finetune_only", "vertex_only", "both", "settled"):
+    for row in ("raw", "finetune_only", "vertex_only", "both", "settled", "truth_settled"):
         assert set(line[row]) == {"cd_x1e3", "iou"} and 0 <= line[row]["iou"] <= 1
     for name in ("eval.md", "eval.json", "samples.jsonl", "best_worst.png"):
         assert (out / name).is_file(), name
     assert main(args[:-1] + ["--count", "0"]) == 2
+
+
+def test_a_samples_true_garment_is_the_one_the_factory_draped(shirts, anny_rest_body):
+    """``eval``'s truth_settled row settles the sample's own garment: made again from the
+    sample, its rest drape is at rest on the canonical body as the factory left it."""
+    from warpgarment.fit.evaluate import true_garment
+    from warpgarment.fit.fitter import settle
+    from warpgarment.synth.sample import read_sample
+
+    s = read_sample(next(p for p in sorted(shirts.iterdir()) if (p / "sample.npz").is_file()))
+    g = true_garment(s)
+    assert [p.name for p in g.pattern.panels] == list(g.panel_names)
+    assert g.pattern.seed == int(s["garment_seed"])
+    x, stats = settle(g, g.rest_positions, anny_rest_body, frames=60)
+    assert stats["at_rest"] and np.linalg.norm(x - g.rest_positions, axis=1).max() < 2e-3
 
 
 def test_fit_batch_fits_each_folder_records_failures_and_resumes(tiny_model, shirts, tiny_table,

@@ -1,12 +1,15 @@
 """``warpgarment eval``: synthesise test samples from a seed with the data factory (garments no
 model was trained on), fit each, and report the paper's Table 2 rows: D's raw prediction, stage A
 alone (fine-tune only), stage B alone from the raw prediction (vertex only), both stages, and
-both then settled. Estimated normals are the renderer's with :func:`corrupt_normals`; the
-mask is the true one (as in the paper's synthetic evaluation, whose masks are rendered from the
-ground truth) unless ``mask="estimated"``, which erodes or dilates it by a pixel or two as well
-(by an estimate, not a measurement, that alone caps the IoU against the true mask near 0.92
-for a shirt at 256 px). One JSON line; also ``eval.md`` (a Markdown table), ``samples.jsonl`` (per
-sample) and ``best_worst.png`` (the best and the worst fit by CD) in ``--out``."""
+both then settled; and ``truth_settled``: the true garment (its own pattern, from its own
+deformed state) settled as the fit is, which is what settling costs a perfect recovery (the
+factory's samples are frames of a motion, not at rest). Estimated normals are the renderer's
+with :func:`corrupt_normals`; the mask is the true one (as in the paper's synthetic evaluation,
+whose masks are rendered from the ground truth) unless ``mask="estimated"``, which erodes or
+dilates it by a pixel or two as well (by an estimate, not a measurement, that alone caps the IoU
+against the true mask near 0.92 for a shirt at 256 px). One JSON line; also ``eval.md`` (a
+Markdown table), ``samples.jsonl`` (per sample) and ``best_worst.png`` (the best and the worst
+fit by CD) in ``--out``."""
 
 from __future__ import annotations
 
@@ -18,7 +21,30 @@ from pathlib import Path
 
 import numpy as np
 
-ROWS = ("raw", "finetune_only", "vertex_only", "both", "settled")
+ROWS = ("raw", "finetune_only", "vertex_only", "both", "settled", "truth_settled")
+
+
+def true_garment(sample: dict):
+    """The garment of a factory sample as the factory made it: its pattern (made again from
+    ``garment_seed``), the sample's mesh and pattern coordinates, rest and deformed positions,
+    and the waistband it was draped with (:func:`warpgarment.garment.waistband_faces`)."""
+    from ..body import body_model
+    from ..body.measure import measure
+    from ..garment import WAISTBAND_STIFFNESS, Garment, waistband_faces
+    from ..pattern import make_pattern
+
+    category = str(sample["category"])
+    pattern = make_pattern(category, measure(body_model("anny").body()),
+                           seed=int(sample["garment_seed"]))
+    band = waistband_faces(pattern, sample["face_uv"], sample["panel_ids"])
+    return Garment(category=category, faces=sample["faces"], uv=sample["uv"],
+                   face_uv=sample["face_uv"], panel_ids=sample["panel_ids"],
+                   panel_names=tuple(str(n) for n in sample["panel_names"]),
+                   seam_edges=sample["seam_edges"],
+                   rest_positions=sample["rest_positions"].astype(np.float64),
+                   positions=sample["positions"].astype(np.float64), pattern=pattern,
+                   report={}, face_stiffness=(np.where(band, WAISTBAND_STIFFNESS, 1.0)
+                                              if band.any() else None))
 
 
 def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
@@ -29,7 +55,7 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     from ..render import Camera
     from ..synth.corrupt import corrupt_normals
     from ..synth.sample import read_sample
-    from .fitter import Observation, fit
+    from .fitter import Observation, fit, settle
     from .run import _model, metrics, overlay
 
     model = _model(category, None if weights is None else str(weights))
@@ -52,10 +78,11 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
                  "finetune_only": both.stages["finetune"].positions,
                  "vertex_only": vertex_only.stages["vertex"].positions,
                  "both": both.stages["vertex"].positions,
-                 "settled": both.garment.positions}
+                 "settled": both.garment.positions,
+                 "truth_settled": settle(true_garment(s), s["positions"], body)[0]}
     rec = {"id": sid, "seconds": round(seconds, 2)}
     for name, x in positions.items():
-        mt = metrics(obs, x, faces, truth)
+        mt = metrics(obs, x, s["faces"] if name == "truth_settled" else faces, truth)
         rec[name] = {"cd_x1e3": round(mt["cd_x1e3"], 4), "iou": round(mt["iou_true_mask"], 4),
                      "max_penetration_m": round(mt["max_penetration_m"], 4)}
     if "settle" in both.stages:
