@@ -1,10 +1,13 @@
-"""The fitter's collision stiffness per stage, measured on unseen samples (docs/FIT.md): for each
-variant, CD x 10^3 / IoU / deepest vertex inside the body after D's prediction, stage A, stage B
-and settling, how far settling moved the garment, and how far 10 frames of the simulator with the
-body held still then move it.
+"""Variants of the fitter's stages, measured on unseen samples (docs/FIT.md): the collision
+stiffness per stage (``published``, ``B_simulator``, ``AB_simulator``: the default) and the
+schedule (``A600``: stage A for 600 iterations; ``A_lr2e-4``: stage A at twice the learning
+rate; ``B_lr3e-5``: stage B at 0.3 times it). For each variant, CD x 10^3 / IoU / deepest vertex
+inside the body after D's prediction, stage A, stage B and settling, how far settling moved the
+garment, and how far 10 frames of the simulator with the body held still then move it
+(``--settle-frames 0``: no settling, the stages only).
 
     python bench/fit_variants.py --data DIR ID [ID ...] [--threads 2] [--settle-damping D]
-        [--settle-frames N]
+        [--settle-frames N] [--variants published,B_simulator,AB_simulator] [--category C]
 
 ``DIR`` holds the factory's samples (``warpgarment eval`` writes its own into ``OUT/data``;
 ``warpgarment synth --category shirt --count 10 --seed 1 --samples-per-garment 1 --out DIR``
@@ -36,6 +39,7 @@ def main() -> None:
                    help="settling's damping [1/s] (default: the fitter's)")
     p.add_argument("--settle-frames", type=int, default=None,
                    help="settling's most frames (default: the fitter's)")
+    p.add_argument("--variants", default="published,B_simulator,AB_simulator")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -58,7 +62,14 @@ def main() -> None:
                       replace(STAGE_B, collision_stiffness=published)),
         "B_simulator": (replace(STAGE_A, collision_stiffness=published), STAGE_B),
         "AB_simulator": (STAGE_A, STAGE_B),
+        "A600": (replace(STAGE_A, iterations=600), STAGE_B),
+        "A_lr2e-4": (replace(STAGE_A, lr=2e-4), STAGE_B),
+        "B_lr3e-5": (STAGE_A, replace(STAGE_B, lr=3e-5)),
     }
+    unknown = set(args.variants.split(",")) - set(variants)
+    if unknown:
+        p.error(f"--variants: unknown {sorted(unknown)}; expected some of {sorted(variants)}")
+    variants = {k: variants[k] for k in args.variants.split(",")}
     for sid in args.ids:
         s = read_sample(Path(args.data) / sid)
         rng = np.random.default_rng(int(hashlib.sha256(sid.encode()).hexdigest()[:8], 16) + 1)
@@ -71,19 +82,25 @@ def main() -> None:
                     settle_frames=frames, progress=False)
             row = {"id": sid, "variant": name, "seconds": round(time.perf_counter() - t, 1)}
             for st in ("raw", "finetune", "vertex", "settle"):
+                if st not in r.stages:
+                    continue
                 mt = metrics(obs, r.stages[st].positions, r.garment.faces, truth)
                 row[st] = [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
                            round(mt["max_penetration_m"] * 1e3, 1)]
-            st = r.stages["settle"].losses[0]
-            row["settle_frames"] = st["frames"]
-            row["settle_largest_move_mm"] = round(st["largest_move_m"] * 1e3, 1)
-            x = r.garment.positions
-            still = sim.Simulator(r.garment.cloth(), x, obs.body.collider(query_radius=0.05),
-                                  dt=1.0 / 30.0)
-            for _ in range(10):
-                still.step()
-            row["still10_move_mm"] = round(
-                float(np.linalg.norm(still.x.numpy() - x, axis=1).max()) * 1e3, 2)
+            row["stage_iterations"] = {st: [r.stages[st].best_iteration, len(r.stages[st].losses),
+                                            round(r.stages[st].seconds, 1)]
+                                       for st in ("finetune", "vertex")}
+            if "settle" in r.stages:
+                st = r.stages["settle"].losses[0]
+                row["settle_frames"] = st["frames"]
+                row["settle_largest_move_mm"] = round(st["largest_move_m"] * 1e3, 1)
+                x = r.garment.positions
+                still = sim.Simulator(r.garment.cloth(), x,
+                                      obs.body.collider(query_radius=0.05), dt=1.0 / 30.0)
+                for _ in range(10):
+                    still.step()
+                row["still10_move_mm"] = round(
+                    float(np.linalg.norm(still.x.numpy() - x, axis=1).max()) * 1e3, 2)
             print(json.dumps(row), flush=True)
 
 

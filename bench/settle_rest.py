@@ -6,9 +6,11 @@ re-flattened from the fit (``flatten``) and re-flattened with up to two strain c
 correction kept while it raises the IoU with the input mask); for each:
 CD x 10^3 / IoU / deepest vertex inside the body [mm] after settling, its frames, how far 10
 frames of the simulator with the body held still then move it [mm], seconds, corrections kept.
-Mode ``criteria`` settles with 0, 1 and 2 corrections and reports which each way of choosing
-among them would keep (the mean distance from the fit, the image loss, the IoU with the input
-mask, and the true CD as an oracle).
+Mode ``curved`` is ``corrected`` with the bending's rest angles taken from the fitted state
+instead of 0 (the fit's folds as the simulator's rest; not the fitter's: a stage would have to
+carry them for ``simulate``). Mode ``criteria`` settles with 0, 1 and 2 corrections and reports
+which each way of choosing among them would keep (the mean distance from the fit, the image
+loss, the IoU with the input mask, and the true CD as an oracle).
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
 
@@ -20,6 +22,7 @@ the true mask, as ``warpgarment eval`` uses them. One JSON line per sample; a su
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import time
@@ -70,12 +73,14 @@ def main() -> None:
                 row[mode] = criteria(r.garment, x, obs, truth)
                 continue
             t = time.perf_counter()
-            rest, corrections = ("flatten", 2) if mode == "corrected" else (mode, 0)
-            g, settled, st = settle_fitted(r.garment, x, obs.body, rest=rest,
-                                           corrections=corrections,
-                                           score=mask_score(obs, faces))
+            rest, corrections = ("flatten", 2) if mode in ("corrected", "curved") else (mode, 0)
+            with curved_rest(x if mode == "curved" else None):
+                g, settled, st = settle_fitted(r.garment, x, obs.body, rest=rest,
+                                               corrections=corrections,
+                                               score=mask_score(obs, faces))
+                cloth = g.cloth()
             mt = metrics(obs, settled, faces, truth)
-            still = sim.Simulator(g.cloth(), settled, obs.body.collider(query_radius=0.05),
+            still = sim.Simulator(cloth, settled, obs.body.collider(query_radius=0.05),
                                   dt=1.0 / 30.0)
             for _ in range(10):
                 still.step()
@@ -98,6 +103,32 @@ def main() -> None:
             summary[mode] += [round(float(np.mean([r[mode][k] for r in rows])), 1)
                               for k in (3, 4)]
     print(json.dumps(summary), flush=True)
+
+
+@contextlib.contextmanager
+def curved_rest(x):
+    """While active (``x`` not None), every garment's cloth takes its hinges' rest angles from
+    the state ``x`` (V, 3) instead of 0."""
+    import dataclasses
+
+    from sim.cloth import dihedral_angles
+    from warpgarment.garment import Garment
+
+    if x is None:
+        yield
+        return
+    flat = Garment.cloth
+
+    def cloth(self, material=None):
+        c = flat(self, material)
+        angle = dihedral_angles(np.asarray(x, np.float64), c.hinges.numpy())
+        return dataclasses.replace(c, hinge_rest_angle=torch.from_numpy(angle))
+
+    Garment.cloth = cloth
+    try:
+        yield
+    finally:
+        Garment.cloth = flat
 
 
 def criteria(garment, x, obs, truth) -> dict:
