@@ -5,8 +5,12 @@ on the canonical Anny body with and without the waistband (``drape(waistband=...
 templates' designed height is their placement moved onto the body (their generator's waist onto
 Anny's); graded to her waist (``garment.grade_waist``), it is her waist.
 
-Run: ``python bench/waistline.py [--spacing 0.04] [--seeds 5] [--out FILE.json]``; prints a
-table.
+Graded templates are also draped at ``--template-seeds`` seeds (their parameters drawn within
+their ranges), and each graded drape's area against its pattern's is reported: grading by the
+waist alone shrank some templates' hips below Anny's.
+
+Run: ``python bench/waistline.py [--spacing 0.04] [--seeds 5] [--template-seeds 3]
+[--out FILE.json]``; prints a table.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spacing", type=float, default=0.04)
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--template-seeds", type=int, default=3)
     parser.add_argument("--out", default=None, help="also write the table as this JSON file")
     parser.add_argument("--patterns", default=str(Path(__file__).parents[1].parent / "shared" /
                                                   "patterns"))
@@ -43,8 +48,12 @@ def main() -> None:
     cases = [(f"{c} seed {s}", make_pattern(c, m, seed=s)) for c in ("skirt", "trousers")
              for s in range(args.seeds)]
     folder = Path(args.patterns)
+    varied = {}
     if folder.is_dir():
-        cases += [(name, read_spec(folder / f"{name}.json").to_pattern()) for name in TEMPLATES]
+        for name in TEMPLATES:
+            spec = read_spec(folder / f"{name}.json")
+            cases.append((name, spec.to_pattern()))
+            varied[name] = [spec.varied(s).to_pattern() for s in range(args.template_seeds)]
     rows = []
     for name, pattern in cases:
         row = {"pattern": name}
@@ -58,8 +67,20 @@ def main() -> None:
             g = drape(graded, body, spacing=args.spacing)
             row["graded_drop_cm"], row["graded_scale"] = round(100 * waist_drop(g, body), 1), \
                 round(scale, 3)
-            print(f"{name:24s} graded x{scale:.3f}: drop {row['graded_drop_cm']:5.1f} cm",
+            row["graded_hip_scale"] = graded.design["graded_hip"]
+            row["graded_area_ratio"] = round(g.report["area_ratio"], 3)
+            print(f"{name:24s} graded x{scale:.3f} (hips x{row['graded_hip_scale']:.3f}): drop "
+                  f"{row['graded_drop_cm']:5.1f} cm, area x{row['graded_area_ratio']:.3f}",
                   flush=True)
+            row["graded_seeds"] = []
+            for s, other in enumerate(varied.get(name, [])):
+                graded, scale = grade_waist(other, body)
+                g = drape(graded, body, spacing=args.spacing)
+                row["graded_seeds"].append({
+                    "seed": s, "drop_cm": round(100 * waist_drop(g, body), 1),
+                    "scale": round(scale, 3), "hip_scale": graded.design["graded_hip"],
+                    "area_ratio": round(g.report["area_ratio"], 3)})
+                print(f"{name:24s} seed {s} graded: {row['graded_seeds'][-1]}", flush=True)
         rows.append(row)
         print(f"{name:24s} drop without waistband {row['plain_drop_cm']:5.1f} cm, with "
               f"{row['waistband_drop_cm']:5.1f} cm", flush=True)

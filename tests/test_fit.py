@@ -279,6 +279,12 @@ def test_eval_command(tiny_model, tmp_path, capsys):
         assert set(line[row]) == {"cd_x1e3", "iou"} and 0 <= line[row]["iou"] <= 1
     for name in ("eval.md", "eval.json", "samples.jsonl", "best_worst.png"):
         assert (out / name).is_file(), name
+    assert line["visibility"] == "two_layers"
+    # the same sample fitted again with the image terms seeing the garment's front surface only
+    assert main(args + ["--visibility", "front"]) == 0
+    again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert again["visibility"] == "front" and again["count"] == 1
+    assert again["raw"] == line["raw"]  # the same prediction; only the stages see otherwise
     assert main(args[:-1] + ["--count", "0"]) == 2
 
 

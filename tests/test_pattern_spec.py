@@ -356,8 +356,11 @@ def test_a_gored_dress_is_a_bodice_sewn_to_gores(anny):
 
 def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
     """A skirt drafted 88 cm round the top (Anny's hips are 85, her waist 67) falls down her
-    legs; graded to her waist it rests there."""
-    from warpgarment.garment import drape, grade_waist, waist_drop
+    legs; graded to her waist it rests there, and its hips are graded to hers, not shrunk with
+    the waist (which would stretch them by a third)."""
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import GRADE_HIP_EASE, _chord, drape, grade_waist, waist_drop
+    from warpgarment.pattern.spec import REF_WAIST_Y
 
     wide = tube_skirt()
     for panel in wide["pattern"]["panels"].values():
@@ -365,9 +368,16 @@ def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
     pattern = read_spec(wide, source="wide_skirt.json").to_pattern()
     graded, scale = grade_waist(pattern, anny)
     assert 0.7 < scale < 0.8
+    m = measure(anny)
+    hip_y = REF_WAIST_Y - (m.waist_y - m.hip_y)
+    hips = sum(_chord(p, hip_y) for p in graded.panels)
+    assert hips == pytest.approx(m.hip_girth + 2 * np.pi * 2e-3 + GRADE_HIP_EASE, rel=1e-3)
+    waist = sum(_chord(p, REF_WAIST_Y - 1e-4) for p in graded.panels)
+    assert waist == pytest.approx(m.waist_girth + 2 * np.pi * 2e-3, rel=0.01)
     loose = waist_drop(drape(pattern, anny, spacing=0.06), anny)
-    fitted = waist_drop(drape(graded, anny, spacing=0.06), anny)
-    assert loose > 0.06 and abs(fitted) < 0.025
+    draped = drape(graded, anny, spacing=0.06)
+    assert loose > 0.06 and abs(waist_drop(draped, anny)) < 0.025
+    assert draped.report["area_ratio"] < 1.05
     with pytest.raises(ValueError, match="only a specification"):
         grade_waist(read_spec(wide, source="wide_top.json").to_pattern(), anny)
 

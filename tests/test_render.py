@@ -86,6 +86,43 @@ def test_visibility_behind_and_in_front_of_the_body():
     assert visible_faces(behind, body, cam.turned())[broad].all()
 
 
+def test_front_visibility_sees_only_the_front_surface():
+    """The published two layers also take a sheet's far side and a sheet just behind the body's
+    near surface; ``front`` takes the near side only, with the mask's depth offset a sheet
+    resting a little inside the body still counts as in front, and with a mask a sheet deep
+    inside it counts where the mask says garment."""
+    body = sphere(radius=0.4)
+    cam = Camera(width=128, height=128, target=(0, 1, 0), extent=1.2)
+    sheet = trimesh.creation.box(extents=(0.2, 0.2, 0.01))
+    sv, sf = np.asarray(sheet.vertices), np.asarray(sheet.faces)
+    tri = sv[sf]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    near = n[:, 2] > 0.5 * np.linalg.norm(n, axis=1)    # the side facing the camera (+z)
+    far = n[:, 2] < -0.5 * np.linalg.norm(n, axis=1)
+    outside = (sv + [0.0, 1.0, 0.6], sf)
+    two, one = visible_faces(outside, body, cam), visible_faces(outside, body, cam, front=True)
+    assert two[near].all() and two[far].all()
+    assert one[near].all() and not one[far].any()
+    # a 6 cm sheet whose near side lies 3-5 mm behind the sphere's front surface: hidden by
+    # the body unless the garment wins ties by the offset the mask is rendered with
+    small = sv * [0.3, 0.3, 1.0]
+    inside = (small + [0.0, 1.0, 0.39], sf)
+    assert visible_faces(inside, body, cam)[near].any()
+    assert not visible_faces(inside, body, cam, front=True).any()
+    assert visible_faces(inside, body, cam, front=True, garment_offset=0.01)[near].any()
+    # 10 cm inside the body: seen through the body's front surface only where the mask says
+    # garment
+    deep = (small + [0.0, 1.0, 0.3], sf)
+    everywhere = np.ones((128, 128), bool)
+    assert not visible_faces(deep, body, cam, front=True, garment_offset=0.01).any()
+    seen = visible_faces(deep, body, cam, front=True, garment_offset=0.01, mask=everywhere)
+    assert seen[near].any() and not seen[far].any()
+    assert not visible_faces(deep, body, cam, front=True, garment_offset=0.01,
+                             mask=~everywhere).any()
+    with pytest.raises(ValueError, match="mask"):
+        visible_faces(deep, body, cam, front=True, mask=everywhere[:64])
+
+
 def test_rasteriser_matches_ray_casting():
     v, f = sphere(subdivisions=4)
     box = trimesh.creation.box(extents=(0.3, 0.3, 0.3))

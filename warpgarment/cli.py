@@ -257,7 +257,7 @@ def _eval(args) -> int:
                       stage_a_iterations=args.stage_a_iterations,
                       stage_b_iterations=args.stage_b_iterations, size=args.size,
                       workers=args.workers, executor=args.executor, ray_address=args.ray_address,
-                      progress=not args.quiet)
+                      visibility=args.visibility, progress=not args.quiet)
     print(json.dumps(result))
     return 0
 
@@ -301,8 +301,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "their ranges; none: its own values)")
     g.add_argument("--grade-waist", action="store_true",
                    help="a specification's skirt or trousers: grade it to the body's waist "
-                        "(scaled across so its waist edge is the body's waist girth, placed "
-                        "at the waist)")
+                        "and hips (scaled across so its waist edge is the body's waist girth "
+                        "and its hips at least the body's hip girth plus ease, placed at the "
+                        "waist)")
     g.add_argument("--panels", type=int, default=2,
                    help="a skirt's panel count: 2 (front and back) or 4, 6, 8 gores")
     g.add_argument("--write-spec", default=None, metavar="FILE.json",
@@ -468,6 +469,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
     v.add_argument("--stage-a-iterations", type=int, default=None)
     v.add_argument("--stage-b-iterations", type=int, default=None)
+    v.add_argument("--visibility", default=None, choices=["two_layers", "front", "front_mask"],
+                   help="which faces both stages' image terms see (default: the fitter's, "
+                        "two_layers, the published front two layers; docs/FIT.md)")
     v.add_argument("--size", type=int, default=256, help="image side [px] (default 256)")
     v.add_argument("--workers", type=int, default=1, help="local worker processes")
     v.add_argument("--executor", default="local", choices=["local", "ray"],

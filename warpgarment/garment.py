@@ -373,18 +373,30 @@ def _waist_distance(pattern, face_uv, panel_ids) -> np.ndarray:
     return dist
 
 
+GRADE_HIP_EASE = 0.04
+"""Least ease [m] round the hips of a graded specification (beyond the contact margin): the
+project's own skirts and trousers carry 1-12 cm."""
+
+
 def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3) -> tuple[Pattern, float]:
-    """A specification's skirt or trousers graded to a body's waist: every panel scaled across
-    (its own u axis, heights kept) so that the waist edges' total length is the body's waist
-    girth plus the contact margin all round, and the garment moved up or down so that they lie
-    at the body's waist (its designed height from then on). Returns (the graded pattern, the
-    scale). Templates are drafted for their generator's body, and where their waist sits on it
-    differs between templates (their waistbands' tops lie 5 cm above their skirts'); this is
-    the pattern-maker's grading to another size, done on the waist (the hips and hems follow by
-    the same factor)."""
+    """A specification's skirt or trousers graded to a body's waist and hips: the garment moved
+    up or down so that its waist edges lie at the body's waist (its designed height from then
+    on), and every panel scaled across (its own u axis, heights kept) by a factor that varies
+    with height: at and above the waist, the one that makes the waist edges' total length the
+    body's waist girth plus the contact margin all round; at and below the body's hip line, the
+    larger of that and the one that makes the pattern's girth there the body's hip girth plus
+    the margin and :data:`GRADE_HIP_EASE`; linear in between (edges crossing that band are
+    subdivided so they follow it). Each panel is scaled about its point nearest the body's
+    vertical axis. Returns (the graded pattern, the waist's scale).
+
+    Templates are drafted for their generator's body, and where their waist sits on it differs
+    between templates (their waistbands' tops lie 5 cm above their skirts'); this is the
+    pattern-maker's grading to another size, on the waist and the hips: with the waist's factor
+    alone (x0.855 for the trousers templates), trousers drafted for a body whose hips are
+    narrower for its waist than Anny's were stretched 9-18% across her hips and thighs."""
     from dataclasses import replace
 
-    from .pattern.spec import REF_WAIST_Y
+    from .pattern.spec import REF_CENTRE_Z, REF_WAIST_Y
 
     if pattern.stitches is None or pattern.category not in WAISTED:
         raise ValueError(f"pattern {pattern.category}: only a specification's skirt or trousers "
@@ -396,16 +408,78 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3) -> tuple[Pat
     height = float(np.median([_placed(pattern.panels[k], line)[:, 1].mean()
                               for k, line in edges]))
     m = measure(body)
-    target = REF_WAIST_Y if pattern.frame == "spec" else m.waist_y  # the waist, in its frame
-    girth = m.waist_girth + 2 * np.pi * margin
-    scale = girth / length
+    centre_z = REF_CENTRE_Z if pattern.frame == "spec" else m.centre_z
+    waist = REF_WAIST_Y if pattern.frame == "spec" else m.waist_y  # the waist, in its frame
+    hip = waist - (m.waist_y - m.hip_y)
+    lift = waist - height
+    scale = (m.waist_girth + 2 * np.pi * margin) / length
+    around = sum(_chord(p, hip - lift) for p in pattern.panels)  # the hip girth as drafted
+    hip_scale = scale if around <= 0 else max(
+        scale, (m.hip_girth + 2 * np.pi * margin + GRADE_HIP_EASE) / around)
+
+    def factor(y):  # y: heights after the lift
+        t = np.clip((waist - y) / max(waist - hip, 1e-6), 0.0, 1.0)
+        return scale + t * (hip_scale - scale)
+
     panels = []
     for p in pattern.panels:
-        k = np.array([scale, 1.0])
-        panels.append(replace(p, outline=p.outline * k, curves=tuple(c * k for c in p.curves),
-                              translation=p.translation + [0.0, target - height, 0.0]))
-    design = {**pattern.design, "graded_waist": round(scale, 4)}
+        # scaled about the panel's point nearest the body's vertical axis (a skirt panel's
+        # middle, a trouser leg's inner edge), so that no panel grows across the body's
+        # centre plane into its neighbour's place
+        r, t = np.asarray(p.rotation), np.asarray(p.translation)
+        u0 = float(np.clip(r[0, 0] * -t[0] + r[2, 0] * (centre_z - t[2]),
+                           p.outline[:, 0].min(), p.outline[:, 0].max()))
+        curves = []
+        for c in p.curves:
+            c = _subdivided(p, c, hip - lift, waist - lift, step=0.02)
+            y = _placed(p, c)[:, 1] + lift
+            curves.append(np.c_[u0 + (c[:, 0] - u0) * factor(y), c[:, 1]])
+        labels = tuple(label for label, c in zip(p.edge_labels, curves)
+                       for _ in range(len(c) - 1))
+        outline = np.concatenate([c[:-1] for c in curves])
+        panels.append(replace(p, outline=outline, labels=labels, curves=tuple(curves),
+                              translation=p.translation + [0.0, lift, 0.0]))
+    design = {**pattern.design, "graded_waist": round(scale, 4),
+              "graded_hip": round(float(hip_scale), 4)}
     return replace(pattern, panels=tuple(panels), design=design), scale
+
+
+def _chord(panel, y: float) -> float:
+    """Width [m] of a panel across at height ``y`` as placed (the total length of the
+    horizontal line's stretches inside its outline, along its own u axis)."""
+    q = panel.outline
+    h = _placed(panel, q)[:, 1] - y
+    h2 = np.roll(h, -1)
+    cross = np.flatnonzero((h > 0) != (h2 > 0))
+    if len(cross) < 2:
+        return 0.0
+    a, b = q[cross], np.roll(q, -1, axis=0)[cross]
+    t = (h[cross] / (h[cross] - h2[cross]))[:, None]
+    u = np.sort((a + t * (b - a))[:, 0])
+    return float(np.sum(u[1::2] - u[0::2]))
+
+
+def _subdivided(panel, curve: np.ndarray, low: float, high: float, step: float) -> np.ndarray:
+    """A polyline with a point wherever a segment crosses the heights ``low`` and ``high`` (as
+    placed), and each piece between them split into pieces of at most ``step`` [m]."""
+    y = _placed(panel, curve)[:, 1]
+    out = [curve[:1]]
+    for i in range(len(curve) - 1):
+        a, b, ya, yb = curve[i], curve[i + 1], y[i], y[i + 1]
+        cuts = [0.0, 1.0]
+        if ya != yb:
+            cuts += [t for t in ((low - ya) / (yb - ya), (high - ya) / (yb - ya)) if 0 < t < 1]
+        cuts = np.unique(cuts)
+        ts = []
+        for t0, t1 in zip(cuts[:-1], cuts[1:]):
+            mid = ya + 0.5 * (t0 + t1) * (yb - ya)
+            n = 1
+            if low <= mid <= high:
+                n = max(1, int(np.ceil((t1 - t0) * np.linalg.norm(b - a) / step)))
+            ts.append(t0 + (t1 - t0) * np.arange(1, n + 1) / n)
+        t = np.concatenate(ts)[:, None]
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
 
 
 def waist_drop(garment: Garment, body: Body) -> float | None:

@@ -99,7 +99,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
              mask: str = "true", weights=None, stage_a_iterations: int | None = None,
              stage_b_iterations: int | None = None, size: int = 256, workers: int = 1,
              executor: str = "local", ray_address: str | None = None,
-             progress: bool = True) -> dict:
+             visibility: str | None = None, progress: bool = True) -> dict:
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -107,7 +107,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     from ..parallel import check_executor, run_tasks
     from ..render import save_png
     from ..synth import SynthConfig, synthesize
-    from .fitter import STAGE_A, STAGE_B
+    from .fitter import STAGE_A, STAGE_B, VISIBILITY
     from .run import _model
 
     if normals not in ("gt", "estimated"):
@@ -123,6 +123,12 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
                                                                  iterations=stage_a_iterations)
     stage_b = STAGE_B if stage_b_iterations is None else replace(STAGE_B,
                                                                  iterations=stage_b_iterations)
+    if visibility is not None:
+        if visibility not in VISIBILITY:
+            raise ValueError(f"--visibility {visibility!r}: expected one of "
+                             f"{', '.join(VISIBILITY)}")
+        stage_a = replace(stage_a, visibility=visibility)
+        stage_b = replace(stage_b, visibility=visibility)
     data = out / "data"
     synthesize(SynthConfig(category=category, count=count, seed=seed, samples_per_garment=1,
                            size=size), data, workers=workers, executor=executor,
@@ -141,7 +147,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     bar.close()
     per_sample.sort(key=lambda r: r["id"])
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
-              "mask": mask}
+              "mask": mask, "visibility": stage_a.visibility}
     for name in ROWS:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}

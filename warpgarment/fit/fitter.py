@@ -60,8 +60,19 @@ class StageSettings:
     will hold it."""
     margin: float = 2e-3
     """eps of the collision term [m]."""
+    visibility: str = "two_layers"
+    """Which faces the image terms see (:data:`VISIBILITY`): ``two_layers`` (the published
+    test: the front two surfaces of garment and body together), ``front`` (the garment's front
+    surface, in front of the body unless the body is more than ``visibility_tolerance`` nearer)
+    or ``front_mask`` (that, and the garment right behind the body's front surface where the
+    input mask says garment; ``render.visible_faces``)."""
+    visibility_tolerance: float = 0.01
+    """With ``front``: how far [m] inside the body a garment surface may lie and still be seen
+    (D's prediction starts partly inside it)."""
 
 
+VISIBILITY = ("two_layers", "front", "front_mask")
+"""The visibility rules of :attr:`StageSettings.visibility`."""
 SIM_COLLISION = 1e6
 """The simulator's contact stiffness (:class:`sim.Simulator`), which both stages use."""
 STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, "strain": 0.1,
@@ -114,12 +125,20 @@ class _Problem:
         """D's raw prediction (V, 3): where the ``anchor`` term holds the hidden vertices."""
         self.collision = (2500.0, 2e-3)
         """(kappa, eps) of the collision term; each stage sets its own."""
+        self.visibility = ("two_layers", 0.0)
+        """:attr:`StageSettings.visibility` and its tolerance; each stage sets its own."""
 
     def terms(self, x: torch.Tensor) -> dict:
         from ..render import visible_faces
 
         xn = x.detach().numpy()
-        visible = visible_faces((xn, self.faces.numpy()), self.body_arrays, self.obs.camera)
+        rule, tolerance = self.visibility
+        if rule not in VISIBILITY:
+            raise ValueError(f"visibility: expected one of {VISIBILITY}, got {rule!r}")
+        front = rule != "two_layers"
+        visible = visible_faces((xn, self.faces.numpy()), self.body_arrays, self.obs.camera,
+                                front=front, garment_offset=tolerance if front else 0.0,
+                                mask=self.obs.mask if rule == "front_mask" else None)
         out = image_losses(x, self.faces, visible, self.obs.camera, self.target)
         if self.anchor is not None:
             hidden = torch.ones(len(xn), dtype=torch.bool)
@@ -142,6 +161,7 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
 
     opt = torch.optim.Adam(params, lr=settings.lr)
     problem.collision = (settings.collision_stiffness, settings.margin)
+    problem.visibility = (settings.visibility, settings.visibility_tolerance)
     t0 = time.perf_counter()
     result = StageResult(name, np.zeros(0))
     best = float("inf")

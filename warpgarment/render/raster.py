@@ -237,10 +237,12 @@ def rasterize(screen: np.ndarray, faces: np.ndarray, width: int, height: int, *,
 
 
 def covered_faces(screen: np.ndarray, faces: np.ndarray, width: int, height: int, *,
-                  perspective: bool = False, layers: int = 2) -> np.ndarray:
-    """Indices of the faces that are in the front ``layers`` surfaces at some pixel, sorted."""
+                  perspective: bool = False, layers: int = 2,
+                  depth_bias: np.ndarray | None = None) -> np.ndarray:
+    """Indices of the faces that are in the front ``layers`` surfaces at some pixel, sorted
+    (``depth_bias`` as in :func:`rasterize`)."""
     buffers, _, _ = rasterize_keys(screen, faces, width, height, perspective=perspective,
-                                   layers=layers)
+                                   layers=layers, depth_bias=depth_bias)
     keys = np.concatenate([b.numpy() for b in buffers])
     keys = keys[keys != EMPTY]
     return np.unique((keys & np.uint64(0xFFFFFFFF)).astype(np.int64))

@@ -142,19 +142,47 @@ def render(meshes, camera: Camera, *, depth_offsets=None) -> Render:
                   bary=frags.bary[0], mesh_count=len(arrays))
 
 
-def visible_faces(garment, body, camera: Camera) -> np.ndarray:
-    """Which garment faces the fitter may see, (F,) bool: those in the front two surface layers of
-    the garment and body rendered together at some pixel (the published visibility test). No
-    gradient; recomputed every fitting iteration."""
+def visible_faces(garment, body, camera: Camera, *, front: bool = False,
+                  garment_offset: float = 0.0, mask: np.ndarray | None = None) -> np.ndarray:
+    """Which garment faces the fitter may see, (F,) bool. By default those in the front two
+    surface layers of the garment and body rendered together at some pixel (the published
+    visibility test, which also takes a garment's far side behind its near side, and the part
+    of it just behind an arm). ``front``: only those that are the front surface somewhere, the
+    garment winning depth ties with the body by ``garment_offset`` [m] as the image's mask was
+    rendered (``render(depth_offsets=...)``); with a ``mask`` (H, W) bool, also those right
+    behind the body's front surface at a pixel the mask says is garment (a garment that the
+    image shows but the estimate still has behind or inside the body). No gradient;
+    recomputed every fitting iteration."""
+    from .raster import EMPTY, rasterize_keys
+
     gv, gf = _mesh_arrays(garment, "garment")
+    bias = None
     if body is None:
         verts, faces = gv, gf
     else:
         bv, bf = _mesh_arrays(body, "body")
         verts = np.concatenate([gv, bv])
         faces = np.concatenate([gf, bf + len(gv)])
-    seen = covered_faces(camera.screen(verts), faces, camera.width, camera.height,
-                         perspective=camera.kind == "perspective", layers=2)
+        if garment_offset:
+            bias = np.concatenate([np.full(len(gv), float(garment_offset)), np.zeros(len(bv))])
+    if mask is not None:
+        mask = np.asarray(mask, bool)
+        if not front or mask.shape != (camera.height, camera.width):
+            raise ValueError(f"visible_faces: a mask goes with front=True and the camera's "
+                             f"size {(camera.height, camera.width)}, got {mask.shape}")
+        buffers, _, _ = rasterize_keys(camera.screen(verts), faces, camera.width, camera.height,
+                                       perspective=camera.kind == "perspective", layers=2,
+                                       depth_bias=bias)
+        first, second = [np.where(k != EMPTY, (k & np.uint64(0xFFFFFFFF)).astype(np.int64), -1)
+                         for k in (b.numpy() for b in buffers)]
+        n = len(gf)
+        seen = first[(first >= 0) & (first < n)]
+        behind = (first >= n) & mask.reshape(-1) & (second >= 0) & (second < n)
+        seen = np.concatenate([seen, second[behind]])
+    else:
+        seen = covered_faces(camera.screen(verts), faces, camera.width, camera.height,
+                             perspective=camera.kind == "perspective", layers=1 if front else 2,
+                             depth_bias=bias)
     out = np.zeros(len(gf), dtype=bool)
     out[seen[seen < len(gf)]] = True
     return out
