@@ -441,3 +441,20 @@ def test_correction_scores_rank_the_truth_first(shirts, tiny_table):
     m, i = mask_score(obs, s["faces"]), image_score(obs, s["faces"])
     assert m(x) < 0.05 < m(moved)
     assert i(x) < i(moved)
+
+
+def test_the_default_visibility_is_chosen_by_category():
+    """The stages' default sees the garment's front surface on jackets (measured better there
+    on two unseen sets) and the published front two layers elsewhere; a rule given outright is
+    kept."""
+    from dataclasses import replace
+
+    from warpgarment.fit import STAGE_A, STAGE_B
+    from warpgarment.fit.fitter import resolve_visibility
+
+    for stage in (STAGE_A, STAGE_B):
+        assert stage.visibility == "by_category"
+        assert resolve_visibility(stage, "jacket").visibility == "front"
+        assert resolve_visibility(stage, "shirt").visibility == "two_layers"
+        forced = replace(stage, visibility="two_layers")
+        assert resolve_visibility(forced, "jacket") is forced

@@ -469,9 +469,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
     v.add_argument("--stage-a-iterations", type=int, default=None)
     v.add_argument("--stage-b-iterations", type=int, default=None)
-    v.add_argument("--visibility", default=None, choices=["two_layers", "front", "front_mask"],
+    v.add_argument("--visibility", default=None,
+                   choices=["two_layers", "front", "front_mask", "by_category"],
                    help="which faces both stages' image terms see (default: the fitter's, "
-                        "two_layers, the published front two layers; docs/FIT.md)")
+                        "by_category: front for jackets, otherwise two_layers, the published "
+                        "front two layers; docs/FIT.md)")
     v.add_argument("--size", type=int, default=256, help="image side [px] (default 256)")
     v.add_argument("--workers", type=int, default=1, help="local worker processes")
     v.add_argument("--executor", default="local", choices=["local", "ray"],

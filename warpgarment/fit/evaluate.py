@@ -107,7 +107,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     from ..parallel import check_executor, run_tasks
     from ..render import save_png
     from ..synth import SynthConfig, synthesize
-    from .fitter import STAGE_A, STAGE_B, VISIBILITY
+    from .fitter import STAGE_A, STAGE_B, VISIBILITY, resolve_visibility
     from .run import _model
 
     if normals not in ("gt", "estimated"):
@@ -147,7 +147,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     bar.close()
     per_sample.sort(key=lambda r: r["id"])
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
-              "mask": mask, "visibility": stage_a.visibility}
+              "mask": mask, "visibility": resolve_visibility(stage_a, category).visibility}
     for name in ROWS:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}

@@ -63,24 +63,39 @@ class StageSettings:
     visibility: str = "two_layers"
     """Which faces the image terms see (:data:`VISIBILITY`): ``two_layers`` (the published
     test: the front two surfaces of garment and body together), ``front`` (the garment's front
-    surface, in front of the body unless the body is more than ``visibility_tolerance`` nearer)
-    or ``front_mask`` (that, and the garment right behind the body's front surface where the
-    input mask says garment; ``render.visible_faces``)."""
+    surface, in front of the body unless the body is more than ``visibility_tolerance`` nearer),
+    ``front_mask`` (that, and the garment right behind the body's front surface where the
+    input mask says garment; ``render.visible_faces``) or ``by_category``
+    (:data:`CATEGORY_VISIBILITY`, the fitter's default)."""
     visibility_tolerance: float = 0.01
     """With ``front``: how far [m] inside the body a garment surface may lie and still be seen
     (D's prediction starts partly inside it)."""
 
 
-VISIBILITY = ("two_layers", "front", "front_mask")
+VISIBILITY = ("two_layers", "front", "front_mask", "by_category")
 """The visibility rules of :attr:`StageSettings.visibility`."""
+CATEGORY_VISIBILITY = {"jacket": "front"}
+"""The rule ``by_category`` picks (the others: ``two_layers``). Measured on unseen images
+(docs/FIT.md, "What the image terms see"): ``front`` lowered the jackets' CD by 11% (seed 1)
+and 24% (seed 2, a validation set) after both stages and was even or worse on the others."""
+
+
+def resolve_visibility(settings: StageSettings, category: str) -> StageSettings:
+    """``settings`` with ``by_category`` replaced by the rule for ``category``."""
+    from dataclasses import replace
+
+    if settings.visibility != "by_category":
+        return settings
+    return replace(settings, visibility=CATEGORY_VISIBILITY.get(category, "two_layers"))
 SIM_COLLISION = 1e6
 """The simulator's contact stiffness (:class:`sim.Simulator`), which both stages use."""
 STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, "strain": 0.1,
                                     "bend": 1.0, "gravity": 1.0, "collision": 1.0,
-                                    "anchor": 1.0}, collision_stiffness=SIM_COLLISION)
+                                    "anchor": 1.0}, collision_stiffness=SIM_COLLISION,
+                        visibility="by_category")
 STAGE_B = StageSettings(400, 1e-4, {"cd": 1.0, "normal": 2.0, "strain": 0.2, "bend": 5.0,
                                     "gravity": 1.0, "collision": 1.0, "anchor": 1.0},
-                        collision_stiffness=SIM_COLLISION)
+                        collision_stiffness=SIM_COLLISION, visibility="by_category")
 
 
 @dataclass
@@ -133,7 +148,7 @@ class _Problem:
 
         xn = x.detach().numpy()
         rule, tolerance = self.visibility
-        if rule not in VISIBILITY:
+        if rule not in ("two_layers", "front", "front_mask"):  # by_category resolved by fit
             raise ValueError(f"visibility: expected one of {VISIBILITY}, got {rule!r}")
         front = rule != "two_layers"
         visible = visible_faces((xn, self.faces.numpy()), self.body_arrays, self.obs.camera,
@@ -626,6 +641,8 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
         raise ValueError(f"rest {rest!r}: expected one of {', '.join(REST_MODES)}")
     from dataclasses import replace
 
+    stage_a = resolve_visibility(stage_a, model.category)
+    stage_b = resolve_visibility(stage_b, model.category)
     t = {"start": time.perf_counter()}
     pred = model.predict(obs.normal_map, obs.mask, obs.body, obs.camera)
     t["predict"] = time.perf_counter()
