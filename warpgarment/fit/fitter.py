@@ -87,6 +87,8 @@ def resolve_visibility(settings: StageSettings, category: str) -> StageSettings:
     if settings.visibility != "by_category":
         return settings
     return replace(settings, visibility=CATEGORY_VISIBILITY.get(category, "two_layers"))
+
+
 SIM_COLLISION = 1e6
 """The simulator's contact stiffness (:class:`sim.Simulator`), which both stages use."""
 STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, "strain": 0.1,
