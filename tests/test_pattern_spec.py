@@ -359,7 +359,8 @@ def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
     legs; graded to her waist it rests there, and its hips are graded to hers, not shrunk with
     the waist (which would stretch them by a third)."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import GRADE_HIP_EASE, _chord, drape, grade_waist, waist_drop
+    from warpgarment.garment import (GRADE_HIP_EASE, GRADE_WAIST_EASE, _chord, drape,
+                                     grade_waist, waist_drop)
     from warpgarment.pattern.spec import REF_WAIST_Y
 
     wide = tube_skirt()
@@ -373,13 +374,87 @@ def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
     hips = sum(_chord(p, hip_y) for p in graded.panels)
     assert hips == pytest.approx(m.hip_girth + 2 * np.pi * 2e-3 + GRADE_HIP_EASE, rel=1e-3)
     waist = sum(_chord(p, REF_WAIST_Y - 1e-4) for p in graded.panels)
-    assert waist == pytest.approx(m.waist_girth + 2 * np.pi * 2e-3, rel=0.01)
+    assert waist == pytest.approx(m.waist_girth + GRADE_WAIST_EASE, rel=0.01)
+    assert graded.design["graded_rise"] == 1.0  # a skirt has no rise
     loose = waist_drop(drape(pattern, anny, spacing=0.06), anny)
     draped = drape(graded, anny, spacing=0.06)
     assert loose > 0.06 and abs(waist_drop(draped, anny)) < 0.025
     assert draped.report["area_ratio"] < 1.05
     with pytest.raises(ValueError, match="only a specification"):
         grade_waist(read_spec(wide, source="wide_top.json").to_pattern(), anny)
+
+
+def short_trousers(rise=20.0):
+    """Four straight leg panels (left and right, front and back) in the templates' frame, the
+    waist at its waist line, a 40 cm inseam and a crotch seam ``rise`` cm tall from the
+    inseam's top to the waist; every outline counter-clockwise seen from outside."""
+    names = ("top_in", "top_out", "hem_out", "hem_in", "crotch")
+    kinds = {frozenset(("top_in", "top_out")): "waist", frozenset(("top_out", "hem_out")): "side",
+             frozenset(("hem_out", "hem_in")): "hem", frozenset(("hem_in", "crotch")): "inseam",
+             frozenset(("crotch", "top_in")): "crotch"}
+    panels, edge = {}, {}
+    for name, x, back in (("Lfront", 1, False), ("Rfront", -1, False), ("Lback", 1, True),
+                          ("Rback", -1, True)):
+        outer = 34 if back else 26
+        world = {"top_in": [10, -5], "top_out": [outer, -5], "hem_out": [outer, -45 - rise],
+                 "hem_in": [1, -45 - rise], "crotch": [1, -5 - rise]}
+        mirror = x * (-1 if back else 1)  # seen from behind, a back panel's x is mirrored
+        order = list(names)
+        local = np.array([[mirror * world[n][0], world[n][1]] for n in order], float)
+        lx, ly = local[:, 0], local[:, 1]
+        if np.sum(lx * np.roll(ly, -1) - np.roll(lx, -1) * ly) < 0:  # clockwise
+            order, local = order[::-1], local[::-1]
+        panels[name] = {"vertices": local.tolist(),
+                        "edges": [{"endpoints": [i, (i + 1) % 5]} for i in range(5)],
+                        "translation": [0, 0, -13 if back else 17],
+                        "rotation": [0, 180 if back else 0, 0]}
+        for i in range(5):
+            edge[name, kinds[frozenset((order[i], order[(i + 1) % 5]))]] = i
+
+    def stitch(a, b, kind):
+        return [{"panel": a, "edge": edge[a, kind]}, {"panel": b, "edge": edge[b, kind]}]
+
+    stitches = [stitch("Lfront", "Lback", "side"), stitch("Lfront", "Lback", "inseam"),
+                stitch("Rfront", "Rback", "side"), stitch("Rfront", "Rback", "inseam"),
+                stitch("Lfront", "Rfront", "crotch"), stitch("Lback", "Rback", "crotch")]
+    return {"pattern": {"panels": panels, "stitches": stitches},
+            "properties": {"units_in_meter": 100}}
+
+
+def test_grading_lengthens_a_short_rise_to_the_body(anny):
+    """Trousers whose crotch seam is 6 cm shorter than Anny's rise: graded, the crotch point
+    (the inseam's top) lies at her crotch height, the inseam keeps its length, and the drape
+    passes the checks; a long rise is kept."""
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import crotch_height, grade_waist
+    from warpgarment.pattern.spec import REF_WAIST_Y
+
+    m = measure(anny)
+    body_rise = m.waist_y - m.crotch_y
+    short = read_spec(short_trousers(rise=100 * body_rise - 6), source="trousers.json")
+    pattern = short.to_pattern()
+    assert pattern.category == "trousers"
+    assert crotch_height(pattern) == pytest.approx(-0.05 - body_rise + 0.06, abs=1e-9)
+    graded, _ = grade_waist(pattern, anny)
+    assert graded.design["graded_rise"] == pytest.approx(body_rise / (body_rise - 0.06), abs=1e-4)
+    assert crotch_height(graded) == pytest.approx(REF_WAIST_Y - body_rise, abs=1e-6)
+    for before, after in zip(pattern.panels, graded.panels):
+        inseam = [e for e, label in enumerate(before.edge_labels) if label != "open"
+                  and np.abs(before.curves[e][:, 0]).max() < 0.02
+                  and np.ptp(before.curves[e][:, 1]) > 0.3]
+        assert len(inseam) == 1
+        length = [np.linalg.norm(np.diff(p.curves[inseam[0]], axis=0), axis=1).sum()
+                  for p in (before, after)]
+        assert length[1] == pytest.approx(length[0], abs=1e-9)
+    assert_drape_checks(drape_quick(graded, anny), anny, drop_cm=2)
+    long = read_spec(short_trousers(rise=100 * body_rise + 5), source="trousers.json")
+    assert grade_waist(long.to_pattern(), anny)[0].design["graded_rise"] == 1.0
+
+
+def drape_quick(pattern, body):
+    from warpgarment.garment import drape
+
+    return drape(pattern, body, spacing=0.05)
 
 
 def test_a_one_to_many_stitch_sews(anny):

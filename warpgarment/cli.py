@@ -300,10 +300,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="draws the design parameters (a specification: its parameters within "
                         "their ranges; none: its own values)")
     g.add_argument("--grade-waist", action="store_true",
-                   help="a specification's skirt or trousers: grade it to the body's waist "
-                        "and hips (scaled across so its waist edge is the body's waist girth "
-                        "and its hips at least the body's hip girth plus ease, placed at the "
-                        "waist)")
+                   help="a specification's skirt or trousers: grade it to the body's waist, "
+                        "hips and rise (scaled across so its waist edge is 3 cm under the "
+                        "body's waist girth and its hips at least the body's hip girth plus "
+                        "ease, a short rise lengthened to the body's, placed at the waist)")
     g.add_argument("--panels", type=int, default=2,
                    help="a skirt's panel count: 2 (front and back) or 4, 6, 8 gores")
     g.add_argument("--write-spec", default=None, metavar="FILE.json",

@@ -376,24 +376,42 @@ def _waist_distance(pattern, face_uv, panel_ids) -> np.ndarray:
 GRADE_HIP_EASE = 0.04
 """Least ease [m] round the hips of a graded specification (beyond the contact margin): the
 project's own skirts and trousers carry 1-12 cm."""
+GRADE_WAIST_EASE = -0.03
+"""Ease [m] of a graded specification's waist edges against the body's waist girth: negative, a
+snug band. Anny's body is rigid and the drape's first solve frictionless, so a band that only
+meets the girth (the project's own patterns' zero ease) slides down the torso under a heavy
+skirt until its stretch lets it hold (2.3-3.2 cm on four of 28 template drapes), where a real
+waist's soft tissue gives under the band and friction holds it; 3 cm under the girth holds
+every template within 2 cm (``bench/waistline.py``)."""
 
 
-def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3) -> tuple[Pattern, float]:
-    """A specification's skirt or trousers graded to a body's waist and hips: the garment moved
-    up or down so that its waist edges lie at the body's waist (its designed height from then
-    on), and every panel scaled across (its own u axis, heights kept) by a factor that varies
-    with height: at and above the waist, the one that makes the waist edges' total length the
-    body's waist girth plus the contact margin all round; at and below the body's hip line, the
-    larger of that and the one that makes the pattern's girth there the body's hip girth plus
-    the margin and :data:`GRADE_HIP_EASE`; linear in between (edges crossing that band are
-    subdivided so they follow it). Each panel is scaled about its point nearest the body's
-    vertical axis. Returns (the graded pattern, the waist's scale).
+def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
+                waist_ease: float = GRADE_WAIST_EASE) -> tuple[Pattern, float]:
+    """A specification's skirt or trousers graded to a body's waist, hips and (trousers) rise:
+    the garment moved up or down so that its waist edges lie at the body's waist (its designed
+    height from then on); a trousers' rise lengthened where it is shorter than the body's (see
+    below); and every panel scaled across (its own u axis, heights kept) by a factor that
+    varies with height: at and above the waist, the one that makes the waist edges' total
+    length the body's waist girth plus ``waist_ease`` (:data:`GRADE_WAIST_EASE`); at and below
+    the body's hip line, the larger of that and the one that makes the pattern's girth there
+    the body's hip girth plus the contact margin all round and :data:`GRADE_HIP_EASE`; linear in
+    between (edges crossing that band are subdivided so they follow it). Each panel is scaled
+    about its point nearest the body's vertical axis. Returns (the graded pattern, the waist's
+    scale).
+
+    The rise: a trousers' crotch point is the top of each leg panel's innermost stitched edge
+    (its inseam, :func:`crotch_height`); where it lies above the body's crotch height
+    (:attr:`~warpgarment.body.measure.Measurements.crotch_y`, with its ease) once the waist is at
+    the body's, every panel's part between the waist and the crotch is stretched vertically by
+    the ratio of the two rises and what lies below it moved down with it (the inseam keeps its
+    length), so the crotch seam does not pull the waist down into the body's crotch. A longer
+    rise (a dropped crotch) is the design's and kept.
 
     Templates are drafted for their generator's body, and where their waist sits on it differs
     between templates (their waistbands' tops lie 5 cm above their skirts'); this is the
-    pattern-maker's grading to another size, on the waist and the hips: with the waist's factor
-    alone (x0.855 for the trousers templates), trousers drafted for a body whose hips are
-    narrower for its waist than Anny's were stretched 9-18% across her hips and thighs."""
+    pattern-maker's grading to another size: with the waist's factor alone (x0.855 for the
+    trousers templates), trousers drafted for a body whose hips are narrower for its waist
+    than Anny's were stretched 9-18% across her hips and thighs."""
     from dataclasses import replace
 
     from .pattern.spec import REF_CENTRE_Z, REF_WAIST_Y
@@ -408,11 +426,17 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3) -> tuple[Pat
     height = float(np.median([_placed(pattern.panels[k], line)[:, 1].mean()
                               for k, line in edges]))
     m = measure(body)
+    rise = 1.0
+    crotch = crotch_height(pattern) if pattern.category == "trousers" else None
+    if crotch is not None and height - crotch > 0.05:
+        rise = max(1.0, (m.waist_y - m.crotch_y) / (height - crotch))
+        if rise > 1.0:
+            pattern = _stretched(pattern, crotch, height, rise)
     centre_z = REF_CENTRE_Z if pattern.frame == "spec" else m.centre_z
     waist = REF_WAIST_Y if pattern.frame == "spec" else m.waist_y  # the waist, in its frame
     hip = waist - (m.waist_y - m.hip_y)
     lift = waist - height
-    scale = (m.waist_girth + 2 * np.pi * margin) / length
+    scale = (m.waist_girth + waist_ease) / length
     around = sum(_chord(p, hip - lift) for p in pattern.panels)  # the hip girth as drafted
     hip_scale = scale if around <= 0 else max(
         scale, (m.hip_girth + 2 * np.pi * margin + GRADE_HIP_EASE) / around)
@@ -434,14 +458,76 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3) -> tuple[Pat
             c = _subdivided(p, c, hip - lift, waist - lift, step=0.02)
             y = _placed(p, c)[:, 1] + lift
             curves.append(np.c_[u0 + (c[:, 0] - u0) * factor(y), c[:, 1]])
-        labels = tuple(label for label, c in zip(p.edge_labels, curves)
-                       for _ in range(len(c) - 1))
-        outline = np.concatenate([c[:-1] for c in curves])
-        panels.append(replace(p, outline=outline, labels=labels, curves=tuple(curves),
-                              translation=p.translation + [0.0, lift, 0.0]))
+        panels.append(_with_curves(p, curves, translation=p.translation + [0.0, lift, 0.0]))
     design = {**pattern.design, "graded_waist": round(scale, 4),
-              "graded_hip": round(float(hip_scale), 4)}
+              "graded_hip": round(float(hip_scale), 4), "graded_rise": round(rise, 4)}
     return replace(pattern, panels=tuple(panels), design=design), scale
+
+
+def _with_curves(panel, curves, **changes):
+    """A panel with new edge polylines (one per edge, as ``panel.curves``), its outline and
+    per-segment labels rebuilt from them."""
+    from dataclasses import replace
+
+    labels = tuple(label for label, c in zip(panel.edge_labels, curves)
+                   for _ in range(len(c) - 1))
+    outline = np.concatenate([c[:-1] for c in curves])
+    return replace(panel, outline=outline, labels=labels, curves=tuple(curves), **changes)
+
+
+def crotch_height(pattern: Pattern) -> float | None:
+    """A specification's crotch height [m] as placed: the median, over the panels that have
+    one, of the top of the panel's inseam. The inseam starts at the panel's innermost stitched
+    edge at least 5 cm tall (the smallest mean distance from the body's centre plane, x = 0)
+    and runs up through the stitched edges that follow it within 3 cm of that distance (an
+    inseam drafted in pieces); the crotch curve that turns towards the centre seam ends it.
+    None if no panel has such an edge."""
+    tops = []
+    for p in pattern.panels:
+        placed = [_placed(p, c) for c in p.curves]
+        stitched = [e for e, q in enumerate(placed)
+                    if p.edge_labels[e] not in FREE and np.ptp(q[:, 1]) >= 0.05]
+        if not stitched:
+            continue
+        inner = {e: float(np.abs(placed[e][:, 0]).mean()) for e in range(len(placed))}
+        e = min(stitched, key=inner.get)
+        limit, n, seen = inner[e] + 0.03, len(placed), {e}
+        while True:
+            q = placed[e]
+            # the neighbour at this edge's upper end: the next edge if it ends there, else the
+            # previous one
+            step = 1 if q[-1, 1] >= q[0, 1] else -1
+            f = (e + step) % n
+            nxt = placed[f] if step == 1 else placed[f][::-1]
+            if (f in seen or p.edge_labels[f] in FREE or inner[f] > limit
+                    or nxt[-1, 1] <= nxt[0, 1]):
+                break
+            e = f
+            seen.add(f)
+        tops.append(float(placed[e][:, 1].max()))
+    return float(np.median(tops)) if tops else None
+
+
+def _stretched(pattern: Pattern, low: float, high: float, k: float) -> Pattern:
+    """A pattern whose panels are stretched vertically (as placed) by ``k`` between the heights
+    ``low`` and ``high``, what lies below ``low`` moved down with it and what lies above
+    ``high`` kept; panels whose v axis is not vertical as placed are kept."""
+    from dataclasses import replace
+
+    panels = []
+    for p in pattern.panels:
+        up = float(np.asarray(p.rotation)[1, 1])
+        if abs(up) < 0.99:
+            panels.append(p)
+            continue
+        curves = []
+        for c in p.curves:
+            c = _subdivided(p, c, low, high, step=np.inf)
+            y = _placed(p, c)[:, 1]
+            shift = -(k - 1.0) * (high - np.clip(y, low, high))
+            curves.append(np.c_[c[:, 0], c[:, 1] + shift / up])
+        panels.append(_with_curves(p, curves))
+    return replace(pattern, panels=tuple(panels))
 
 
 def _chord(panel, y: float) -> float:
