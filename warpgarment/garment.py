@@ -477,14 +477,16 @@ def _with_curves(panel, curves, **changes):
 
 def crotch_height(pattern: Pattern) -> float | None:
     """A specification's crotch height [m] as placed: the median, over the panels that have
-    one, of the top of the panel's inseam. The inseam starts at the panel's innermost stitched
-    edge at least 5 cm tall (the smallest mean distance from the body's centre plane, x = 0)
-    and runs up through the stitched edges that follow it within 3 cm of that distance (an
-    inseam drafted in pieces); the crotch curve that turns towards the centre seam ends it.
-    None if no panel has such an edge."""
+    one, of the top of the panel's inseam. A leg panel is at least 20 cm tall (a waistband is
+    not); its inseam starts at its innermost stitched edge at least 5 cm tall (the smallest
+    mean distance from the body's centre plane, x = 0) and runs up through the stitched edges
+    that follow it within 3 cm of that distance (an inseam drafted in pieces); the crotch
+    curve that turns towards the centre seam ends it. None if no panel has such an edge."""
     tops = []
     for p in pattern.panels:
         placed = [_placed(p, c) for c in p.curves]
+        if np.ptp(np.concatenate(placed)[:, 1]) < 0.20:
+            continue
         stitched = [e for e, q in enumerate(placed)
                     if p.edge_labels[e] not in FREE and np.ptp(q[:, 1]) >= 0.05]
         if not stitched:
