@@ -3,7 +3,7 @@ each sample is fitted once (both stages), then settled from the same state on IS
 it is (``pattern``), on it shortened to the fit's median stretch (``rescale``), on it
 re-flattened from the fit (``flatten``) and re-flattened with up to two strain corrections
 (``corrected``, the fitter's default: :func:`warpgarment.fit.fitter.settle_fitted`, each
-correction kept while it raises the IoU with the input mask); for each:
+correction kept while it raises the IoU with the input mask; ``correctedN``: up to N); for each:
 CD x 10^3 / IoU / deepest vertex inside the body [mm] after settling, its frames, how far 10
 frames of the simulator with the body held still then move it [mm], seconds, corrections kept.
 Mode ``curved`` is ``corrected`` with the bending's rest angles taken from the fitted state
@@ -47,7 +47,7 @@ def main() -> None:
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body
     from warpgarment.fit import Observation, fit
-    from warpgarment.fit.fitter import mask_score, settle_fitted
+    from warpgarment.fit.fitter import STRAIN_CORRECTIONS, mask_score, settle_fitted
     from warpgarment.fit.run import metrics
     from warpgarment.render import Camera
     from warpgarment.synth.corrupt import corrupt_normals
@@ -73,7 +73,11 @@ def main() -> None:
                 row[mode] = criteria(r.garment, x, obs, truth)
                 continue
             t = time.perf_counter()
-            rest, corrections = ("flatten", 2) if mode in ("corrected", "curved") else (mode, 0)
+            rest, corrections = (mode, 0)
+            if mode in ("corrected", "curved"):
+                rest, corrections = "flatten", STRAIN_CORRECTIONS
+            elif mode.startswith("corrected"):  # correctedN: up to N corrections
+                rest, corrections = "flatten", int(mode[len("corrected"):])
             with curved_rest(x if mode == "curved" else None):
                 g, settled, st = settle_fitted(r.garment, x, obs.body, rest=rest,
                                                corrections=corrections,
