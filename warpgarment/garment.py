@@ -380,9 +380,9 @@ GRADE_WAIST_EASE = -0.03
 """Ease [m] of a graded specification's waist edges against the body's waist girth: negative, a
 snug band. Anny's body is rigid and the drape's first solve frictionless, so a band that only
 meets the girth (the project's own patterns' zero ease) slides down the torso under a heavy
-skirt until its stretch lets it hold (2.3-3.2 cm on four of 28 template drapes), where a real
-waist's soft tissue gives under the band and friction holds it; 3 cm under the girth holds
-every template within 2 cm (``bench/waistline.py``)."""
+skirt until its stretch lets it hold (2.3-3.2 cm on five of the nine lowest template drapes),
+where a real waist's soft tissue gives under the band and friction holds it; 3 cm under the
+girth holds all 28 graded template drapes within 2 cm (``bench/waistline.py``, docs/PATTERNS.md)."""
 
 
 def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
