@@ -7,6 +7,7 @@ so repeated runs (tests, CI) reuse compiled kernels.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -74,6 +75,24 @@ def _quiet_init() -> None:
         rest = b"".join(line for line in capture.readlines() if _CUDA_WARNING not in line)
     if rest:
         os.write(2, rest)
+
+
+@contextlib.contextmanager
+def torch_single_thread(active: bool = True):
+    """Run torch on one thread inside the block (when ``active``), restoring the count after.
+
+    While the simulator sweeps on two threads, torch's OpenMP workers, woken by the small tensor
+    operations between sweeps, spin on the second core for a while after each one and take it
+    from the sweep's worker thread."""
+    if not active:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def worker_pool() -> ThreadPoolExecutor:

@@ -7,6 +7,9 @@ the others held fixed: x_v += H_vv^-1 f_v, with f_v = -dG/dx_v and H_vv a PSD ap
 d^2G/dx_v^2 built from the same element formulas as the physics loss (``kernels_strain``,
 ``kernels_bend``, ``kernels_collision``). On the CPU a Warp launch runs on one thread, so a sweep
 is a plain Gauss-Seidel loop in a single launch: no graph colouring and no launch per colour.
+A large mesh is split into two vertex sets that share no element and a separator between them
+(``sim.solver.partition``); the two sets are swept at once on two threads, then the separator,
+in the same order as one thread sweeps them all.
 
 Contact: each vertex keeps, for the whole step, the body face found at the step's start; the
 signed distance to that face is re-evaluated exactly at every visit. A vertex with no contact at
@@ -121,7 +124,8 @@ def vbd_kernels(scalar) -> SimpleNamespace:
 
     @wp.kernel(module="unique", enable_backward=False)
     def vbd_sweeps(
-        iterations: int, vertex_count: int, fixed: wp.array(dtype=wp.int32),
+        iterations: int, order: wp.array(dtype=wp.int32), begin: int, end: int,
+        fixed: wp.array(dtype=wp.int32),
         x: wp.array(dtype=vec3), y: wp.array(dtype=vec3), x_start: wp.array(dtype=vec3),
         mass: wp.array(dtype=scalar), inertia: scalar, gravity: vec3,
         faces: wp.array2d(dtype=wp.int32), dm_inv: wp.array(dtype=c.mat22),
@@ -139,8 +143,9 @@ def vbd_kernels(scalar) -> SimpleNamespace:
         known_x: wp.array(dtype=wp.vec3f), known_distance: wp.array(dtype=float),
         known_drift: wp.array(dtype=float), drift: float,
     ):
-        """``iterations`` Gauss-Seidel sweeps over all free vertices, in one thread. Each local
-        step is capped at ``max_step`` [m]; ``last_move`` gets the largest step of the last sweep.
+        """``iterations`` Gauss-Seidel sweeps over the free vertices among ``order[begin:end]``,
+        in that order, in one thread. Each local step is capped at ``max_step`` [m];
+        ``last_move[0]`` gets the largest step of the last sweep.
 
         A vertex that was out of contact at its last contact query (``known_*``, see
         ``closest_face``: farther than ``margin`` from the body at ``known_x``) stays, until the
@@ -150,7 +155,8 @@ def vbd_kernels(scalar) -> SimpleNamespace:
         the armpit's, where the face it was pushed off is not the one it crosses)."""
         for it in range(iterations):
             largest = zero
-            for i in range(vertex_count):
+            for j in range(begin, end):
+                i = order[j]
                 if fixed[i] == 0:
                     f, h = vertex_force_hessian(
                         i, x, y, x_start, mass, inertia, gravity, faces, dm_inv, rest_area, mu,
@@ -195,7 +201,8 @@ def vbd_kernels(scalar) -> SimpleNamespace:
         seam_k: scalar, max_step: scalar, last_move: wp.array(dtype=scalar),
         force: wp.array(dtype=vec3),
     ):
-        """The force f_v = -dG/dx_v at every vertex (same arguments as vbd_sweeps, plus output)."""
+        """The force f_v = -dG/dx_v at every vertex (the arguments of vbd_sweeps after its
+        vertex range, plus the output)."""
         i = wp.tid()
         f, h = vertex_force_hessian(
             i, x, y, x_start, mass, inertia, gravity, faces, dm_inv, rest_area, mu, lam, thickness,

@@ -10,6 +10,11 @@ cloth), and each substep runs ``iterations`` VBD sweeps (``sim/kernels_vbd.py``)
 
 Convergence: a time step runs a fixed number of sweeps (as VBD does); :meth:`Simulator.solve_static`
 repeats proximal steps until the largest vertex motion over a step falls below ``tol``.
+
+Threads: a mesh of at least :data:`PARALLEL_MIN_VERTICES` vertices is swept in the order of
+:func:`partition` (two sets that share no element, then the separator between them), so that the
+two sets can be swept at once on two threads; one thread sweeps the same order, so the result does
+not depend on the thread count.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import torch
 import warp as wp
 
 from ._checks import as_positions
-from ._warp import DEVICE, ensure_init, scalar_type, warp_view
+from ._warp import DEVICE, ensure_init, scalar_type, torch_single_thread, warp_view, worker_pool
 from .cloth import Cloth
 from .collider import Collider
 from .energy import physics_energy
@@ -30,6 +35,11 @@ from .kernels_collision import collision_kernels
 from .kernels_common import vec3_type
 from .kernels_vbd import vbd_kernels
 from .material import GRAVITY
+
+
+PARALLEL_MIN_VERTICES = 1000
+"""Meshes with at least this many vertices are swept in :func:`partition`'s order, and on two
+threads when the simulator is given two."""
 
 
 class SimulationError(RuntimeError):
@@ -58,6 +68,43 @@ class FrameStats:
     """Largest distance between the two vertices of a seam [m] (0 without seams)."""
     last_sweep_move: float = 0.0
     """Largest vertex step in the frame's final sweep [m]: how far from converged it stopped."""
+
+
+def partition(points, elements) -> tuple[np.ndarray, tuple[int, int, int]]:
+    """An order of the vertices in which two Gauss-Seidel sets can be swept at once.
+
+    Args:
+        points: (V, 3) float positions, only to make the cut short (the cut is a plane across the
+            mesh's longest extent).
+        elements: the element index arrays whose vertices are coupled, each (E, k) int (faces,
+            hinges, seams).
+
+    Returns:
+        ``order`` (V,) int32, a permutation, and ``(a, b, c)``: ``order[:a]`` and ``order[a:b]``
+        share no element (no vertex of one is read by the update of a vertex of the other), and
+        ``order[b:c]`` (c = V) is the separator, the vertices of the first side next to the
+        second. Each set keeps the vertices' own order.
+    """
+    x = np.asarray(points, dtype=np.float64)
+    n = len(x)
+    pairs = [np.stack([e[:, i], e[:, j]], 1) for e in elements if len(e)
+             for i in range(e.shape[1]) for j in range(e.shape[1]) if i != j]
+    pairs = np.concatenate(pairs) if pairs else np.zeros((0, 2), np.int64)
+    centred = x - x.mean(0)
+    axis = np.linalg.svd(centred, full_matrices=False)[2][0] if n > 1 else np.zeros(3)
+    rank = np.empty(n, np.int64)
+    rank[np.argsort(centred @ axis, kind="stable")] = np.arange(n)
+    share = 0.5
+    for _ in range(3):  # move the cut so that the two sets, less the separator, are alike
+        first = rank < int(round(share * n))
+        near = np.zeros(n, bool)
+        cross = first[pairs[:, 0]] & ~first[pairs[:, 1]]
+        near[pairs[cross, 0]] = True
+        share = 0.5 + 0.5 * near.sum() / max(n, 1)
+    ids = np.arange(n)
+    order = np.concatenate([ids[first & ~near], ids[~first], ids[near]]).astype(np.int32)
+    a = int((first & ~near).sum())
+    return order, (a, a + int((~first).sum()), n)
 
 
 def _csr(rows: np.ndarray, entries: np.ndarray, count: int):
@@ -91,6 +138,9 @@ class Simulator:
         friction_velocity: sliding speed below which friction is smoothed (IPC's epsilon_v)
             [m/s]; a resting garment creeps at most at about this speed.
         dtype: precision of the state, torch.float64 (default) or torch.float32.
+        threads: 1 or 2 threads for the sweeps; None: 2 when the mesh has at least
+            :data:`PARALLEL_MIN_VERTICES` vertices and torch may use more than one thread
+            (``torch.get_num_threads()``). The result is the same either way.
     """
 
     def __init__(self, cloth: Cloth, x0, collider: Collider | None = None, *,
@@ -99,7 +149,7 @@ class Simulator:
                  iterations: int = 5, margin: float = 2e-3, collision_stiffness: float = 1e6,
                  seam_stiffness: float = 1e3, max_body_step: float = 5e-3,
                  gravity: float = GRAVITY, friction_velocity: float = 1e-3,
-                 dtype: torch.dtype = torch.float64) -> None:
+                 dtype: torch.dtype = torch.float64, threads: int | None = None) -> None:
         ensure_init()
         for name, value, ok in (("dt", dt, dt > 0), ("substeps", substeps, substeps >= 1),
                                 ("iterations", iterations, iterations >= 1),
@@ -125,6 +175,9 @@ class Simulator:
         if not friction_velocity > 0:
             raise ValueError(f"friction_velocity: expected a positive speed, got {friction_velocity!r}")
         self.friction_velocity = float(friction_velocity)
+        if threads not in (None, 1, 2):
+            raise ValueError(f"threads: expected 1, 2 or None, got {threads!r}")
+        self.threads = threads
         n = cloth.vertex_count
         self.x = as_positions(x0, "x0", vertex_count=n).detach().to(dtype).clone()
         """Positions [m], (V, 3)."""
@@ -228,6 +281,34 @@ class Simulator:
             s(self.seam_stiffness), s(0.02), sc("last_move"),
         ]
         self._fixed_wp = i32("fixed")
+        if n >= PARALLEL_MIN_VERTICES:
+            order, cuts = partition(self.x.numpy(), [faces, hinges, seams])
+        else:
+            order, cuts = np.arange(n, dtype=np.int32), (n, n, n)
+        t["order"], t["moves"] = torch.from_numpy(order), torch.zeros(4, dtype=dtype)
+        two = self.threads == 2 or (self.threads is None and n >= PARALLEL_MIN_VERTICES
+                                    and torch.get_num_threads() > 1)
+        self._ranges = [(0, cuts[0]), (cuts[0], cuts[1]), (cuts[1], cuts[2])] \
+            if two and 0 < cuts[0] < cuts[1] else []
+        self._record_sweeps()
+
+    def _record_sweeps(self) -> None:
+        """Record the sweep launches: the whole order (one thread), and each of the three ranges
+        (two threads); :meth:`_sweep` sets their step-dependent parameters and replays them."""
+        t, s, kernel = self._t, self.scalar, vbd_kernels(self.scalar).vbd_sweeps
+        order = warp_view(t["order"], wp.int32)
+        names = [a.label for a in kernel.adj.args]
+        self._param = {k: names.index(k) for k in ("iterations", "inertia", "eps_u", "drift")}
+        known = [warp_view(t["known_x"], wp.vec3f), warp_view(t["known_distance"], wp.float32),
+                 warp_view(t["known_drift"], wp.float32), 0.0]
+        ranges = [(0, self.cloth.vertex_count)] + self._ranges
+        self._launches = []
+        for k, (begin, end) in enumerate(ranges):
+            args = list(self._sweep_args)
+            args[-1] = warp_view(t["moves"][k:k + 1], s)  # each launch its own largest step
+            self._launches.append(wp.launch(
+                kernel, 1, inputs=[1, order, begin, end, self._fixed_wp, self._x_wp, *args, *known],
+                device=DEVICE, record_cmd=True))
 
     # --- stepping ----------------------------------------------------------------------------
     def _query_contacts(self) -> None:
@@ -235,15 +316,23 @@ class Simulator:
             return
         t, col = self._t, self.collider
         k = collision_kernels(self.scalar).closest_face
-        wp.launch(k, self.cloth.vertex_count,
-                  inputs=[self._x_wp, 0, col.mesh_id, col.points(torch.float32)[0], col.faces_wp,
-                          col.query_radius, self.margin + self.max_body_step * 2, col.drift,
-                          warp_view(t["known_x"], wp.vec3f),
-                          warp_view(t["known_distance"], wp.float32),
-                          warp_view(t["known_drift"], wp.float32),
-                          warp_view(t["known_face"], wp.int32)],
-                  outputs=[warp_view(t["contact_face"], wp.int32),
-                           warp_view(t["contact_sign"], self.scalar)], device=DEVICE)
+        n = self.cloth.vertex_count
+        rest = [col.mesh_id, col.points(torch.float32)[0], col.faces_wp, col.query_radius,
+                self.margin + self.max_body_step * 2, col.drift,
+                warp_view(t["known_x"], wp.vec3f), warp_view(t["known_distance"], wp.float32),
+                warp_view(t["known_drift"], wp.float32), warp_view(t["known_face"], wp.int32)]
+        out = [warp_view(t["contact_face"], wp.int32), warp_view(t["contact_sign"], self.scalar)]
+
+        def query(begin: int, end: int) -> None:  # each vertex's query writes its own entries
+            wp.launch(k, end - begin, inputs=[self._x_wp, begin, *rest], outputs=out,
+                      device=DEVICE)
+
+        if not self._ranges:
+            query(0, n)
+            return
+        pending = worker_pool().submit(query, n // 2, n)
+        query(0, n // 2)
+        pending.result()
 
     def _args(self, iterations: int, inertia: float, friction_eps: float) -> list:
         """Arguments of the VBD kernels: inertia = 1/h^2 [1/s^2], friction_eps [m] (the tangential
@@ -254,13 +343,27 @@ class Simulator:
         return [iterations, self.cloth.vertex_count, self._fixed_wp, self._x_wp, *args]
 
     def _sweep(self, h: float, iterations: int, friction_eps: float) -> float:
-        t = self._t
+        """``iterations`` sweeps of one substep of length ``h`` [s]; the largest vertex step of
+        the last sweep [m]."""
         drift = self.collider.drift if self.collider is not None else 0.0
-        wp.launch(vbd_kernels(self.scalar).vbd_sweeps, 1,
-                  inputs=self._args(iterations, 1.0 / (h * h), friction_eps)
-                  + [warp_view(t["known_x"], wp.vec3f), warp_view(t["known_distance"], wp.float32),
-                     warp_view(t["known_drift"], wp.float32), float(drift)], device=DEVICE)
-        return float(self._t["last_move"][0])
+        p, s = self._param, self.scalar
+        whole, *parts = self._launches
+        for launch in self._launches:
+            launch.set_param_at_index(p["inertia"], s(1.0 / (h * h)))
+            launch.set_param_at_index(p["eps_u"], s(friction_eps))
+            launch.set_param_at_index(p["drift"], float(drift))
+        moves = self._t["moves"]
+        if not parts:
+            whole.set_param_at_index(p["iterations"], int(iterations))
+            whole.launch()
+            return float(moves[0])
+        pool = worker_pool()
+        for _ in range(iterations):
+            pending = pool.submit(parts[1].launch)
+            parts[0].launch()
+            pending.result()
+            parts[2].launch()
+        return float(moves[1:].max())
 
     def step(self, collider_vertices=None, pinned_positions=None) -> FrameStats:
         """Advance one frame of length ``dt``.
@@ -277,7 +380,7 @@ class Simulator:
         Raises:
             SimulationError: the state became NaN or inf.
         """
-        col, t = self.collider, self._t
+        col = self.collider
         start_body = end_body = None
         body_travel = 0.0
         if collider_vertices is not None:
@@ -292,6 +395,17 @@ class Simulator:
             pin_end = as_positions(pinned_positions, "pinned_positions",
                                    vertex_count=len(self.pinned)).detach().to(self.dtype)
         n_sub = max(self.substeps, math.ceil(body_travel / self.max_body_step))
+        with torch_single_thread(bool(self._ranges)):
+            last = self._substeps(n_sub, start_body, end_body, pin_start, pin_end)
+        self.frame += 1
+        if not bool(torch.isfinite(self.x).all()) or not bool(torch.isfinite(self.v).all()):
+            raise SimulationError(f"frame {self.frame}: the cloth state became NaN or inf")
+        stats = self.stats(substeps=n_sub, iterations=n_sub * self.iterations, last_move=last)
+        self.history.append(stats)
+        return stats
+
+    def _substeps(self, n_sub, start_body, end_body, pin_start, pin_end) -> float:
+        col, t = self.collider, self._t
         h = self.dt / n_sub
         pin = self.pinned.long()
         decay = math.exp(-self.damping * h)
@@ -314,12 +428,7 @@ class Simulator:
             self.v.copy_((self.x - t["x_start"]) * (decay / h))
             if end_body is not None:
                 t["body_motion"].zero_()
-        self.frame += 1
-        if not bool(torch.isfinite(self.x).all()) or not bool(torch.isfinite(self.v).all()):
-            raise SimulationError(f"frame {self.frame}: the cloth state became NaN or inf")
-        stats = self.stats(substeps=n_sub, iterations=n_sub * self.iterations, last_move=last)
-        self.history.append(stats)
-        return stats
+        return last
 
     def set_gravity(self, gravity: float) -> None:
         """Change the gravitational acceleration along -Y [m/s^2] (e.g. 0 while sewing)."""
@@ -327,6 +436,7 @@ class Simulator:
             raise ValueError(f"gravity: got {gravity!r}")
         self.gravity = float(gravity)
         self._sweep_args[4] = self.vec3(0.0, -self.gravity, 0.0)
+        self._record_sweeps()
 
     def solve_static(self, *, max_iters: int = 500, tol: float = 1e-5, step: float = 0.05,
                      sweeps: int = 10) -> FrameStats:
@@ -346,16 +456,17 @@ class Simulator:
         t["x_start"].copy_(self.x)
         before = self.x.clone()
         moved, k = float("inf"), 0
-        for k in range(1, max_iters + 1):
-            before.copy_(self.x)
-            t["y"].copy_(self.x)
-            self._query_contacts()
-            self._sweep(step, sweeps, self.friction_velocity * step)
-            moved = float((self.x - before).norm(dim=1).max())
-            if not math.isfinite(moved):
-                raise SimulationError("solve_static: the cloth state became NaN or inf")
-            if moved < tol:
-                break
+        with torch_single_thread(bool(self._ranges)):
+            for k in range(1, max_iters + 1):
+                before.copy_(self.x)
+                t["y"].copy_(self.x)
+                self._query_contacts()
+                self._sweep(step, sweeps, self.friction_velocity * step)
+                moved = float((self.x - before).norm(dim=1).max())
+                if not math.isfinite(moved):
+                    raise SimulationError("solve_static: the cloth state became NaN or inf")
+                if moved < tol:
+                    break
         self.v.zero_()
         self.static_iterations, self.static_residual = k, moved
         return self.stats(substeps=k, iterations=k * sweeps, last_move=moved)

@@ -156,3 +156,37 @@ def test_solver_forces_are_the_physics_loss_gradient(sphere):
     gh = sim.physics_gradient_hessian(x, cloth, sphere, margin=0.004, collision_stiffness=1e5)
     assert int((gh.distance < 0.004).sum()) > 10
     torch.testing.assert_close(force, -gh.grad, rtol=1e-9, atol=1e-12 * float(gh.grad.abs().max()))
+
+
+def test_partition_sets_share_no_element():
+    pos, faces = grid_mesh(40, 0.6)
+    cloth = sim.Cloth.from_mesh(pos, faces)
+    seams = np.array([[0, 39], [5, 1000]])
+    order, (a, b, n) = sim.solver.partition(pos, [faces, cloth.hinges.numpy(), seams])
+    assert n == len(pos) and sorted(order.tolist()) == list(range(len(pos)))
+    side = np.full(len(pos), 2)
+    side[order[:a]], side[order[a:b]] = 0, 1
+    for elements in (faces, cloth.hinges.numpy(), seams):
+        sides = side[elements]
+        assert not ((sides == 0).any(1) & (sides == 1).any(1)).any()
+    # the separator is a thin line across the grid, and the two sets are alike
+    assert n - b < 0.1 * n and abs(a - (b - a)) < 0.05 * n
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_two_threads_give_the_one_threads_result(moving):
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.2)
+    pos, faces = square_over_sphere(n=41)
+    assert len(pos) >= sim.solver.PARALLEL_MIN_VERTICES
+    cloth = sim.Cloth.from_mesh(pos, faces)
+    runs = []
+    for threads in (1, 2):
+        body = sim.Collider.from_mesh(ball.vertices, ball.faces)
+        s = sim.Simulator(cloth, pos, body, dt=1 / 30, threads=threads)
+        assert bool(s._ranges) == (threads == 2)
+        for k in range(1, 13):  # the body rises into the falling cloth, or stays
+            s.step(collider_vertices=ball.vertices + [0.0, 0.004 * k, 0.0] if moving else None)
+        s.solve_static(max_iters=3)
+        runs.append(s.x.clone())
+    assert float((runs[0] - torch.tensor(pos)).norm(dim=1).max()) > 0.05  # it fell
+    assert torch.equal(runs[0], runs[1])
