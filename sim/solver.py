@@ -37,7 +37,7 @@ from .kernels_vbd import vbd_kernels
 from .material import GRAVITY
 
 
-PARALLEL_MIN_VERTICES = 500
+PARALLEL_MIN_VERTICES = 1000
 """Meshes with at least this many vertices are swept in :func:`partition`'s order, and on two
 threads when the simulator is given two."""
 
