@@ -268,7 +268,8 @@ class Simulator:
         sc = lambda k: warp_view(t[k], s)  # noqa: E731
         self._x_wp = warp_view(self.x, vec3)
         mat22 = wp.types.matrix((2, 2), s)
-        # argument list of vbd_sweeps after (iterations, vertex_count, fixed, x); inertia at 3
+        # arguments of vbd_sweeps after (iterations, order, begin, end, fixed, x), and of
+        # vertex_forces after (iterations, vertex_count, fixed, x); inertia at 3
         self._sweep_args = [
             w["y"], w["x_start"], sc("mass"), s(0.0), vec3(0.0, -self.gravity, 0.0), i32("faces"),
             warp_view(t["dm_inv"], mat22), sc("rest_area"), s(m.mu), s(m.lam), s(m.thickness),
