@@ -201,8 +201,8 @@ def vbd_kernels(scalar) -> SimpleNamespace:
         seam_k: scalar, max_step: scalar, last_move: wp.array(dtype=scalar),
         force: wp.array(dtype=vec3),
     ):
-        """The force f_v = -dG/dx_v at every vertex (the arguments of vbd_sweeps after its
-        vertex range, plus the output)."""
+        """The force f_v = -dG/dx_v at every vertex (``iterations`` and ``vertex_count``, then
+        the arguments of vbd_sweeps from ``fixed`` to ``last_move``, plus the output)."""
         i = wp.tid()
         f, h = vertex_force_hessian(
             i, x, y, x_start, mass, inertia, gravity, faces, dm_inv, rest_area, mu, lam, thickness,
