@@ -152,6 +152,41 @@ def test_weights_round_trip_and_deterministic_prediction(tiny_deform, shirt_prio
         model.predict(s["normals"], s["mask"][:10], body, cam)
 
 
+def test_weights_carry_the_prototype_d_was_trained_with(tiny_deform, shirt_prior, shirts,
+                                                        tiny_table, tmp_path):
+    """A D saved with a prototype keeps predicting from it when loaded with a prior whose
+    prototype differs (a prior trained again); one saved without takes the prior's."""
+    from warpgarment.deform import Prototype
+    from warpgarment.render import Camera
+    from warpgarment.synth.sample import read_sample
+
+    net, _ = tiny_deform
+    own = Prototype.of(shirt_prior)
+    shifted = Prototype(own.maps + np.array([0.0, 0.05, 0.0]), own.domain)
+    with_proto, without = tmp_path / "a.safetensors", tmp_path / "b.safetensors"
+    save_weights(net, "shirt", with_proto, shifted)
+    save_weights(net, "shirt", without)
+    a = DeformationModel.load("shirt", with_proto, prior=shirt_prior)
+    b = DeformationModel.load("shirt", without, prior=shirt_prior)
+    np.testing.assert_allclose(a.prototype.maps, shifted.maps, atol=1e-6)
+    np.testing.assert_array_equal(b.prototype.maps, own.maps)
+    for (k, x), y in zip(a.net.state_dict().items(), b.net.state_dict().values()):
+        assert torch.equal(x, y), k
+    s = read_sample(shirts / tiny_table.ids[0])
+    body, cam = sample_body(s), Camera.from_dict(s["camera"])
+    from warpgarment.deform.data import prototype_binding
+
+    skin_a = a.lattice_points(body, cam, GRID).skin[0].numpy()
+    expected = cam.to_camera(prototype_binding(shirt_prior, GRID, shifted).pose(body))
+    np.testing.assert_allclose(skin_a, expected, atol=1e-5)
+    step = np.linalg.norm(skin_a - b.lattice_points(body, cam, GRID).skin[0].numpy(), axis=1)
+    # the 5 cm shift, posed by the skinning field (whose weights change along the shift)
+    assert 0.03 < step.mean() < 0.07 and step.min() > 0.01
+    a.save(tmp_path / "c.safetensors")  # and saving keeps it
+    c = DeformationModel.load("shirt", tmp_path / "c.safetensors", prior=shirt_prior)
+    np.testing.assert_array_equal(c.prototype.maps, a.prototype.maps)
+
+
 def test_train_and_eval_commands(shirts, tmp_path, capsys):
     from warpgarment.cli import main
 

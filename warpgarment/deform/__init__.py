@@ -3,8 +3,8 @@ category's shape prior (pixel-aligned features of a normal map and of the body's
 maps, at the skinned prototype), its training and evaluation."""
 
 from .model import DeformConfig, DeformNet
-from .predict import DeformationModel, Points, Prediction
+from .predict import DeformationModel, Points, Prediction, Prototype
 from .train import DeformSettings, eval_deform, train_deform
 
 __all__ = ["DeformConfig", "DeformNet", "DeformSettings", "DeformationModel", "Points",
-           "Prediction", "eval_deform", "train_deform"]
+           "Prediction", "Prototype", "eval_deform", "train_deform"]

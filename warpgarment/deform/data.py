@@ -175,12 +175,16 @@ def panel_side(name: str, category: str) -> int:
     raise ValueError(f"panel {name!r} of a {category}: neither a front nor a back panel")
 
 
-def prototype_binding(prior, grid: int = GRID):
-    """The prior's prototype at the lattice points of both sides, bound to the canonical
-    skinning field: ``binding.pose(body)`` is (S * Q, 3)."""
-    proto, _ = prior.prototype()
+def prototype_binding(prior, grid: int = GRID, prototype=None):
+    """A prototype (the prior's, or ``prototype``: a :class:`~.predict.Prototype`) at the
+    lattice points of both sides of the prior's domain, bound to the canonical skinning field:
+    ``binding.pose(body)`` is (S * Q, 3)."""
+    if prototype is None:
+        maps, domain = prior.prototype()[0], prior.domain
+    else:
+        maps, domain = prototype.maps, prototype.domain
     uv = prior.lattice(grid).reshape(-1, 2)
-    pts = np.concatenate([bilinear_map(proto[s], prior.domain, uv) for s in range(len(SIDES))])
+    pts = np.concatenate([bilinear_map(maps[s], domain, uv) for s in range(len(SIDES))])
     return canonical_field().bind(pts)
 
 

@@ -64,14 +64,40 @@ class Prediction:
     seconds: dict = field(default_factory=dict)
 
 
-class DeformationModel:
-    """A trained D with its category's shape prior."""
+@dataclass(frozen=True)
+class Prototype:
+    """The prototype map D's displacements start from (paper Eq. 5): per side and lattice point
+    of ``domain`` a rest position on the canonical body."""
 
-    def __init__(self, category: str, net: DeformNet, prior, card: dict | None = None) -> None:
+    maps: np.ndarray
+    """(S, R, R, 3) [m]."""
+    domain: np.ndarray
+    """(2, 2): the lattice's UV box, low and high corners [m]."""
+
+    @classmethod
+    def of(cls, prior) -> Prototype:
+        return cls(prior.prototype()[0], np.asarray(prior.domain, np.float64))
+
+    def at(self, side: int, uv: np.ndarray) -> np.ndarray:
+        """Rest positions (Q, 3) at UVs (Q, 2) of side index ``side``."""
+        return bilinear_map(self.maps[side], self.domain, uv)
+
+
+class DeformationModel:
+    """A trained D with its category's shape prior.
+
+    D predicts displacements from the prototype it was trained with, which it carries in its
+    weights (``prototype``): a shape prior trained again later (another prototype) meshes D's
+    predicted occupancy without changing what D's positions mean. Weights written before D
+    carried one take the prior's."""
+
+    def __init__(self, category: str, net: DeformNet, prior, card: dict | None = None,
+                 prototype: Prototype | None = None) -> None:
         self.category = category
         self.net = net.eval()
         self.prior = prior
         self.card = dict(card or {})
+        self.prototype = prototype if prototype is not None else Prototype.of(prior)
         self._lattice_bindings: dict[int, object] = {}
 
     # -- weights ------------------------------------------------------------------------------
@@ -98,14 +124,20 @@ class DeformationModel:
         if meta["category"] != category:
             raise ValueError(f"{path}: holds the {meta['category']!r} model, not {category!r}")
         net = DeformNet(DeformConfig(**meta["config"]))
-        net.load_state_dict({k: v.float() for k, v in load_file(str(path)).items()})
+        tensors = load_file(str(path))
+        maps = tensors.pop(PROTOTYPE_KEY, None)
+        prototype = None if maps is None else Prototype(
+            maps.double().numpy(), np.asarray(meta["prototype_domain"], np.float64))
+        net.load_state_dict({k: v.float() for k, v in tensors.items()})
         card_path = path.with_suffix(".json")
         card = json.loads(card_path.read_text()) if card_path.is_file() else {}
-        return cls(category, net, prior if prior is not None else ShapePrior.load(category), card)
+        return cls(category, net, prior if prior is not None else ShapePrior.load(category), card,
+                   prototype)
 
     def save(self, path) -> None:
-        """The weights (half precision, safetensors, atomically) at ``path``."""
-        save_weights(self.net, self.category, path)
+        """The weights (half precision, safetensors, atomically) at ``path``, with the
+        prototype."""
+        save_weights(self.net, self.category, path, self.prototype)
 
     # -- points -------------------------------------------------------------------------------
 
@@ -114,7 +146,8 @@ class DeformationModel:
         if resolution not in self._lattice_bindings:
             from .data import prototype_binding
 
-            self._lattice_bindings[resolution] = prototype_binding(self.prior, resolution)
+            self._lattice_bindings[resolution] = prototype_binding(self.prior, resolution,
+                                                                   self.prototype)
         uv = self.prior.lattice(resolution).reshape(-1, 2)
         q = len(uv)
         uvs = np.concatenate([np.c_[uv, np.full(q, s)] for s in SIDES])
@@ -124,7 +157,6 @@ class DeformationModel:
     def garment_points(self, garment, body, camera) -> Points:
         """One point per (vertex, side) of a garment's face corners: a seam vertex is on both
         sides and gets both sides' predictions averaged."""
-        proto, _ = self.prior.prototype()
         sides = np.array([SIDES[0] if n.startswith("front") else SIDES[1]
                           for n in garment.panel_names])
         corner_side = np.repeat(sides[garment.panel_ids], 3)
@@ -137,7 +169,7 @@ class DeformationModel:
         rest = np.zeros((len(first), 3))
         for s, sd in enumerate(SIDES):
             sel = side == sd
-            rest[sel] = bilinear_map(proto[s], self.prior.domain, uv[sel])
+            rest[sel] = self.prototype.at(s, uv[sel])
         posed = canonical_field().bind(rest).pose(body)
         return _points(vertex, np.c_[uv, side], posed, camera)
 
@@ -234,13 +266,22 @@ def _points(vertex, uvs, posed, camera) -> Points:
                   f(normalised_pixels(camera, posed)), f(normalised_pixels(back, posed)))
 
 
-def save_weights(net: DeformNet, category: str, path) -> None:
-    """D's weights in half precision (safetensors, written atomically)."""
+PROTOTYPE_KEY = "prototype"
+"""The weights file's tensor holding the prototype (float32, (S, R, R, 3))."""
+
+
+def save_weights(net: DeformNet, category: str, path, prototype: Prototype | None = None) -> None:
+    """D's weights in half precision and the prototype it was trained with in single precision
+    (safetensors, written atomically)."""
     from safetensors.torch import save_file
 
     from ..io import atomic_path
 
     tensors = {k: v.detach().half().contiguous() for k, v in net.state_dict().items()}
     meta = {"category": category, "config": net.config.to_dict()}
+    if prototype is not None:
+        tensors[PROTOTYPE_KEY] = torch.from_numpy(
+            np.ascontiguousarray(prototype.maps, np.float32))
+        meta["prototype_domain"] = np.asarray(prototype.domain, np.float64).tolist()
     with atomic_path(Path(path)) as tmp:
         save_file(tensors, str(tmp), metadata={"deform": json.dumps(meta)})

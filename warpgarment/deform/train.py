@@ -24,7 +24,7 @@ import torch.nn.functional as F
 from ..isp.data import SIDES
 from .data import build_table
 from .model import DeformConfig, DeformNet
-from .predict import WEIGHTS_DIR, DeformationModel, save_weights
+from .predict import WEIGHTS_DIR, DeformationModel, Prototype, save_weights
 
 
 @dataclass(frozen=True)
@@ -209,7 +209,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
             f"({row['seconds']:.0f} s)")
     net.load_state_dict(torch.load(best_path, weights_only=False)["net"])
     out.parent.mkdir(parents=True, exist_ok=True)
-    save_weights(net, category, out)
+    save_weights(net, category, out, Prototype.of(prior))
     curve = out.with_name(out.stem + "_training.png")
     plot_history(history, curve, f"D {category}: {len(train)} training samples")
     card = {"category": category, "model": "deform", "weights": str(out),
@@ -226,6 +226,33 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
                         for h in history]}
     write_json(out.with_suffix(".json"), card)
     return card
+
+
+def embed_prototype(category: str, isp_weights, *, weights=None, command: str = "") -> Path:
+    """Write into a D weights file written before D carried its prototype (default the shipped
+    ``<category>.safetensors``) the prototype of the shape prior it was trained with
+    (``isp_weights``, e.g. the prior's file from the commit D was trained at), and record it in
+    D's card; the network's weights are untouched. Then the category's shape prior can be
+    trained again without changing what D's displacements start from."""
+    import hashlib
+
+    from ..io import write_json
+    from ..isp import ShapePrior
+
+    path = Path(weights) if weights is not None else WEIGHTS_DIR / f"{category}.safetensors"
+    isp_weights = Path(isp_weights)
+    prior = ShapePrior.load(category, isp_weights)
+    model = DeformationModel.load(category, path, prior=prior)
+    model.prototype = Prototype.of(prior)
+    model.save(path)
+    card_path = path.with_suffix(".json")
+    card = json.loads(card_path.read_text()) if card_path.is_file() else {"category": category}
+    card["prototype"] = {
+        "isp_weights_sha256": hashlib.sha256(isp_weights.read_bytes()).hexdigest(),
+        "isp_training_command": prior.card.get("training_command", ""),
+        "command": command}
+    write_json(card_path, card)
+    return path
 
 
 def plot_history(history: list[dict], path: Path, title: str) -> None:
