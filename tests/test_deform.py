@@ -186,6 +186,21 @@ def test_weights_carry_the_prototype_d_was_trained_with(tiny_deform, shirt_prior
     c = DeformationModel.load("shirt", tmp_path / "c.safetensors", prior=shirt_prior)
     np.testing.assert_array_equal(c.prototype.maps, a.prototype.maps)
 
+    # an older file given the prototype of the prior it was trained with, network untouched
+    from warpgarment.deform.train import embed_prototype
+    from warpgarment.isp.prior import WEIGHTS_DIR as ISP_WEIGHTS
+
+    (tmp_path / "a.json").write_text('{"category": "shirt"}')
+    embed_prototype("shirt", ISP_WEIGHTS / "shirt.safetensors", weights=with_proto,
+                    command="test")
+    d = DeformationModel.load("shirt", with_proto, prior=shirt_prior)
+    np.testing.assert_allclose(d.prototype.maps, own.maps, atol=1e-6)
+    for (k, x), y in zip(d.net.state_dict().items(), b.net.state_dict().values()):
+        assert torch.equal(x, y), k
+    card = json.loads((tmp_path / "a.json").read_text())
+    assert len(card["prototype"]["isp_weights_sha256"]) == 64
+    assert card["prototype"]["command"] == "test"
+
 
 def test_train_and_eval_commands(shirts, tmp_path, capsys):
     from warpgarment.cli import main
