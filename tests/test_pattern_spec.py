@@ -384,10 +384,11 @@ def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
         grade_waist(read_spec(wide, source="wide_top.json").to_pattern(), anny)
 
 
-def short_trousers(rise=20.0):
+def short_trousers(rise=20.0, hem=None):
     """Four straight leg panels (left and right, front and back) in the templates' frame, the
     waist at its waist line, a 40 cm inseam and a crotch seam ``rise`` cm tall from the
-    inseam's top to the waist; every outline counter-clockwise seen from outside."""
+    inseam's top to the waist; every outline counter-clockwise seen from outside. ``hem``:
+    (front, back) x [cm] of the hem's outer corners (tapered legs), else straight."""
     names = ("top_in", "top_out", "hem_out", "hem_in", "crotch")
     kinds = {frozenset(("top_in", "top_out")): "waist", frozenset(("top_out", "hem_out")): "side",
              frozenset(("hem_out", "hem_in")): "hem", frozenset(("hem_in", "crotch")): "inseam",
@@ -396,7 +397,8 @@ def short_trousers(rise=20.0):
     for name, x, back in (("Lfront", 1, False), ("Rfront", -1, False), ("Lback", 1, True),
                           ("Rback", -1, True)):
         outer = 34 if back else 26
-        world = {"top_in": [10, -5], "top_out": [outer, -5], "hem_out": [outer, -45 - rise],
+        hem_x = outer if hem is None else hem[int(back)]
+        world = {"top_in": [10, -5], "top_out": [outer, -5], "hem_out": [hem_x, -45 - rise],
                  "hem_in": [1, -45 - rise], "crotch": [1, -5 - rise]}
         mirror = x * (-1 if back else 1)  # seen from behind, a back panel's x is mirrored
         order = list(names)
@@ -449,6 +451,38 @@ def test_grading_lengthens_a_short_rise_to_the_body(anny):
     assert_drape_checks(drape_quick(graded, anny), anny, drop_cm=2)
     long = read_spec(short_trousers(rise=100 * body_rise + 5), source="trousers.json")
     assert grade_waist(long.to_pattern(), anny)[0].design["graded_rise"] == 1.0
+
+
+def test_grading_widens_a_leg_narrower_than_the_calf(anny):
+    """Tapered trousers whose hem (20 cm round per leg) is narrower than Anny's calf: graded,
+    every leg is at least her calf girth round (with the margin and GRADE_HEM_EASE) everywhere
+    below her crotch, the waist is graded as before, and trousers wide enough are not
+    widened."""
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import GRADE_HEM_EASE, _chord, _placed, grade_waist
+    from warpgarment.pattern.spec import REF_WAIST_Y
+
+    m = measure(anny)
+    rise = 100 * (m.waist_y - m.crotch_y)
+    assert 0.25 < m.calf_girth < m.thigh_girth  # her calf: 35 cm; her thigh: 48
+    need = m.calf_girth + 2 * np.pi * 2e-3 + GRADE_HEM_EASE
+    narrow = read_spec(short_trousers(rise=rise, hem=(9, 13)), source="trousers.json")
+    graded, _ = grade_waist(narrow.to_pattern(), anny)
+    assert graded.design["graded_hem"] > 1.2
+    crotch = REF_WAIST_Y - (m.waist_y - m.crotch_y)
+    left = [p for p in graded.panels if _placed(p, p.outline)[:, 0].mean() > 0]
+    low = max(_placed(p, p.outline)[:, 1].min() for p in left)
+    ys = np.linspace(crotch - 0.01, low + 1e-3, 30)
+    girth = np.array([sum(_chord(p, y) for p in left) for y in ys])
+    assert girth.min() >= need - 2e-3
+    # above the crotch nothing changed: the waist edges keep their graded length
+    waist = sum(_chord(p, REF_WAIST_Y - 1e-4) for p in graded.panels)
+    assert waist == pytest.approx(m.waist_girth - 0.03, rel=0.01)
+    wide = read_spec(short_trousers(rise=rise), source="trousers.json")
+    graded_wide, _ = grade_waist(wide.to_pattern(), anny)
+    assert "graded_hem" not in graded_wide.design
+    leg = [p for p in graded_wide.panels if _placed(p, p.outline)[:, 0].mean() > 0]
+    assert sum(_chord(p, low + 0.01) for p in leg) > need
 
 
 def drape_quick(pattern, body):

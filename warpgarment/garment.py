@@ -376,6 +376,10 @@ def _waist_distance(pattern, face_uv, panel_ids) -> np.ndarray:
 GRADE_HIP_EASE = 0.04
 """Least ease [m] round the hips of a graded specification (beyond the contact margin): the
 project's own skirts and trousers carry 1-12 cm."""
+GRADE_HEM_EASE = 0.01
+"""Least ease [m] of a graded trousers' leg below the crotch against the body's calf girth
+(beyond the contact margin): a leg narrower than her calf, sewn round her shins in the drape,
+cannot hang past it and stays stretched between her hips and her calf."""
 GRADE_WAIST_EASE = -0.03
 """Ease [m] of a graded specification's waist edges against the body's waist girth: negative, a
 snug band. Anny's body is rigid and the drape's first solve frictionless, so a band that only
@@ -445,8 +449,29 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
         t = np.clip((waist - y) / max(waist - hip, 1e-6), 0.0, 1.0)
         return scale + t * (hip_scale - scale)
 
+    # a trousers' leg below the crotch at least the body's calf round (with the margin and
+    # GRADE_HEM_EASE): the factor there raised where the leg, graded, would be narrower
+    crotch_lifted = waist - (m.waist_y - m.crotch_y)
+    need = m.calf_girth + 2 * np.pi * margin + GRADE_HEM_EASE
+    legs = {}
+    for side, ks in (_leg_panels(pattern) if pattern.category == "trousers" else {}).items():
+        leg = _Leg(pattern, ks, lift)
+        ys = np.arange(crotch_lifted - 0.01, leg.hem_top, -0.01)
+        if len(ys) and np.any(leg.girth(ys) * factor(ys) < need):
+            legs[side] = leg
+    hem_scale = 1.0
+
+    def leg_factor(k, y):
+        f = factor(y)
+        for leg in legs.values():
+            if k in leg.panels:
+                g = leg.girth(y)
+                f = np.where((y < crotch_lifted) & (g > 0),
+                             np.maximum(f, need / np.maximum(g, 1e-9)), f)
+        return f
+
     panels = []
-    for p in pattern.panels:
+    for k, p in enumerate(pattern.panels):
         # scaled about the panel's point nearest the body's vertical axis (a skirt panel's
         # middle, a trouser leg's inner edge), so that no panel grows across the body's
         # centre plane into its neighbour's place
@@ -456,12 +481,57 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
         curves = []
         for c in p.curves:
             c = _subdivided(p, c, hip - lift, waist - lift, step=0.02)
+            if any(k in leg.panels for leg in legs.values()):  # follow the widening
+                c = _subdivided(p, c, min(leg.hem_top for leg in legs.values()) - lift,
+                                crotch_lifted - lift, step=0.02)
             y = _placed(p, c)[:, 1] + lift
-            curves.append(np.c_[u0 + (c[:, 0] - u0) * factor(y), c[:, 1]])
+            f = leg_factor(k, y)
+            hem_scale = max(hem_scale, float(np.max(f / factor(y))))
+            curves.append(np.c_[u0 + (c[:, 0] - u0) * f, c[:, 1]])
         panels.append(_with_curves(p, curves, translation=p.translation + [0.0, lift, 0.0]))
     design = {**pattern.design, "graded_waist": round(scale, 4),
               "graded_hip": round(float(hip_scale), 4), "graded_rise": round(rise, 4)}
+    if legs:
+        design["graded_hem"] = round(hem_scale, 4)
     return replace(pattern, panels=tuple(panels), design=design), scale
+
+
+def _leg_panels(pattern: Pattern) -> dict:
+    """A trousers' leg panels by side, {+1 / -1: [panel index]}: the panels at least 20 cm
+    tall (a waistband is not) on each side of the body's centre plane (their mean x as
+    placed)."""
+    legs: dict = {}
+    for k, p in enumerate(pattern.panels):
+        placed = _placed(p, p.outline)
+        if np.ptp(placed[:, 1]) >= 0.20:
+            legs.setdefault(1 if placed[:, 0].mean() > 0 else -1, []).append(k)
+    return legs
+
+
+class _Leg:
+    """A trousers' leg (its panels' indices) and its girth as placed, after a ``lift``."""
+
+    def __init__(self, pattern: Pattern, panels: list, lift: float):
+        self.pattern, self.panels, self.lift = pattern, panels, lift
+        # the top of its hem: per panel, the free edge lowest on average; the highest of their
+        # tops. Below it a slanted hem's chords shrink to its lowest corner, not the leg's girth
+        tops = []
+        for k in panels:
+            p = pattern.panels[k]
+            free = [_placed(p, c)[:, 1] for e, c in enumerate(p.curves)
+                    if p.edge_labels[e] in FREE]
+            if free:
+                tops.append(float(min(free, key=np.mean).max()))
+        self.hem_top = (max(tops) if tops else min(
+            float(_placed(pattern.panels[k], pattern.panels[k].outline)[:, 1].min())
+            for k in panels)) + lift
+
+    def girth(self, y) -> np.ndarray:
+        """The leg's girth [m] across its panels at heights ``y`` (after the lift; those below
+        the top of its hem taken there)."""
+        y = np.maximum(np.atleast_1d(np.asarray(y, float)), self.hem_top)
+        return np.array([sum(_chord(self.pattern.panels[k], yi - self.lift)
+                             for k in self.panels) for yi in y])
 
 
 def _with_curves(panel, curves, **changes):

@@ -43,6 +43,10 @@ class Measurements:
     waist_girth: float
     hip_girth: float
     thigh_girth: float
+    calf_girth: float
+    """The largest girth of the left lower leg, in slices 4 cm thick and 2 cm apart from 4 cm
+    below the knee joint to the ankle joint: what a trousers' leg below the knee must pass
+    over."""
     torso_depth: float
     """Front-to-back depth of the torso at the chest."""
     arm_direction: tuple[float, float]
@@ -104,6 +108,10 @@ def measure(body: Body) -> Measurements:
     hip = _girth(slab(torso | legs, hip_y - 0.04))[0]
     thigh = _girth(slab(parts == pid["upperleg_l"], crotch_y - 0.05))[0]
     neck = _girth(slab(parts == pid["head"], neck_y, 0.015))[0]
+    knee_y, ankle_y = float(joint["knee_l"][1]), float(joint["ankle_l"][1])
+    lower = parts == pid["lowerleg_l"]
+    calf = max((_girth(s)[0] for y in np.arange(knee_y - 0.04, ankle_y, -0.02)
+                if len(s := slab(lower, y, 0.02)) >= 3), default=thigh)
     arm = joint["wrist_l"] - joint["shoulder_l"]
     axis = arm / np.linalg.norm(arm)
     rel = v[parts == pid["upperarm_l"]] - joint["shoulder_l"]
@@ -112,11 +120,11 @@ def measure(body: Body) -> Measurements:
     leg = joint["ankle_l"] - joint["hip_l"]
     return Measurements(
         neck_y=neck_y, shoulder_y=shoulder_y, chest_y=chest_y, waist_y=waist_y, hip_y=hip_y,
-        crotch_y=crotch_y, knee_y=float(joint["knee_l"][1]), ankle_y=float(joint["ankle_l"][1]),
+        crotch_y=crotch_y, knee_y=knee_y, ankle_y=ankle_y,
         centre_z=float(np.median(slab(torso, chest_y)[:, 2])),
         shoulder_x=float((joint["shoulder_l"][0] - joint["shoulder_r"][0]) / 2),
         neck_girth=neck, chest_girth=chest, waist_girth=widths[int(np.argmin(widths))],
-        hip_girth=hip, thigh_girth=thigh, torso_depth=2 * chest_b,
+        hip_girth=hip, thigh_girth=thigh, calf_girth=calf, torso_depth=2 * chest_b,
         arm_direction=tuple((arm[:2] / np.linalg.norm(arm[:2])).tolist()),
         arm_length=float(np.linalg.norm(arm)), arm_girth=arm_girth,
         leg_direction=tuple((leg[:2] / np.linalg.norm(leg[:2])).tolist()))
