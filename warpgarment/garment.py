@@ -411,6 +411,13 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
     length), so the crotch seam does not pull the waist down into the body's crotch. A longer
     rise (a dropped crotch) is the design's and kept.
 
+    The legs: below the body's crotch, a trousers' leg (its panels at least 20 cm tall on one
+    side of the centre plane) is widened, where the factor above would leave it narrower, to
+    the body's calf girth plus the contact margin all round and :data:`GRADE_HEM_EASE` (its
+    girth taken no lower than the top of its hem); sewn round the shins, a narrower leg cannot
+    hang past the calf and stays stretched between hips and calf. ``design["graded_hem"]``
+    records the largest widening, where there is one.
+
     Templates are drafted for their generator's body, and where their waist sits on it differs
     between templates (their waistbands' tops lie 5 cm above their skirts'); this is the
     pattern-maker's grading to another size: with the waist's factor alone (x0.855 for the
