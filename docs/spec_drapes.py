@@ -3,7 +3,10 @@ values and at seeds 0, 1 and 2 (parameters drawn within its ranges): ``docs/spec
 (front and side at its own values, front at each seed) and ``docs/spec_drapes.json`` (the
 checks of ``warpgarment garment --pattern-spec`` per drape).
 
-    python docs/spec_drapes.py [--patterns ../shared/patterns] [--spacing 0.04]
+    python docs/spec_drapes.py [--patterns ../shared/patterns] [--spacing 0.04] [--graded none]
+
+Skirts and trousers are graded to her as ``warpgarment garment --pattern-spec`` grades them
+(``garment.spec_pattern``); ``--graded none`` drapes every template as drafted.
 
 The templates are Maria Korosteleva's (Garment-Pattern-Generator, MIT licence)."""
 
@@ -21,7 +24,7 @@ import torch
 
 from warpgarment.body import body_model
 from warpgarment.export import BODY_COLOR, GARMENT_COLOR
-from warpgarment.garment import drape, waist_drop
+from warpgarment.garment import drape, spec_pattern, waist_drop
 from warpgarment.pattern.mesh import triangle_angles
 from warpgarment.pattern.spec import read_spec
 from warpgarment.render import PreviewMesh, preview, save_png
@@ -46,6 +49,11 @@ def main() -> None:
     root = Path(__file__).resolve().parents[1]
     parser.add_argument("--patterns", default=str(root.parent / "shared" / "patterns"))
     parser.add_argument("--spacing", type=float, default=0.04)
+    parser.add_argument("--graded", choices=("default", "none"), default="default",
+                        help="default: as `garment --pattern-spec` does (its skirts and "
+                             "trousers graded to her); none: every template as drafted")
+    parser.add_argument("--out", default=None,
+                        help="folder for the picture and the record (default docs/)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     body = body_model().body()
@@ -56,9 +64,10 @@ def main() -> None:
         tiles = []
         for seed in (None, 0, 1, 2):
             t0 = time.perf_counter()
-            pattern = (spec if seed is None else spec.varied(seed)).to_pattern()
+            pattern, graded = spec_pattern(spec if seed is None else spec.varied(seed), body,
+                                           None if args.graded == "default" else False)
             g = drape(pattern, body, spacing=args.spacing)
-            entry = checks(g, body)
+            entry = {"graded": graded, **checks(g, body)}
             entry["seconds"] = round(time.perf_counter() - t0, 1)
             record[f"{f.stem} {'own' if seed is None else f'seed {seed}'}"] = entry
             print(f.stem, seed, entry, flush=True)
@@ -75,9 +84,14 @@ def main() -> None:
     right += [np.full_like(rows[0], 255)] * (len(left) - len(right))
     picture = np.concatenate([np.concatenate(left, 0), np.concatenate(right, 0)], axis=1)
     picture = cv2.resize(picture, (picture.shape[1] // 2 * 1, picture.shape[0] // 2 * 1))
-    save_png(root / "docs" / "spec_drapes.png", picture)
-    (root / "docs" / "spec_drapes.json").write_text(json.dumps(
-        {"spacing": args.spacing, "command": "python docs/spec_drapes.py", "drapes": record},
+    out = Path(args.out) if args.out else root / "docs"
+    out.mkdir(parents=True, exist_ok=True)
+    save_png(out / "spec_drapes.png", picture)
+    command = "python docs/spec_drapes.py" + ("" if args.graded == "default" else
+                                              f" --graded {args.graded}")
+    (out / "spec_drapes.json").write_text(json.dumps(
+        {"spacing": args.spacing, "command": command, "graded": args.graded,
+         "drapes": record},
         indent=1))
 
 

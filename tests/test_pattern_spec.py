@@ -249,15 +249,18 @@ def test_own_patterns_round_trip_through_the_specification(anny):
 @pytest.mark.parametrize("name", ["tee", "skirt_8_panels"])
 def test_shared_templates_drape(name, anny):
     """A tee (sleeves turned from the T-pose onto the arms) and an 8-panel flared skirt (panels
-    placed at an angle); docs/spec_drapes.py drapes all of them at four variations."""
-    from warpgarment.garment import drape
+    placed at an angle, graded to her as `garment --pattern-spec` grades it, and resting at her
+    waist); docs/spec_drapes.py drapes all of them at four variations."""
+    from warpgarment.garment import drape, spec_pattern
 
     # at 4 cm, a tee vertex pulled into Anny's right armpit used to step through the body's
     # surface beside the face it was pushed off and settle 1.2 mm inside (the simulator now
     # keeps a free vertex in the ball its contact query proves clear)
     spacing = 0.04 if name == "tee" else 0.05
-    g = drape(read_spec(SHARED / f"{name}.json").to_pattern(), anny, spacing=spacing)
-    assert_drape_checks(g, anny)
+    pattern, graded = spec_pattern(read_spec(SHARED / f"{name}.json"), anny)
+    assert graded == (name == "skirt_8_panels")
+    g = drape(pattern, anny, spacing=spacing)
+    assert_drape_checks(g, anny, drop_cm=2 if graded else None)
     if name == "tee":  # it rests on the shoulders
         assert g.rest_positions[:, 1].max() > 0.4
 
@@ -281,7 +284,24 @@ def test_garment_command_reads_and_writes_specifications(tmp_path):
     assert abs(report["rest_area_ratio"] - 1) < 0.05
     for f in ("garment.ply", "body.ply", "pattern.png", "drape.png"):
         assert (out / f).is_file()
-    assert len(read_spec(tmp_path / "written.json").panels) == 2
+    # a skirt drafted elsewhere is graded to her by default, and rests at her waist
+    assert report["graded"] and abs(report["waist_drop_m"]) < 0.02
+    written = read_spec(tmp_path / "written.json")
+    assert len(written.panels) == 2 and written.drafted_here
+    # the graded pattern written back is drafted for her: read again, it is not graded twice
+    assert main(["garment", "--pattern-spec", str(tmp_path / "written.json"), "--spacing",
+                 "0.06", "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    again = json.loads((tmp_path / "again" / "garment.json").read_text())
+    assert not again["graded"] and abs(again["waist_drop_m"]) < 0.02
+    assert main(["garment", "--pattern-spec", str(tmp_path / "tube_skirt.json"), "--seed", "0",
+                 "--spacing", "0.06", "--out", str(tmp_path / "drafted"), "--as-drafted",
+                 "--quiet"]) == 0
+    drafted = json.loads((tmp_path / "drafted" / "garment.json").read_text())
+    assert not drafted["graded"] and drafted["waist_drop_m"] > report["waist_drop_m"] + 0.02
+    with pytest.raises(SystemExit):
+        main(["garment", "--pattern-spec", str(tmp_path / "tube_skirt.json"), "--out",
+              str(tmp_path / "both"), "--grade-waist", "--as-drafted"])
+    assert not (tmp_path / "both").exists()
 
 
 def test_usd_stage_keeps_the_pattern_and_the_waistband(tmp_path, anny):

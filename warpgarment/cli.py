@@ -299,11 +299,19 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int, default=None,
                    help="draws the design parameters (a specification: its parameters within "
                         "their ranges; none: its own values)")
-    g.add_argument("--grade-waist", action="store_true",
-                   help="a specification's skirt or trousers: grade it to the body's waist, "
-                        "hips and rise (scaled across so its waist edge is 3 cm under the "
-                        "body's waist girth and its hips at least the body's hip girth plus "
-                        "ease, a short rise lengthened to the body's, placed at the waist)")
+    grading = g.add_mutually_exclusive_group()
+    grading.add_argument("--grade-waist", dest="grade_waist", action="store_const", const=True,
+                         default=None,
+                         help="grade a specification's skirt or trousers to the body's waist, "
+                              "hips, rise and calf (scaled across so its waist edge is 3 cm "
+                              "under the body's waist girth, its hips at least the body's hip "
+                              "girth plus ease, no leg narrower than the calf, a short rise "
+                              "lengthened to the body's, placed at the waist). The default for "
+                              "one drafted elsewhere; one this project wrote is drafted for "
+                              "the body already")
+    grading.add_argument("--as-drafted", dest="grade_waist", action="store_const", const=False,
+                         help="keep a specification's skirt or trousers as drafted (for its "
+                              "generator's body): it may sit low or be stretched on Anny")
     g.add_argument("--panels", type=int, default=2,
                    help="a skirt's panel count: 2 (front and back) or 4, 6, 8 gores")
     g.add_argument("--write-spec", default=None, metavar="FILE.json",

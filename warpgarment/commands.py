@@ -25,11 +25,14 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
                     spacing: float = 0.02, shape: dict | None = None, usd: Path | None = None,
                     quiet: bool = False, design: dict | None = None,
                     pattern_spec: Path | None = None, write_spec: Path | None = None,
-                    panels: int = 2, grade_waist: bool = False) -> dict:
+                    panels: int = 2, grade_waist: bool | None = None) -> dict:
     """Design (or read from a JSON specification: ``pattern_spec``, varied by ``seed``), mesh,
-    sew and drape one garment on the rest-pose Anny body; write its files."""
+    sew and drape one garment on the rest-pose Anny body; write its files.
+
+    ``grade_waist``: whether a specification's skirt or trousers is graded to the body
+    (:func:`~warpgarment.garment.spec_pattern`; None: one drafted elsewhere is)."""
     from .body.measure import measure
-    from .garment import drape, grade_waist as grade, waist_drop
+    from .garment import drape, spec_pattern, waist_drop
     from .pattern import make_pattern
     from .pattern.spec import read_spec
 
@@ -58,10 +61,9 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
         name = "seam_gap" if stage == "sewing" else "motion_10_frames"
         bar.set_postfix({name: f"{value * 1e3:.2f} mm"})
 
+    graded = False
     if spec is not None:
-        pattern = spec.to_pattern()
-        if grade_waist:
-            pattern, _ = grade(pattern, body)
+        pattern, graded = spec_pattern(spec, body, grade_waist)
     else:
         if grade_waist:
             raise ValueError("--grade-waist: grades a specification (--pattern-spec)")
@@ -91,7 +93,7 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
               "settle_motion_last_10_frames_m": garment.report["settle_motion_last_10_frames_m"],
               "waistband_faces": garment.report["waistband_faces"],
               "waist_drop_m": waist_drop(garment, body),
-              "panels": len(pattern.panels),
+              "panels": len(pattern.panels), "graded": graded,
               "pattern_spec": str(pattern_spec) if pattern_spec is not None else None}
     write_json(out / "garment.json", report)
     if write_spec is not None:

@@ -503,6 +503,21 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
     return replace(pattern, panels=tuple(panels), design=design), scale
 
 
+def spec_pattern(spec, body: Body, grade: bool | None = None) -> tuple[Pattern, bool]:
+    """A specification's pattern for ``body``: (the pattern, whether it was graded).
+    ``grade`` None (the default) grades (:func:`grade_waist`) a skirt or trousers drafted
+    elsewhere, for another body (templates sit 6-17 cm below Anny's waist as drafted, and one
+    draw of trousers is stretched 7% down its legs), and keeps one this project wrote
+    (:attr:`~warpgarment.pattern.spec.PatternSpec.drafted_here`: drafted for Anny); True
+    grades it whoever wrote it; False keeps it as drafted."""
+    pattern = spec.to_pattern()
+    if grade is None:
+        grade = pattern.category in WAISTED and not spec.drafted_here
+    if grade:
+        pattern, _ = grade_waist(pattern, body)
+    return pattern, bool(grade)
+
+
 def _leg_panels(pattern: Pattern) -> dict:
     """A trousers' leg panels by side, {+1 / -1: [panel index]}: the panels at least 20 cm
     tall (a waistband is not) on each side of the body's centre plane (their mean x as
@@ -720,7 +735,7 @@ def hem_opening(garment: Garment) -> float:
 
 
 def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
-          max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 150,
+          max_iters: int = 400, settle_iterations: int = 150, settle_frames: int = 300,
           settle_damping: float = 3.0, settle_dt: float = 1.0 / 15.0, still: float = 1e-3,
           waistband: float | None = WAISTBAND_STIFFNESS, progress=None) -> Garment:
     """Sew a pattern around a rest-pose body and let it come to rest: the rest Garment.
@@ -733,7 +748,9 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
     frames), then with the simulator's own damping at 30 fps, each until no vertex moves more
     than ``still`` [m] over 10 frames (or for ``settle_frames`` frames). The second phase
     catches what the extra damping only slows down (a fold about to snap onto the body), so that
-    animating the result from rest, nothing moves until the body does.
+    animating the result from rest, nothing moves until the body does. (Most drapes come to rest
+    within 150 frames of each; skirt templates graded to a snug waist slide and swing into
+    place for 226-252, and were still moving 3-6 mm over 10 frames at a cap of 150.)
 
     A mesh finer than :data:`COARSE_SPACING` is not sewn from flat panels: the garment is draped
     at that spacing first, and the fine mesh starts from it, each vertex placed by its pattern

@@ -119,6 +119,11 @@ class PatternSpec:
     constraint_order: tuple
     properties: dict
     source: str = "spec"
+    drafted_here: bool = False
+    """Written by this project (:func:`to_spec`, its ``warpgarment`` block): drafted for the
+    Anny body (or written as it was draped), so not graded to it by default."""
+    category: str | None = None
+    """The category that block records (else :meth:`to_pattern` reads one from the name)."""
 
     # --- geometry -------------------------------------------------------------------------
     def edge_points(self, panel: str, edge: int, samples: int = BEZIER_SAMPLES) -> np.ndarray:
@@ -208,7 +213,7 @@ class PatternSpec:
                   for n, p in self.panels.items()}
         out = PatternSpec(panels, self.stitches, self.units_in_meter, params,
                           self.parameter_order, self.constraints, self.constraint_order,
-                          self.properties, self.source)
+                          self.properties, self.source, self.drafted_here, self.category)
         out.check()
         return out
 
@@ -230,8 +235,9 @@ class PatternSpec:
         panel in its own frame [m] with its edges' polylines (``curves``: curved edges at
         :data:`BEZIER_SAMPLES` points), its placement in the generator's frame, and one
         :class:`~warpgarment.pattern.pattern.Stitch` per stitch. Stitched edges are labelled
-        ``stitch_<i>``, the others ``open``. ``category`` defaults to one read from the
-        source's name (skirt, trousers, dress, jumpsuit, jacket, shirt) or "garment"."""
+        ``stitch_<i>``, the others ``open``. ``category`` defaults to the one the file
+        records (:attr:`category`), else one read from the source's name (skirt, trousers,
+        dress, jumpsuit, jacket, shirt) or "garment"."""
         names = list(self.panels)
         label = {}
         for i, refs in enumerate(self.stitches):
@@ -258,7 +264,8 @@ class PatternSpec:
                                 tuple((names.index(q), e) for q, e in refs[1:]))
                          for refs in self.stitches)
         design = {n: par["value"] for n, par in self.parameters.items()}
-        return Pattern(category or _category(self.source), design, tuple(panels), None, {},
+        return Pattern(category or self.category or _category(self.source), design,
+                       tuple(panels), None, {},
                        stitches=stitches, frame="spec")
 
     # --- checks and export ----------------------------------------------------------------
@@ -423,9 +430,9 @@ def to_spec(pattern: Pattern, *, name: str | None = None,
            "properties": {"curvature_coords": "relative", "normalize_panel_translation": False,
                           "units_in_meter": units},
            "parameters": {}, "parameter_order": []}
-    if pattern.design:
-        out["warpgarment"] = {"category": pattern.category, "design": dict(pattern.design),
-                              "seed": pattern.seed}
+    # the mark of a pattern this project wrote: read back as it was written, not graded again
+    out["warpgarment"] = {"category": pattern.category, "design": dict(pattern.design or {}),
+                          "seed": pattern.seed}
     if name:
         out["name"] = name
     return out
@@ -655,8 +662,14 @@ def read_spec(spec, *, source: str | None = None) -> PatternSpec:
                     if not isinstance(k, int) or not 0 <= k < len(panels[panel].edges):
                         raise SpecError(f"{pw}: panel {panel!r} has no edge {k!r}")
     constraints = dict(spec.get("constraints", {}))
+    block = spec.get("warpgarment")
+    here = isinstance(block, dict)
+    category = block.get("category") if here else None
+    if category is not None and not isinstance(category, str):
+        raise SpecError(f"{source}: warpgarment.category {category!r}: expected a name")
     out = PatternSpec(panels, tuple(stitches), units, parameters,
                       tuple(spec.get("parameter_order", ())), constraints,
-                      tuple(spec.get("constraint_order", ())), props, source)
+                      tuple(spec.get("constraint_order", ())), props, source, here,
+                      category)
     out.check()
     return out
