@@ -285,7 +285,10 @@ def test_eval_command(tiny_model, tmp_path, capsys):
     again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert again["visibility"] == "front" and again["count"] == 1
     assert again["raw"] == line["raw"]  # the same prediction; only the stages see otherwise
+    assert line["stage_a_lr"] == line["stage_b_lr"] == 1e-4
     assert main(args[:-1] + ["--count", "0"]) == 2
+    assert main(args + ["--stage-a-lr", "0"]) == 2
+    assert "--stage-a-lr" in capsys.readouterr().err
 
 
 def test_a_samples_true_garment_is_the_one_the_factory_draped(shirts, anny_rest_body):

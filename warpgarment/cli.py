@@ -257,7 +257,8 @@ def _eval(args) -> int:
                       stage_a_iterations=args.stage_a_iterations,
                       stage_b_iterations=args.stage_b_iterations, size=args.size,
                       workers=args.workers, executor=args.executor, ray_address=args.ray_address,
-                      visibility=args.visibility, progress=not args.quiet)
+                      visibility=args.visibility, stage_a_lr=args.stage_a_lr,
+                      stage_b_lr=args.stage_b_lr, progress=not args.quiet)
     print(json.dumps(result))
     return 0
 
@@ -477,6 +478,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
     v.add_argument("--stage-a-iterations", type=int, default=None)
     v.add_argument("--stage-b-iterations", type=int, default=None)
+    v.add_argument("--stage-a-lr", type=float, default=None,
+                   help="stage A's learning rate (default: the fitter's, 1e-4)")
+    v.add_argument("--stage-b-lr", type=float, default=None,
+                   help="stage B's learning rate (default: the fitter's, 1e-4)")
     v.add_argument("--visibility", default=None,
                    choices=["two_layers", "front", "front_mask", "by_category"],
                    help="which faces both stages' image terms see (default: the fitter's, "

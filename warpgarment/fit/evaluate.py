@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -99,7 +100,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
              mask: str = "true", weights=None, stage_a_iterations: int | None = None,
              stage_b_iterations: int | None = None, size: int = 256, workers: int = 1,
              executor: str = "local", ray_address: str | None = None,
-             visibility: str | None = None, progress: bool = True) -> dict:
+             visibility: str | None = None, stage_a_lr: float | None = None,
+             stage_b_lr: float | None = None, progress: bool = True) -> dict:
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -123,6 +125,13 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
                                                                  iterations=stage_a_iterations)
     stage_b = STAGE_B if stage_b_iterations is None else replace(STAGE_B,
                                                                  iterations=stage_b_iterations)
+    for name, lr in (("--stage-a-lr", stage_a_lr), ("--stage-b-lr", stage_b_lr)):
+        if lr is not None and not (math.isfinite(lr) and lr > 0):
+            raise ValueError(f"{name} {lr!r}: expected a learning rate > 0")
+    if stage_a_lr is not None:
+        stage_a = replace(stage_a, lr=stage_a_lr)
+    if stage_b_lr is not None:
+        stage_b = replace(stage_b, lr=stage_b_lr)
     if visibility is not None:
         if visibility not in VISIBILITY:
             raise ValueError(f"--visibility {visibility!r}: expected one of "
@@ -147,7 +156,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     bar.close()
     per_sample.sort(key=lambda r: r["id"])
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
-              "mask": mask, "visibility": resolve_visibility(stage_a, category).visibility}
+              "mask": mask, "visibility": resolve_visibility(stage_a, category).visibility,
+              "stage_a_lr": stage_a.lr, "stage_b_lr": stage_b.lr}
     for name in ROWS:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}
