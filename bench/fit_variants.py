@@ -3,12 +3,13 @@ stiffness per stage (``published``, ``B_simulator``, ``AB_simulator``: the defau
 image terms see (``front``: the garment's front surface instead of the published front two
 layers; ``front3cm``: seen up to 3 cm inside the body, not 1; ``front_mask``: also right behind
 the body's surface where the mask says garment) and the schedule (``A600``: stage A for 600
-iterations; ``A_lr2e-4``: stage A at twice the learning rate; ``B_lr3e-5``: stage B at 0.3
-times it, ``B_lr2e-4`` twice it; ``B800``: stage B for 800 iterations; ``B_physics3``: stage
+iterations; ``A_lr2e-4``: stage A at twice the learning rate; ``B_lr3e-5``: stage B at 0.3 times
+it, ``B_lr2e-4`` twice it, ``B_lr1e-4`` at 1e-4 for every category (the jackets' default is 2e-4,
+``fit.fitter.CATEGORY_STAGE_B_LR``); ``B800``: stage B for 800 iterations; ``B_physics3``: stage
 B's strain, bending and gravity weights tripled). For each variant, CD x 10^3 / IoU / deepest
 vertex inside the body after D's prediction, stage A, stage B and settling, how far settling
-moved the garment, and how far 10 frames of the simulator with the body held still then move
-it (``--settle-frames 0``: no settling, the stages only).
+moved the garment, and how far 10 frames of the simulator with the body held still then move it
+(``--settle-frames 0``: no settling, the stages only).
 
     python bench/fit_variants.py --data DIR ID [ID ...] [--threads 2] [--settle-damping D]
         [--settle-frames N] [--variants published,B_simulator,AB_simulator] [--category C]
@@ -52,6 +53,7 @@ def main() -> None:
     from warpgarment.deform.data import sample_body
     from warpgarment.fit import STAGE_A, STAGE_B, Observation, fit
     from warpgarment.fit import fitter
+    from warpgarment.fit.fitter import with_lr
     from warpgarment.fit.run import metrics
     from warpgarment.render import Camera
     from warpgarment.synth.corrupt import corrupt_normals
@@ -68,8 +70,9 @@ def main() -> None:
         "AB_simulator": (STAGE_A, STAGE_B),
         "A600": (replace(STAGE_A, iterations=600), STAGE_B),
         "A_lr2e-4": (replace(STAGE_A, lr=2e-4), STAGE_B),
-        "B_lr3e-5": (STAGE_A, replace(STAGE_B, lr=3e-5)),
-        "B_lr2e-4": (STAGE_A, replace(STAGE_B, lr=2e-4)),
+        "B_lr3e-5": (STAGE_A, with_lr(STAGE_B, 3e-5)),
+        "B_lr1e-4": (STAGE_A, with_lr(STAGE_B, 1e-4)),
+        "B_lr2e-4": (STAGE_A, with_lr(STAGE_B, 2e-4)),
         "B800": (STAGE_A, replace(STAGE_B, iterations=800)),
         "B_physics3": (STAGE_A, replace(STAGE_B, weights={
             **STAGE_B.weights, **{k: 3 * STAGE_B.weights[k] for k in ("strain", "bend",

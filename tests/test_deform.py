@@ -148,6 +148,16 @@ def test_weights_round_trip_and_deterministic_prediction(tiny_deform, shirt_prio
 
     cd = chamfer_x1e3(g.positions, g.faces, s["positions"].astype(np.float64), s["faces"])
     assert cd < 5.0
+    # the prediction is clear of the body; without the clearance, as D puts it
+    from warpgarment.deform.predict import CLEARANCE
+
+    d = np.asarray(body.collider(query_radius=0.1).signed_distance(g.positions))
+    assert d.min() > CLEARANCE - 1e-4
+    as_d = model.predict(s["normals"], s["mask"], body, cam, resolution=GRID * 2,
+                         clearance=None)
+    moved = np.linalg.norm(as_d.garment.positions - g.positions, axis=1) > 1e-9
+    assert as_d.cleared == 0 and a.cleared == moved.sum()
+    np.testing.assert_array_equal(as_d.garment.faces, g.faces)
     with pytest.raises(ValueError, match="mask"):
         model.predict(s["normals"], s["mask"][:10], body, cam)
 
@@ -223,6 +233,10 @@ def test_train_and_eval_commands(shirts, tmp_path, capsys):
     assert set(line) >= {"category", "count", "gt", "estimated", "seconds_per_image"}
     assert set(line["gt"]) == {"iou", "cd_x1e3"} and line["count"] == 1
     assert json.loads(out.with_suffix(".json").read_text())["eval"][-1]["count"] == 1
+    assert line["clearance"] == 0.002
+    assert main(["eval-deform", "--category", "shirt", "--data", str(shirts), "--weights",
+                 str(out), "--split", "all", "--limit", "1", "--quiet", "--clearance", "-1"]) == 2
+    assert "--clearance -1" in capsys.readouterr().err
     assert main(["train-deform", "--category", "shirt", "--data", str(tmp_path / "nope")]) == 2
     assert main(args[:-3] + ["--epochs", "0", "--out", str(out)]) == 2
     assert "--epochs 0" in capsys.readouterr().err

@@ -217,6 +217,10 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
     for stage in ("raw", "finetune", "vertex", "settle"):
         assert {"iou", "cd_x1e3", "max_penetration_m"} <= set(data["stages"][stage])
         assert 0 <= data["stages"][stage]["iou"] <= 1
+    # each stage records the rate and the visibility it ran with (a shirt: the defaults)
+    for stage in ("finetune", "vertex"):
+        assert data["stages"][stage]["lr"] == 1e-4
+        assert data["stages"][stage]["visibility"] == "two_layers"
     # the stage simulates from the image's pose: the body of frame 0 is the fitted one and
     # ``still`` holds it there
     from warpgarment.commands import simulate_command
@@ -446,18 +450,27 @@ def test_correction_scores_rank_the_truth_first(shirts, tiny_table):
     assert i(x) < i(moved)
 
 
-def test_the_default_visibility_is_chosen_by_category():
+def test_the_default_visibility_and_stage_b_rate_are_chosen_by_category():
     """The stages' default sees the garment's front surface on jackets (measured better there
-    on two unseen sets) and the published front two layers elsewhere; a rule given outright is
-    kept."""
+    on two unseen sets) and the published front two layers elsewhere, and stage B runs at twice
+    the rate on jackets (measured better on two unseen sets); a rule or a rate given outright is
+    kept for every category."""
     from dataclasses import replace
 
     from warpgarment.fit import STAGE_A, STAGE_B
-    from warpgarment.fit.fitter import resolve_visibility
+    from warpgarment.fit.fitter import resolve_category, with_lr
 
     for stage in (STAGE_A, STAGE_B):
         assert stage.visibility == "by_category"
-        assert resolve_visibility(stage, "jacket").visibility == "front"
-        assert resolve_visibility(stage, "shirt").visibility == "two_layers"
+        assert resolve_category(stage, "jacket").visibility == "front"
+        assert resolve_category(stage, "shirt").visibility == "two_layers"
         forced = replace(stage, visibility="two_layers")
-        assert resolve_visibility(forced, "jacket") is forced
+        assert resolve_category(forced, "jacket").visibility == "two_layers"
+    assert resolve_category(STAGE_A, "jacket").lr == resolve_category(STAGE_A, "shirt").lr == 1e-4
+    assert resolve_category(STAGE_B, "jacket").lr == 2e-4
+    for category in ("shirt", "skirt", "trousers", "dress"):
+        assert resolve_category(STAGE_B, category).lr == 1e-4
+    by_hand = with_lr(STAGE_B, 5e-5)
+    assert resolve_category(by_hand, "jacket").lr == resolve_category(by_hand, "dress").lr == 5e-5
+    resolved = resolve_category(STAGE_B, "jacket")
+    assert resolve_category(resolved, "shirt") is resolved  # resolved once, for one category

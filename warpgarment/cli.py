@@ -190,8 +190,9 @@ def _eval_deform(args) -> int:
         raise ValueError(f"--data {data}: not a folder")
     model = DeformationModel.load(args.category, args.weights,
                                   prior=_prior(args.category, args.isp))
+    clearance = {} if args.clearance is None else {"clearance": args.clearance}
     result = eval_deform(args.category, data, split=args.split, limit=args.limit,
-                         progress=not args.quiet, model=model)
+                         progress=not args.quiet, model=model, **clearance)
     if args.card:
         from .deform.train import record_eval
 
@@ -258,7 +259,8 @@ def _eval(args) -> int:
                       stage_b_iterations=args.stage_b_iterations, size=args.size,
                       workers=args.workers, executor=args.executor, ray_address=args.ray_address,
                       visibility=args.visibility, stage_a_lr=args.stage_a_lr,
-                      stage_b_lr=args.stage_b_lr, progress=not args.quiet)
+                      stage_b_lr=args.stage_b_lr, progress=not args.quiet,
+                      **({} if args.clearance is None else {"clearance": args.clearance}))
     print(json.dumps(result))
     return 0
 
@@ -423,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--isp", default=None, help="ISP weights (default: the shipped prior)")
     e.add_argument("--split", default="test", choices=["test", "val", "all"])
     e.add_argument("--limit", type=int, default=None, help="evaluate the first N samples")
+    e.add_argument("--clearance", type=float, default=None,
+                   help="move the predicted garment this far [m] out of the body (default: "
+                        "the inference's, 0.002; 0: as D puts it)")
     e.add_argument("--card", action="store_true",
                    help="also record the result and this command in the weights' card")
     e.add_argument("--quiet", action="store_true")
@@ -481,7 +486,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--stage-a-lr", type=float, default=None,
                    help="stage A's learning rate (default: the fitter's, 1e-4)")
     v.add_argument("--stage-b-lr", type=float, default=None,
-                   help="stage B's learning rate (default: the fitter's, 1e-4)")
+                   help="stage B's learning rate (default: the fitter's, 1e-4; 2e-4 for jackets)")
+    v.add_argument("--clearance", type=float, default=None,
+                   help="move D's prediction this far [m] out of the body before fitting "
+                        "(default: the inference's, 0.002; 0: as D puts it)")
     v.add_argument("--visibility", default=None,
                    choices=["two_layers", "front", "front_mask", "by_category"],
                    help="which faces both stages' image terms see (default: the fitter's, "

@@ -24,6 +24,10 @@ from .data import GRID, bilinear_map, canonical_field, input_images, normalised_
 from .model import DeformConfig, DeformNet
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+CLEARANCE = 0.002
+"""How far [m] ``predict`` moves the garment's vertices out of the body (the collision term's
+margin): D puts cloth a few mm inside the body where it is tight, and the body then shows
+through the garment (docs/DEFORM.md, "Clear of the body")."""
 
 
 @dataclass
@@ -62,6 +66,8 @@ class Prediction:
     lattice_features: torch.Tensor = field(repr=False)
     """Their cached features (1, 2 R^2, 3F)."""
     seconds: dict = field(default_factory=dict)
+    cleared: int = 0
+    """How many garment vertices were moved out of the body (``predict``'s ``clearance``)."""
 
 
 @dataclass(frozen=True)
@@ -196,9 +202,12 @@ class DeformationModel:
         return logit[0], (points.skin + disp)[0]
 
     def predict(self, normal_map, mask, body, camera, *, resolution: int = GRID,
-                latent_iterations: int = 50, latent_points: int = 1024) -> Prediction:
+                latent_iterations: int = 50, latent_points: int = 1024,
+                clearance: float | None = CLEARANCE) -> Prediction:
         """D's prediction from one image: ``normal_map`` (H, W, 3) camera-frame normals,
-        ``mask`` (H, W) bool, the posed ``body`` and the ``camera``."""
+        ``mask`` (H, W) bool, the posed ``body`` and the ``camera``. The garment's vertices are
+        then moved out of the body to ``clearance`` [m] along its distance gradient (None: as D
+        puts them)."""
         import time
 
         from ..render import Camera
@@ -233,14 +242,20 @@ class DeformationModel:
         feats = self.features(pyramids, pts)
         with torch.no_grad():
             _, gpos = self.evaluate(feats, pts)
-        garment = replace(garment, positions=vertex_positions(
-            pts, _to_world(camera, gpos.numpy()), garment.vertex_count))
+        positions = vertex_positions(pts, _to_world(camera, gpos.numpy()), garment.vertex_count)
         t["garment"] = time.perf_counter()
+        cleared = 0
+        if clearance is not None:
+            from ..isp.prior import push_out
+
+            positions, cleared = push_out(positions, body, clearance)
+            t["clear"] = time.perf_counter()
+        garment = replace(garment, positions=positions)
         names = list(t)
         seconds = {names[k]: round(t[names[k]] - t[names[k - 1]], 3) for k in range(1, len(t))}
         seconds["total"] = round(t[names[-1]] - t["start"], 3)
         return Prediction(self.prior.lattice(resolution), occ, world, z, garment, pts, feats,
-                          lat, lat_feats, seconds)
+                          lat, lat_feats, seconds, cleared)
 
 
 def vertex_positions(points: Points, positions: np.ndarray, vertex_count: int) -> np.ndarray:

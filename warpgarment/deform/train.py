@@ -24,7 +24,7 @@ import torch.nn.functional as F
 from ..isp.data import SIDES
 from .data import build_table
 from .model import DeformConfig, DeformNet
-from .predict import WEIGHTS_DIR, DeformationModel, Prototype, save_weights
+from .predict import CLEARANCE, WEIGHTS_DIR, DeformationModel, Prototype, save_weights
 
 
 @dataclass(frozen=True)
@@ -314,14 +314,15 @@ def _validate(net, table, val, s: DeformSettings, seed: int) -> dict:
 
 
 def eval_deform(category: str, data, *, weights=None, split: str = "test", limit: int | None = None,
-                progress: bool = True, model=None) -> dict:
+                progress: bool = True, model=None, clearance: float = CLEARANCE) -> dict:
     """Raw inference (no fitting) on a synth folder's samples of ``split`` ("test", "val" or
     "all"; a folder without a train split, made with a new ``--seed``, is evaluated whole), with
     ground-truth normals and with ``corrupt_normals`` input (seeded by the sample id): IoU of the
     true mask against the rendered mask of the predicted garment (with the body in front of
     it where it is), and the Chamfer distance x 10^3 between the predicted and the true deformed
-    meshes. ``failures`` counts the predictions that raised, ``failed`` names each (sample id,
-    input kind, error)."""
+    meshes. The predictions are moved ``clearance`` [m] out of the body (0: as D puts them;
+    ``DeformationModel.predict``). ``failures`` counts the predictions that raised, ``failed``
+    names each (sample id, input kind, error)."""
     import hashlib
 
     from tqdm import tqdm
@@ -335,6 +336,8 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
 
     if split not in ("test", "val", "all"):
         raise ValueError(f"--split {split!r}: expected test, val or all")
+    if not (np.isfinite(clearance) and 0 <= clearance <= 0.05):
+        raise ValueError(f"--clearance {clearance!r}: expected 0 to 0.05 m")
     model = model if model is not None else DeformationModel.load(category, weights)
     rows = sample_rows(Path(data), category)
     if not rows:
@@ -355,7 +358,8 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
                                                np.random.default_rng(seed))}
         for kind, (normals, mask) in inputs.items():
             try:
-                pred = model.predict(normals, mask, body, camera)
+                pred = model.predict(normals, mask, body, camera,
+                                     clearance=clearance if clearance > 0 else None)
             except ValueError as exc:
                 failures.append(f"{row['id']} ({kind}): {exc}")
                 continue
@@ -368,7 +372,8 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
             result[kind]["cd_x1e3"].append(chamfer_x1e3(g.positions, g.faces,
                                                         sample["positions"].astype(np.float64),
                                                         sample["faces"]))
-    out = {"category": category, "count": len(rows), "split": split if has_train else "all"}
+    out = {"category": category, "count": len(rows), "split": split if has_train else "all",
+           "clearance": clearance}
     for kind in ("gt", "estimated"):
         out[kind] = {k: (round(float(np.mean(v)), 4) if v else None)
                      for k, v in result[kind].items()}

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..deform.predict import CLEARANCE
+
 ROWS = ("raw", "finetune_only", "vertex_only", "both", "settled", "truth_settled")
 
 
@@ -49,7 +51,7 @@ def true_garment(sample: dict):
 
 
 def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
-                 stage_a, stage_b) -> tuple[dict, np.ndarray, np.ndarray]:
+                 stage_a, stage_b, clearance=None) -> tuple[dict, np.ndarray, np.ndarray]:
     """Fit one sample both ways; its row of metrics and the overlays of its fit (both stages)
     and of its settled result."""
     from ..deform.data import sample_body
@@ -70,10 +72,11 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     obs = Observation(n, m, body, camera)
     truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
     ts = time.perf_counter()
-    both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, progress=False)
+    both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, clearance=clearance,
+               progress=False)
     seconds = time.perf_counter() - ts
     vertex_only = fit(obs, model, stage_a=replace(stage_a, iterations=0), stage_b=stage_b,
-                      settle_frames=0, progress=False)
+                      settle_frames=0, clearance=clearance, progress=False)
     faces = both.garment.faces
     positions = {"raw": both.stages["raw"].positions,
                  "finetune_only": both.stages["finetune"].positions,
@@ -101,7 +104,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
              stage_b_iterations: int | None = None, size: int = 256, workers: int = 1,
              executor: str = "local", ray_address: str | None = None,
              visibility: str | None = None, stage_a_lr: float | None = None,
-             stage_b_lr: float | None = None, progress: bool = True) -> dict:
+             stage_b_lr: float | None = None, clearance: float = CLEARANCE,
+             progress: bool = True) -> dict:
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -109,7 +113,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     from ..parallel import check_executor, run_tasks
     from ..render import save_png
     from ..synth import SynthConfig, synthesize
-    from .fitter import STAGE_A, STAGE_B, VISIBILITY, resolve_visibility
+    from .fitter import STAGE_A, STAGE_B, VISIBILITY, resolve_category, with_lr
     from .run import _model
 
     if normals not in ("gt", "estimated"):
@@ -119,6 +123,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     if count < 1:
         raise ValueError(f"--count {count}: expected at least 1")
     check_executor(workers, executor)
+    if not (math.isfinite(clearance) and 0 <= clearance <= 0.05):
+        raise ValueError(f"--clearance {clearance!r}: expected 0 to 0.05 m")
     out = Path(out)
     _model(category, None if weights is None else str(weights))  # a missing model fails here
     stage_a = STAGE_A if stage_a_iterations is None else replace(STAGE_A,
@@ -129,9 +135,9 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         if lr is not None and not (math.isfinite(lr) and lr > 0):
             raise ValueError(f"{name} {lr!r}: expected a learning rate > 0")
     if stage_a_lr is not None:
-        stage_a = replace(stage_a, lr=stage_a_lr)
+        stage_a = with_lr(stage_a, stage_a_lr)
     if stage_b_lr is not None:
-        stage_b = replace(stage_b, lr=stage_b_lr)
+        stage_b = with_lr(stage_b, stage_b_lr)
     if visibility is not None:
         if visibility not in VISIBILITY:
             raise ValueError(f"--visibility {visibility!r}: expected one of "
@@ -143,8 +149,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
                            size=size), data, workers=workers, executor=executor,
                ray_address=ray_address, quiet=not progress)
     rows = sample_rows(data, category)
-    calls = [(str(data / row["id"]), category, weights, normals, mask, stage_a, stage_b)
-             for row in rows]
+    calls = [(str(data / row["id"]), category, weights, normals, mask, stage_a, stage_b,
+              clearance if clearance > 0 else None) for row in rows]
     per_sample, pictures = [], []
     t0 = time.perf_counter()
     bar = tqdm(total=len(calls), desc=f"eval {category}", unit="image", disable=not progress)
@@ -156,8 +162,9 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     bar.close()
     per_sample.sort(key=lambda r: r["id"])
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
-              "mask": mask, "visibility": resolve_visibility(stage_a, category).visibility,
-              "stage_a_lr": stage_a.lr, "stage_b_lr": stage_b.lr}
+              "mask": mask, "visibility": resolve_category(stage_a, category).visibility,
+              "stage_a_lr": resolve_category(stage_a, category).lr,
+              "stage_b_lr": resolve_category(stage_b, category).lr, "clearance": clearance}
     for name in ROWS:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from ..deform.predict import CLEARANCE
 from .losses import ImageTarget, image_losses
 
 
@@ -70,6 +71,10 @@ class StageSettings:
     visibility_tolerance: float = 0.01
     """With ``front``: how far [m] inside the body a garment surface may lie and still be seen
     (D's prediction starts partly inside it)."""
+    lr_by_category: tuple = ()
+    """``(category, lr)`` pairs that replace :attr:`lr` for those categories (the fitter's
+    default for stage B, :data:`CATEGORY_STAGE_B_LR`); empty: :attr:`lr` for every category.
+    Setting a learning rate by hand (``eval --stage-b-lr``) clears it."""
 
 
 VISIBILITY = ("two_layers", "front", "front_mask", "by_category")
@@ -80,13 +85,32 @@ CATEGORY_VISIBILITY = {"jacket": "front"}
 and 24% (seed 2, a validation set) after both stages and was even or worse on the others."""
 
 
-def resolve_visibility(settings: StageSettings, category: str) -> StageSettings:
-    """``settings`` with ``by_category`` replaced by the rule for ``category``."""
+CATEGORY_STAGE_B_LR = {"jacket": 2e-4}
+"""Stage B's learning rate where it is not the default's 1e-4. Measured on unseen jackets
+(docs/FIT.md, "Stage schedules on jackets"): twice the rate lowered the CD after both stages on
+30 (seed 1) and on 10 validation jackets (seed 2), and the settled IoU rose on both."""
+
+
+def resolve_category(settings: StageSettings, category: str) -> StageSettings:
+    """``settings`` for ``category``: ``by_category`` visibility replaced by that category's
+    rule, and the learning rate by that category's in :attr:`StageSettings.lr_by_category`.
+    Settings with neither are returned as they are."""
     from dataclasses import replace
 
-    if settings.visibility != "by_category":
-        return settings
-    return replace(settings, visibility=CATEGORY_VISIBILITY.get(category, "two_layers"))
+    changes = {}
+    if settings.visibility == "by_category":
+        changes["visibility"] = CATEGORY_VISIBILITY.get(category, "two_layers")
+    if settings.lr_by_category:
+        changes["lr"] = dict(settings.lr_by_category).get(category, settings.lr)
+        changes["lr_by_category"] = ()
+    return replace(settings, **changes) if changes else settings
+
+
+def with_lr(settings: StageSettings, lr: float) -> StageSettings:
+    """``settings`` at learning rate ``lr`` for every category."""
+    from dataclasses import replace
+
+    return replace(settings, lr=lr, lr_by_category=())
 
 
 SIM_COLLISION = 1e6
@@ -97,7 +121,8 @@ STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, 
                         visibility="by_category")
 STAGE_B = StageSettings(400, 1e-4, {"cd": 1.0, "normal": 2.0, "strain": 0.2, "bend": 5.0,
                                     "gravity": 1.0, "collision": 1.0, "anchor": 1.0},
-                        collision_stiffness=SIM_COLLISION, visibility="by_category")
+                        collision_stiffness=SIM_COLLISION, visibility="by_category",
+                        lr_by_category=tuple(CATEGORY_STAGE_B_LR.items()))
 
 
 @dataclass
@@ -109,6 +134,9 @@ class StageResult:
     """Per iteration: each term and the total."""
     best_iteration: int = 0
     seconds: float = 0.0
+    settings: dict = field(default_factory=dict)
+    """The stage's learning rate and visibility rule as run (``lr``, ``visibility``; empty for
+    ``raw`` and ``settle``)."""
 
 
 @dataclass
@@ -180,7 +208,8 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
     problem.collision = (settings.collision_stiffness, settings.margin)
     problem.visibility = (settings.visibility, settings.visibility_tolerance)
     t0 = time.perf_counter()
-    result = StageResult(name, np.zeros(0))
+    result = StageResult(name, np.zeros(0), settings={"lr": settings.lr,
+                                                      "visibility": settings.visibility})
     best = float("inf")
     since = 0
     bar = tqdm(range(settings.iterations), desc=f"fit {name}", unit="it", disable=not progress)
@@ -629,7 +658,8 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
 def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
         stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
         settle_damping: float = SETTLE_DAMPING, rest: str = "flatten",
-        corrections: int = STRAIN_CORRECTIONS, progress: bool = True) -> FitResult:
+        corrections: int = STRAIN_CORRECTIONS, clearance: float | None = CLEARANCE,
+        progress: bool = True) -> FitResult:
     """Fit one image with a :class:`warpgarment.deform.DeformationModel`.
 
     After stage B the garment is settled (:func:`settle`, at most ``settle_frames`` frames; 0:
@@ -638,15 +668,17 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     against the fitted state (``rest``, :data:`REST_MODES`: ``"flatten"`` re-flattens each panel
     from it, :func:`flatten_pattern`; ``"rescale"`` only shortens the pattern to its median
     stretch, :func:`rescale_pattern`; ``"pattern"`` keeps ISP's; :func:`settle_fitted`, with up
-    to ``corrections`` strain corrections), and the returned garment keeps that pattern."""
+    to ``corrections`` strain corrections), and the returned garment keeps that pattern. D's
+    prediction is moved ``clearance`` [m] out of the body (``DeformationModel.predict``; None:
+    as D puts it)."""
     if rest not in REST_MODES:
         raise ValueError(f"rest {rest!r}: expected one of {', '.join(REST_MODES)}")
     from dataclasses import replace
 
-    stage_a = resolve_visibility(stage_a, model.category)
-    stage_b = resolve_visibility(stage_b, model.category)
+    stage_a = resolve_category(stage_a, model.category)
+    stage_b = resolve_category(stage_b, model.category)
     t = {"start": time.perf_counter()}
-    pred = model.predict(obs.normal_map, obs.mask, obs.body, obs.camera)
+    pred = model.predict(obs.normal_map, obs.mask, obs.body, obs.camera, clearance=clearance)
     t["predict"] = time.perf_counter()
     garment = pred.garment
     problem = _Problem(obs, garment)
@@ -680,9 +712,13 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
             logit[0], isp_occ[idx])}
 
     with torch.no_grad():
-        raw_x = from_head()
+        # the raw prediction is ``predict``'s, moved out of the body; stage A fine-tunes the
+        # head from D's own positions, and the anchor holds the hidden vertices there (starting
+        # stage A from the moved positions, the move kept as a fixed offset, raised the IoU but
+        # ended further from the truth on unseen jackets and skirts: docs/FIT.md)
+        raw_x = torch.from_numpy(np.asarray(garment.positions, np.float64))
         raw_terms = problem.terms(raw_x)
-    problem.anchor = raw_x
+        problem.anchor = from_head()
     raw = StageResult("raw", raw_x.numpy().copy(),
                       [{k: float(v) for k, v in raw_terms.items()}])
     a = _run_stage("finetune", list(head.parameters()), from_head, problem, stage_a,

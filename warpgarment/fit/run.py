@@ -139,7 +139,7 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
         for name, st in result.stages.items():
             save_png(tmp / f"overlay_{name}.png", overlay(obs, st.positions, g.faces, name))
             stages[name] = {"iterations": len(st.losses), "best_iteration": st.best_iteration,
-                            "seconds": round(st.seconds, 2),
+                            "seconds": round(st.seconds, 2), **st.settings,
                             "losses": st.losses[st.best_iteration] if st.losses else {},
                             **metrics(obs, st.positions, g.faces, truth_arrays)}
         plot_losses(result, tmp / "losses.png")
