@@ -158,6 +158,11 @@ def test_weights_round_trip_and_deterministic_prediction(tiny_deform, shirt_prio
     moved = np.linalg.norm(as_d.garment.positions - g.positions, axis=1) > 1e-9
     assert as_d.cleared == 0 and a.cleared == moved.sum()
     np.testing.assert_array_equal(as_d.garment.faces, g.faces)
+    far = model.predict(s["normals"], s["mask"], body, cam, resolution=GRID * 2,
+                        clearance=0.02)  # most of a shirt is nearer the body than 2 cm
+    assert far.cleared > max(a.cleared, len(g.positions) // 4)
+    d = np.asarray(body.collider(query_radius=0.1).signed_distance(far.garment.positions))
+    assert d.min() > 0.02 - 1e-3
     with pytest.raises(ValueError, match="mask"):
         model.predict(s["normals"], s["mask"][:10], body, cam)
 

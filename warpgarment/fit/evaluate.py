@@ -51,7 +51,7 @@ def true_garment(sample: dict):
 
 
 def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
-                 stage_a, stage_b, clearance=None) -> tuple[dict, np.ndarray, np.ndarray]:
+                 stage_a, stage_b, clearance=CLEARANCE) -> tuple[dict, np.ndarray, np.ndarray]:
     """Fit one sample both ways; its row of metrics and the overlays of its fit (both stages)
     and of its settled result."""
     from ..deform.data import sample_body

@@ -87,8 +87,9 @@ and 24% (seed 2, a validation set) after both stages and was even or worse on th
 
 CATEGORY_STAGE_B_LR = {"jacket": 2e-4}
 """Stage B's learning rate where it is not the default's 1e-4. Measured on unseen jackets
-(docs/FIT.md, "Stage schedules on jackets"): twice the rate lowered the CD after both stages on
-30 (seed 1) and on 10 validation jackets (seed 2), and the settled IoU rose on both."""
+(docs/FIT.md, "Stage B on jackets"): twice the rate lowered the CD and raised the IoU after both
+stages on 30 (seed 1) and on 10 validation jackets (seed 2); settled, the IoU rose on the 30 and
+held on the 10."""
 
 
 def resolve_category(settings: StageSettings, category: str) -> StageSettings:
