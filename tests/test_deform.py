@@ -245,6 +245,24 @@ def test_train_and_eval_commands(shirts, tmp_path, capsys):
     assert main(["train-deform", "--category", "shirt", "--data", str(tmp_path / "nope")]) == 2
     assert main(args[:-3] + ["--epochs", "0", "--out", str(out)]) == 2
     assert "--epochs 0" in capsys.readouterr().err
+    assert main(args + ["--lr", "0"]) == 2 and "--lr 0" in capsys.readouterr().err
+    # a warm restart starts from the weights it is given (at a vanishing rate it ends there) and
+    # its card records them; it keeps their configuration
+    again = tmp_path / "w2" / "shirt.safetensors"
+    base = args[:-3] + ["--epochs", "1", "--init", str(out), "--out", str(again), "--quiet"]
+    assert main(base + ["--lr", "1e-12"]) == 0
+    from safetensors.torch import load_file
+
+    before, after = load_file(str(out)), load_file(str(again))
+    assert before.keys() == after.keys()
+    assert all(torch.equal(before[k], after[k]) for k in before)
+    init = json.loads(again.with_suffix(".json").read_text())["init"]
+    assert init["weights"] == str(out) and len(init["sha256"]) == 64 and init["epochs"] == 2
+    wide = [a if a != "32" else "48" for a in base]
+    assert main(wide) == 2 and "--init" in capsys.readouterr().err
+    missing = tmp_path / "none.safetensors"
+    assert main(args[:-3] + ["--init", str(missing), "--out", str(again), "--quiet"]) == 2
+    assert f"--init {missing}" in capsys.readouterr().err
 
 
 def test_shipped_shirt_model(shirts, tiny_table):

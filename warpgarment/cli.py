@@ -159,14 +159,16 @@ def _train_deform(args) -> int:
         raise ValueError(f"--data {data}: not a folder")
     if args.width is not None and not 8 <= args.width <= 1024:
         raise ValueError(f"--width {args.width!r}: expected 8 to 1024")
+    if not args.lr > 0:
+        raise ValueError(f"--lr {args.lr!r}: expected a positive learning rate")
     settings = DeformSettings(epochs=args.epochs, seed=args.seed, threads=args.threads,
-                              batch=args.batch, limit=args.limit)
+                              batch=args.batch, limit=args.limit, lr=args.lr)
     config = DeformConfig(normal_encoder=args.encoder, body_encoder=args.body_encoder,
                           width=args.width)
     card = train_deform(args.category, data, out=args.out, workdir=args.workdir,
                         settings=settings, config=config, resume=args.resume,
                         progress=not args.quiet, command=_command_line(args),
-                        prior=_prior(args.category, args.isp))
+                        prior=_prior(args.category, args.isp), init=args.init)
     print(f"{args.category}: {card['train_samples']} samples, best epoch {card['best_epoch']} "
           f"of {len(card['history'])}: validation position error "
           f"{card['best_val_error_mm']:.1f} mm; wrote {card['weights']}")
@@ -407,6 +409,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     t.add_argument("--limit", type=int, default=None, help="use the first N samples only")
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    t.add_argument("--lr", type=float, default=5e-4,
+                   help="Adam's starting learning rate, cosine-decayed (default 5e-4)")
+    t.add_argument("--init", default=None,
+                   help="start from these D weights (a warm restart; the card records them)")
     t.add_argument("--out", default=None,
                    help="weights to write (default: the package's deform/weights/C.safetensors)")
     t.add_argument("--workdir", default=None,

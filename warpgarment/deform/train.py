@@ -7,7 +7,8 @@ ground-truth normals or (half the time) the sample's estimated-looking normals
 (``corrupt_normals``), and one random image-plane scale and shift per sample applied to its images
 and to its points' projections alike. Adam with a cosine-decayed learning rate; checkpoints every
 epoch and resumes from the last; the checkpoint with the best validation error is kept and
-shipped (early stopping).
+shipped (early stopping). A run may start from a trained D (``init``): a second cosine from where
+a shorter schedule ended (a warm restart), recorded in the card with the weights it began from.
 """
 
 from __future__ import annotations
@@ -117,11 +118,15 @@ def _losses(net, images, t, s: DeformSettings):
 
 def train_deform(category: str, data, *, out=None, workdir=None, settings: DeformSettings = None,
                  config: DeformConfig = None, resume: bool = False, progress: bool = True,
-                 command: str | None = None, prior=None, log=print) -> dict:
+                 command: str | None = None, prior=None, init=None, log=print) -> dict:
     """Train a category's D on the train split of a synth folder, with the category's shipped
     shape prior (or ``prior``). Writes ``out`` (default the package's
     ``deform/weights/<category>.safetensors``), its card (``.json``) and a training-curve PNG;
-    the table and checkpoints live in ``workdir`` (default ``<data>/deform_<category>``)."""
+    the table and checkpoints live in ``workdir`` (default ``<data>/deform_<category>``).
+
+    ``init``: a D weights file of the category to start from instead of a random network (its
+    configuration is used, and its prototype must be the prior's, which the table is built on);
+    the card records it (``init``: path, SHA-256, its card's commands and best epoch)."""
     from tqdm import tqdm
 
     from ..io import write_json
@@ -138,6 +143,9 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     workdir = Path(workdir) if workdir is not None else data / f"deform_{category}"
     out = Path(out) if out is not None else WEIGHTS_DIR / f"{category}.safetensors"
     prior = prior if prior is not None else ShapePrior.load(category)
+    start_model = None
+    if init is not None:
+        start_model, config = _init_model(category, init, prior, config)
     t0 = time.perf_counter()
     table = build_table(data, category, prior, workdir, limit=settings.limit,
                         image_size=config.image_size, progress=progress)
@@ -154,6 +162,8 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     table = _load(table)
 
     net = DeformNet(config)
+    if start_model is not None:
+        net.load_state_dict(start_model.net.state_dict())
     opt = torch.optim.Adam(net.parameters(), lr=settings.lr)
     steps_per_epoch = max(1, len(train) // settings.batch)
     total = settings.epochs * steps_per_epoch
@@ -211,7 +221,8 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     out.parent.mkdir(parents=True, exist_ok=True)
     save_weights(net, category, out, Prototype.of(prior))
     curve = out.with_name(out.stem + "_training.png")
-    plot_history(history, curve, f"D {category}: {len(train)} training samples")
+    before = start_model.card.get("history", []) if start_model is not None else []
+    plot_history(history, curve, f"D {category}: {len(train)} training samples", before)
     card = {"category": category, "model": "deform", "weights": str(out),
             "config": config.to_dict(),
             "settings": asdict(settings), "training_command": command or "",
@@ -222,10 +233,44 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
             "table_seconds": round(table_seconds, 1),
             "training_seconds": round(sum(h["seconds"] for h in history), 1),
             "threads": settings.threads, "torch": torch.__version__,
+            **({"init": _init_record(init, start_model)} if start_model is not None else {}),
             "history": [{k: round(v, 4) if isinstance(v, float) else v for k, v in h.items()}
                         for h in history]}
     write_json(out.with_suffix(".json"), card)
     return card
+
+
+def _init_model(category: str, init, prior, config: DeformConfig):
+    """The D to start from and the configuration to train with (its own)."""
+    init = Path(init)
+    try:
+        model = DeformationModel.load(category, init, prior=prior)
+    except (FileNotFoundError, ValueError) as e:
+        raise ValueError(f"--init {init}: {e}") from None
+    if config != DeformConfig() and config != model.net.config:
+        raise ValueError(f"--init {init}: its configuration {model.net.config.to_dict()} is not "
+                         f"the one asked for ({config.to_dict()})")
+    mine = Prototype.of(prior)
+    if model.prototype.maps.shape != mine.maps.shape or not (
+            np.allclose(model.prototype.maps, mine.maps, atol=1e-5)
+            and np.allclose(model.prototype.domain, mine.domain)):
+        raise ValueError(f"--init {init}: trained with another prototype than the {category} "
+                         "shape prior's (the prior was trained again since); train from scratch")
+    return model, model.net.config
+
+
+def _init_record(init, model) -> dict:
+    import hashlib
+
+    card = model.card
+    return {"weights": str(init),
+            "sha256": hashlib.sha256(Path(init).read_bytes()).hexdigest(),
+            "training_command": card.get("training_command", ""),
+            "data_command": card.get("data_command", ""),
+            "best_epoch": card.get("best_epoch"),
+            "best_val_error_mm": card.get("best_val_error_mm"),
+            "epochs": len(card.get("history", [])),
+            **({"init": card["init"]} if "init" in card else {})}
 
 
 def embed_prototype(category: str, isp_weights, *, weights=None, command: str = "") -> Path:
@@ -255,8 +300,10 @@ def embed_prototype(category: str, isp_weights, *, weights=None, command: str = 
     return path
 
 
-def plot_history(history: list[dict], path: Path, title: str) -> None:
-    """Training and validation position error and validation occupancy error per epoch."""
+def plot_history(history: list[dict], path: Path, title: str, before: list[dict] = ()) -> None:
+    """Training and validation position error and validation occupancy error per epoch;
+    ``before``: the history of the weights a warm restart began from, drawn first (its epochs
+    numbered before this run's, a dotted line where the restart begins)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -265,6 +312,10 @@ def plot_history(history: list[dict], path: Path, title: str) -> None:
     from ..io import atomic_path
 
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    offset = len(before)
+    history = list(before) + [{**h, "epoch": h["epoch"] + offset} for h in history]
+    if offset:
+        ax.axvline(offset + 0.5, color="grey", linestyle=":", label="warm restart")
     ep = [h["epoch"] for h in history]
     ax.semilogy(ep, [h["error_mm"] for h in history], label="train position error [mm]")
     ax.semilogy(ep, [h["val_error_mm"] for h in history], label="val position error [mm]")
