@@ -7,7 +7,9 @@ terms, the physics energy (Warp), the point MLP, the backward pass and the optim
 The image is an unseen garment made by the factory (``--seed``, not the training data's 0), with
 estimated normals (``corrupt_normals``) on the true mask, fitted with the shipped weights. Also
 the image terms alone at one point per face (the published centre) against this project's
-default of nine, in the same run, as a ratio.
+default of nine, in the same run, as a ratio; and where the category's stage B does not start
+from stage A's result alone (jackets: from both starts), the fit with the published start, in the
+same run, as a ratio.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ def main() -> None:
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body, sample_rows
     from warpgarment.fit import STAGE_A, STAGE_B, Observation, fit
+    from warpgarment.fit.fitter import resolve_category
     from warpgarment.fit.losses import ImageTarget, image_losses
     from warpgarment.render import Camera, visible_faces
     from warpgarment.synth import SynthConfig, synthesize
@@ -80,6 +83,11 @@ def main() -> None:
     t0 = time.perf_counter()
     r = fit(obs, model, progress=False)
     total = time.perf_counter() - t0
+    start = resolve_category(STAGE_B, args.category).start
+    if start != "finetune":  # what the category's stage-B start costs, against the published
+        t0 = time.perf_counter()
+        fit(obs, model, stage_b=replace(STAGE_B, start="finetune"), progress=False)
+        published = time.perf_counter() - t0
     prof = cProfile.Profile()              # a second fit under the profiler, for the shares
     t0 = time.perf_counter()
     prof.enable()
@@ -93,6 +101,9 @@ def main() -> None:
     print(f"model load {load:.2f} s (once per process); fit {total:.1f} s (budget 90 s); "
           f"iterations: stage A {iters['finetune']}, stage B {iters['vertex']}")
     print("stages [s]:", {k: v for k, v in r.seconds.items()})
+    if start != "finetune":
+        print(f"stage B from {start!r} (the {args.category}'s default): fit {total:.1f} s against "
+              f"{published:.1f} s from stage A's result alone (ratio {total / published:.2f})")
     print(f"\nprofiled fit {profiled:.1f} s (the profiler's own overhead included)")
     print("| part | seconds (profiled) | share |\n|---|---|---|")
     for label, (file_end, name) in PARTS.items():

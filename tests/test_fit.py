@@ -193,6 +193,49 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     assert all(torch.equal(p, q) for p, q in zip(before, model.net.head.parameters()))
 
 
+def test_stage_b_starts_where_its_loss_is_lower(tiny_model, shirts, tiny_table):
+    """``both``: stage B runs from stage A's result and from D's raw prediction and keeps the
+    run that ends at the lower loss; the run from raw is stage B alone (eval's vertex_only row);
+    ``lower`` starts from the start with the lower stage-B loss; ``finetune`` (the default) is
+    the published schedule."""
+    from warpgarment.deform.data import sample_body
+    from warpgarment.synth.sample import read_sample
+
+    model, _ = tiny_model
+    s = read_sample(shirts / tiny_table.ids[0])
+    obs = Observation(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
+    a, b = replace(STAGE_A, iterations=15), replace(STAGE_B, iterations=15)
+    r = fit(obs, model, stage_a=a, stage_b=replace(b, start="both"), settle_frames=0,
+            progress=False)
+    runs = {k: r.stages[f"vertex_from_{k}"] for k in ("raw", "finetune")}
+    chosen = r.stages["vertex"].settings
+    ends = {k: run.losses[run.best_iteration]["total"] for k, run in runs.items()}
+    assert chosen["end_loss"] == pytest.approx(ends)
+    assert chosen["start"] == min(ends, key=ends.get)
+    np.testing.assert_array_equal(r.stages["vertex"].positions, runs[chosen["start"]].positions)
+    # each run starts where it says: its first iterate is its start, at the recorded loss
+    for k in runs:
+        assert runs[k].losses[0]["total"] == pytest.approx(chosen["start_loss"][k], rel=1e-9)
+    assert chosen["start_loss"]["raw"] != chosen["start_loss"]["finetune"]
+    alone = fit(obs, model, stage_a=replace(a, iterations=0), stage_b=b, settle_frames=0,
+                progress=False)
+    np.testing.assert_allclose(alone.stages["vertex"].positions, runs["raw"].positions,
+                               atol=1e-12)
+    lower = fit(obs, model, stage_a=a, stage_b=replace(b, start="lower"), settle_frames=0,
+                progress=False)
+    starts = lower.stages["vertex"].settings["start_loss"]
+    assert starts == pytest.approx(chosen["start_loss"])
+    assert lower.stages["vertex"].settings["start"] == min(starts, key=starts.get)
+    published = fit(obs, model, stage_a=a, stage_b=b, settle_frames=0, progress=False)
+    np.testing.assert_allclose(published.stages["vertex"].positions,
+                               runs["finetune"].positions, atol=1e-12)
+    assert "vertex_from_raw" not in published.stages
+    assert published.stages["vertex"].settings["start"] == "finetune"  # a shirt's default
+    with pytest.raises(ValueError, match="stage B start 'middle'"):
+        fit(obs, model, stage_a=a, stage_b=replace(b, start="middle"), settle_frames=0,
+            progress=False)
+
+
 def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path, capsys):
     _, weights = tiny_model
     folder = shirts / tiny_table.ids[1]
@@ -290,6 +333,14 @@ def test_eval_command(tiny_model, tmp_path, capsys):
     assert again["visibility"] == "front" and again["count"] == 1
     assert again["raw"] == line["raw"]  # the same prediction; only the stages see otherwise
     assert line["stage_a_lr"] == line["stage_b_lr"] == 1e-4
+    # stage B from both starts: its run from raw is the vertex_only row, not fitted again
+    assert main(args + ["--stage-b-start", "both"]) == 0
+    both = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert both["stage_b_start"] == "both" and line["stage_b_start"] == "finetune"  # a shirt
+    assert both["vertex_only"] == line["vertex_only"] and both["raw"] == line["raw"]
+    rec = json.loads((out / "samples.jsonl").read_text().splitlines()[0])
+    assert rec["stage_b"]["start"] in ("raw", "finetune")
+    assert rec["stage_b"]["from_finetune"] == line["both"]  # the published start's result
     assert main(args[:-1] + ["--count", "0"]) == 2
     assert main(args + ["--stage-a-lr", "0"]) == 2
     assert "--stage-a-lr" in capsys.readouterr().err
@@ -472,5 +523,11 @@ def test_the_default_visibility_and_stage_b_rate_are_chosen_by_category():
         assert resolve_category(STAGE_B, category).lr == 1e-4
     by_hand = with_lr(STAGE_B, 5e-5)
     assert resolve_category(by_hand, "jacket").lr == resolve_category(by_hand, "dress").lr == 5e-5
+    # stage B from both starts on jackets, from stage A's result elsewhere
+    assert STAGE_B.start == "by_category"
+    assert resolve_category(STAGE_B, "jacket").start == "both"
+    for category in ("shirt", "skirt", "trousers", "dress"):
+        assert resolve_category(STAGE_B, category).start == "finetune"
+    assert resolve_category(replace(STAGE_B, start="lower"), "jacket").start == "lower"
     resolved = resolve_category(STAGE_B, "jacket")
     assert resolve_category(resolved, "shirt") is resolved  # resolved once, for one category

@@ -261,7 +261,8 @@ def _eval(args) -> int:
                       stage_b_iterations=args.stage_b_iterations, size=args.size,
                       workers=args.workers, executor=args.executor, ray_address=args.ray_address,
                       visibility=args.visibility, stage_a_lr=args.stage_a_lr,
-                      stage_b_lr=args.stage_b_lr, progress=not args.quiet,
+                      stage_b_lr=args.stage_b_lr, stage_b_start=args.stage_b_start,
+                      progress=not args.quiet,
                       **({} if args.clearance is None else {"clearance": args.clearance}))
     print(json.dumps(result))
     return 0
@@ -493,6 +494,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stage A's learning rate (default: the fitter's, 1e-4)")
     v.add_argument("--stage-b-lr", type=float, default=None,
                    help="stage B's learning rate (default: the fitter's, 1e-4; 2e-4 for jackets)")
+    v.add_argument("--stage-b-start", default=None,
+                   choices=["finetune", "lower", "both", "by_category"],
+                   help="where stage B starts: finetune (stage A's result, the published "
+                        "schedule), lower (stage A's result or D's raw prediction, whichever has "
+                        "the lower stage-B loss), both (from each, keeping the lower final "
+                        "loss); default: the fitter's, by_category: both for jackets, otherwise "
+                        "finetune (docs/FIT.md)")
     v.add_argument("--clearance", type=float, default=None,
                    help="move D's prediction this far [m] out of the body before fitting "
                         "(default: the inference's, 0.002; 0: as D puts it)")

@@ -75,12 +75,15 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, clearance=clearance,
                progress=False)
     seconds = time.perf_counter() - ts
-    vertex_only = fit(obs, model, stage_a=replace(stage_a, iterations=0), stage_b=stage_b,
-                      settle_frames=0, clearance=clearance, progress=False)
+    if "vertex_from_raw" in both.stages:  # stage B from both starts: one of them is the row
+        from_raw = both.stages["vertex_from_raw"]
+    else:
+        from_raw = fit(obs, model, stage_a=replace(stage_a, iterations=0), stage_b=stage_b,
+                       settle_frames=0, clearance=clearance, progress=False).stages["vertex"]
     faces = both.garment.faces
     positions = {"raw": both.stages["raw"].positions,
                  "finetune_only": both.stages["finetune"].positions,
-                 "vertex_only": vertex_only.stages["vertex"].positions,
+                 "vertex_only": from_raw.positions,
                  "both": both.stages["vertex"].positions,
                  "settled": both.garment.positions,
                  "truth_settled": settle(true_garment(s), s["positions"], body)[0]}
@@ -89,6 +92,13 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
         mt = metrics(obs, x, s["faces"] if name == "truth_settled" else faces, truth)
         rec[name] = {"cd_x1e3": round(mt["cd_x1e3"], 4), "iou": round(mt["iou_true_mask"], 4),
                      "max_penetration_m": round(mt["max_penetration_m"], 4)}
+    b = both.stages["vertex"].settings
+    if "start_loss" in b:
+        rec["stage_b"] = {k: b[k] for k in ("start", "start_loss", "end_loss") if k in b}
+        if "vertex_from_finetune" in both.stages:  # what the published start gives
+            mt = metrics(obs, both.stages["vertex_from_finetune"].positions, faces, truth)
+            rec["stage_b"]["from_finetune"] = {"cd_x1e3": round(mt["cd_x1e3"], 4),
+                                               "iou": round(mt["iou_true_mask"], 4)}
     if "settle" in both.stages:
         st = both.stages["settle"].losses[0]
         rec["settle"] = {"frames": st["frames"],
@@ -105,7 +115,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
              executor: str = "local", ray_address: str | None = None,
              visibility: str | None = None, stage_a_lr: float | None = None,
              stage_b_lr: float | None = None, clearance: float = CLEARANCE,
-             progress: bool = True) -> dict:
+             stage_b_start: str | None = None, progress: bool = True) -> dict:
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -113,7 +123,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     from ..parallel import check_executor, run_tasks
     from ..render import save_png
     from ..synth import SynthConfig, synthesize
-    from .fitter import STAGE_A, STAGE_B, VISIBILITY, resolve_category, with_lr
+    from .fitter import STAGE_A, STAGE_B, STAGE_B_STARTS, VISIBILITY, resolve_category, with_lr
     from .run import _model
 
     if normals not in ("gt", "estimated"):
@@ -138,6 +148,11 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         stage_a = with_lr(stage_a, stage_a_lr)
     if stage_b_lr is not None:
         stage_b = with_lr(stage_b, stage_b_lr)
+    if stage_b_start is not None:
+        if stage_b_start not in STAGE_B_STARTS:
+            raise ValueError(f"--stage-b-start {stage_b_start!r}: expected one of "
+                             f"{', '.join(STAGE_B_STARTS)}")
+        stage_b = replace(stage_b, start=stage_b_start)
     if visibility is not None:
         if visibility not in VISIBILITY:
             raise ValueError(f"--visibility {visibility!r}: expected one of "
@@ -164,7 +179,9 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
               "mask": mask, "visibility": resolve_category(stage_a, category).visibility,
               "stage_a_lr": resolve_category(stage_a, category).lr,
-              "stage_b_lr": resolve_category(stage_b, category).lr, "clearance": clearance}
+              "stage_b_lr": resolve_category(stage_b, category).lr,
+              "stage_b_start": resolve_category(stage_b, category).start,
+              "clearance": clearance}
     for name in ROWS:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}

@@ -75,8 +75,21 @@ class StageSettings:
     """``(category, lr)`` pairs that replace :attr:`lr` for those categories (the fitter's
     default for stage B, :data:`CATEGORY_STAGE_B_LR`); empty: :attr:`lr` for every category.
     Setting a learning rate by hand (``eval --stage-b-lr``) clears it."""
+    start: str = "finetune"
+    """Stage B only: where it starts (:data:`STAGE_B_STARTS`). ``finetune``: stage A's result
+    (the published schedule); ``lower``: whichever of stage A's result and D's raw prediction has
+    the lower stage-B loss; ``both``: stage B from each, keeping the one that ends at the lower
+    loss (twice stage B's time); ``by_category``: :data:`CATEGORY_STAGE_B_START`'s (the
+    fitter's default)."""
 
 
+STAGE_B_STARTS = ("finetune", "lower", "both", "by_category")
+"""Where stage B may start (:attr:`StageSettings.start`)."""
+CATEGORY_STAGE_B_START = {"jacket": "both"}
+"""The start ``by_category`` picks (the others: ``finetune``). Measured on unseen images
+(docs/FIT.md, "Where stage B starts"): from both starts, the jackets' CD after both stages fell
+by 6% and their IoU rose to 0.9525 (30, seed 1), and held on 10 validation jackets (seed 2);
+skirts were even after both stages and a little worse settled."""
 VISIBILITY = ("two_layers", "front", "front_mask", "by_category")
 """The visibility rules of :attr:`StageSettings.visibility`."""
 CATEGORY_VISIBILITY = {"jacket": "front"}
@@ -93,9 +106,10 @@ held on the 10."""
 
 
 def resolve_category(settings: StageSettings, category: str) -> StageSettings:
-    """``settings`` for ``category``: ``by_category`` visibility replaced by that category's
-    rule, and the learning rate by that category's in :attr:`StageSettings.lr_by_category`.
-    Settings with neither are returned as they are."""
+    """``settings`` for ``category``: ``by_category`` visibility and stage-B start replaced by
+    that category's, and the learning rate by that category's in
+    :attr:`StageSettings.lr_by_category`. Settings with none of these are returned as they
+    are."""
     from dataclasses import replace
 
     changes = {}
@@ -104,6 +118,8 @@ def resolve_category(settings: StageSettings, category: str) -> StageSettings:
     if settings.lr_by_category:
         changes["lr"] = dict(settings.lr_by_category).get(category, settings.lr)
         changes["lr_by_category"] = ()
+    if settings.start == "by_category":
+        changes["start"] = CATEGORY_STAGE_B_START.get(category, "finetune")
     return replace(settings, **changes) if changes else settings
 
 
@@ -123,7 +139,7 @@ STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, 
 STAGE_B = StageSettings(400, 1e-4, {"cd": 1.0, "normal": 2.0, "strain": 0.2, "bend": 5.0,
                                     "gravity": 1.0, "collision": 1.0, "anchor": 1.0},
                         collision_stiffness=SIM_COLLISION, visibility="by_category",
-                        lr_by_category=tuple(CATEGORY_STAGE_B_LR.items()))
+                        lr_by_category=tuple(CATEGORY_STAGE_B_LR.items()), start="by_category")
 
 
 @dataclass
@@ -174,6 +190,18 @@ class _Problem:
         self.visibility = ("two_layers", 0.0)
         """:attr:`StageSettings.visibility` and its tolerance; each stage sets its own."""
 
+    def use(self, settings: StageSettings) -> None:
+        """Take a stage's collision term and visibility rule."""
+        self.collision = (settings.collision_stiffness, settings.margin)
+        self.visibility = (settings.visibility, settings.visibility_tolerance)
+
+    def loss(self, x: np.ndarray, settings: StageSettings) -> float:
+        """``settings``' total loss at ``x`` (no gradient)."""
+        self.use(settings)
+        with torch.no_grad():
+            return float(_total(self.terms(torch.from_numpy(np.asarray(x, np.float64))),
+                                settings.weights))
+
     def terms(self, x: torch.Tensor) -> dict:
         from ..render import visible_faces
 
@@ -206,8 +234,7 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
     from tqdm import tqdm
 
     opt = torch.optim.Adam(params, lr=settings.lr)
-    problem.collision = (settings.collision_stiffness, settings.margin)
-    problem.visibility = (settings.visibility, settings.visibility_tolerance)
+    problem.use(settings)
     t0 = time.perf_counter()
     result = StageResult(name, np.zeros(0), settings={"lr": settings.lr,
                                                       "visibility": settings.visibility})
@@ -656,6 +683,50 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
     return garment, settled, stats
 
 
+def _stage_b(problem: _Problem, settings: StageSettings, raw: StageResult, a: StageResult,
+             stages: dict, progress: bool) -> tuple[StageResult, np.ndarray]:
+    """Stage B from where ``settings.start`` says; the result and its start. With ``both`` (or
+    ``lower``) the candidates are recorded in ``stages`` as ``vertex_from_raw`` and
+    ``vertex_from_finetune`` (the start's loss as their ``start_loss`` setting)."""
+    if settings.start not in STAGE_B_STARTS or settings.start == "by_category":
+        raise ValueError(f"stage B start {settings.start!r}: expected one of "
+                         f"{', '.join(STAGE_B_STARTS)}")
+
+    def run(x0: np.ndarray) -> StageResult:
+        x0 = torch.from_numpy(np.asarray(x0, np.float64))
+        offset = torch.zeros_like(x0, requires_grad=True)
+        return _run_stage("vertex", [offset], lambda: x0 + offset, problem, settings, None,
+                          progress)
+
+    starts = {"finetune": a.positions} if len(a.positions) else {}
+    starts["raw"] = raw.positions
+    if settings.start == "finetune" or len(starts) == 1:
+        key, x0 = next(iter(starts.items()))
+        b = run(x0)
+        b.settings["start"] = key
+        return b, x0
+    start_loss = {k: problem.loss(x, settings) for k, x in starts.items()}
+    if settings.start == "lower":
+        key = min(start_loss, key=start_loss.get)
+        b = run(starts[key])
+        b.settings.update(start=key, start_loss=start_loss)
+        return b, starts[key]
+
+    def end_loss(r: StageResult) -> float:
+        return r.losses[r.best_iteration]["total"] if r.losses else float("inf")
+
+    runs = {}
+    for key, x0 in starts.items():
+        runs[key] = run(x0)
+        runs[key].settings["start_loss"] = start_loss[key]
+        stages[f"vertex_from_{key}"] = runs[key]
+    key = min(runs, key=lambda k: end_loss(runs[k]))
+    b = copy.copy(runs[key])
+    b.settings = {**b.settings, "start": key, "start_loss": start_loss,
+                  "end_loss": {k: end_loss(r) for k, r in runs.items()}}
+    return b, starts[key]
+
+
 def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
         stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
         settle_damping: float = SETTLE_DAMPING, rest: str = "flatten",
@@ -725,12 +796,11 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     a = _run_stage("finetune", list(head.parameters()), from_head, problem, stage_a,
                    occupancy_term, progress)
     t["finetune"] = time.perf_counter()
-    x0 = torch.from_numpy(a.positions if len(a.positions) else raw.positions)
-    offset = torch.zeros_like(x0, requires_grad=True)
-    b = _run_stage("vertex", [offset], lambda: x0 + offset, problem, stage_b, None, progress)
+    stages = {"raw": raw, "finetune": a}
+    b, x0 = _stage_b(problem, stage_b, raw, a, stages, progress)
     t["vertex"] = time.perf_counter()
-    final = b.positions if len(b.positions) else x0.numpy()
-    stages = {"raw": raw, "finetune": a, "vertex": b}
+    final = b.positions if len(b.positions) else x0
+    stages["vertex"] = b
     if settle_frames > 0:
         ts = time.perf_counter()
         garment, settled, stats = settle_fitted(
