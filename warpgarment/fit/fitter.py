@@ -17,7 +17,10 @@ true one, and worsened the visible faces (5.5 -> 7.0 mm where strain / 10 gave 4
 simulator's contact stiffness (1e6) in the collision term instead of the published 2,500: at
 2,500 a vertex 8 mm inside the body costs 1e-3 J against a strain energy near 1 J, so fits kept
 a quarter of their vertices inside the body, and the first simulated frame pushed them out
-(up to 9 cm); with it, stage B improves on stage A.
+(up to 9 cm); with it, stage B improves on stage A. On jackets, three more (by category, each
+measured on unseen and validation jackets): the image terms see the garment's front surface,
+stage B runs at twice the rate, and it runs from D's raw prediction as well as from stage A's
+result, keeping the run that ends at the lower loss.
 
 Dimensions: V vertices, F faces, Q points.
 """
@@ -89,7 +92,8 @@ CATEGORY_STAGE_B_START = {"jacket": "both"}
 """The start ``by_category`` picks (the others: ``finetune``). Measured on unseen images
 (docs/FIT.md, "Where stage B starts"): from both starts, the jackets' CD after both stages fell
 by 6% and their IoU rose to 0.9525 (30, seed 1), and held on 10 validation jackets (seed 2);
-skirts were even after both stages and a little worse settled."""
+skirts were even after both stages and a little worse settled, shirts a little worse after both
+stages."""
 VISIBILITY = ("two_layers", "front", "front_mask", "by_category")
 """The visibility rules of :attr:`StageSettings.visibility`."""
 CATEGORY_VISIBILITY = {"jacket": "front"}
@@ -685,12 +689,10 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
 
 def _stage_b(problem: _Problem, settings: StageSettings, raw: StageResult, a: StageResult,
              stages: dict, progress: bool) -> tuple[StageResult, np.ndarray]:
-    """Stage B from where ``settings.start`` says; the result and its start. With ``both`` (or
-    ``lower``) the candidates are recorded in ``stages`` as ``vertex_from_raw`` and
-    ``vertex_from_finetune`` (the start's loss as their ``start_loss`` setting)."""
-    if settings.start not in STAGE_B_STARTS or settings.start == "by_category":
-        raise ValueError(f"stage B start {settings.start!r}: expected one of "
-                         f"{', '.join(STAGE_B_STARTS)}")
+    """Stage B from where ``settings.start`` says (resolved: not ``by_category``); the result
+    (its settings name the start, and with ``lower`` or ``both`` hold each start's loss) and its
+    start. With ``both`` the two runs are recorded in ``stages`` as ``vertex_from_raw`` and
+    ``vertex_from_finetune``, and the result is the one that ends at the lower loss."""
 
     def run(x0: np.ndarray) -> StageResult:
         x0 = torch.from_numpy(np.asarray(x0, np.float64))
@@ -740,7 +742,9 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     against the fitted state (``rest``, :data:`REST_MODES`: ``"flatten"`` re-flattens each panel
     from it, :func:`flatten_pattern`; ``"rescale"`` only shortens the pattern to its median
     stretch, :func:`rescale_pattern`; ``"pattern"`` keeps ISP's; :func:`settle_fitted`, with up
-    to ``corrections`` strain corrections), and the returned garment keeps that pattern. D's
+    to ``corrections`` strain corrections), and the returned garment keeps that pattern. Stage
+    B starts where ``stage_b.start`` says (:attr:`StageSettings.start`; by default from stage
+    A's result, and on jackets from it and from the raw prediction both). D's
     prediction is moved ``clearance`` [m] out of the body (``DeformationModel.predict``; None:
     as D puts it)."""
     if rest not in REST_MODES:
@@ -749,6 +753,9 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
 
     stage_a = resolve_category(stage_a, model.category)
     stage_b = resolve_category(stage_b, model.category)
+    if stage_b.start not in STAGE_B_STARTS or stage_b.start == "by_category":
+        raise ValueError(f"stage B start {stage_b.start!r}: expected one of "
+                         f"{', '.join(STAGE_B_STARTS)}")
     t = {"start": time.perf_counter()}
     pred = model.predict(obs.normal_map, obs.mask, obs.body, obs.camera, clearance=clearance)
     t["predict"] = time.perf_counter()
