@@ -92,8 +92,8 @@ CATEGORY_STAGE_B_START = {"jacket": "both"}
 """The start ``by_category`` picks (the others: ``finetune``). Measured on unseen images
 (docs/FIT.md, "Where stage B starts"): from both starts, the jackets' CD after both stages fell
 by 6% and their IoU rose to 0.9525 (30, seed 1), and held on 10 validation jackets (seed 2);
-skirts were even after both stages and a little worse settled, shirts a little worse after both
-stages."""
+skirts were even after both stages and a little worse settled, shirts and trousers a little
+worse after both stages."""
 VISIBILITY = ("two_layers", "front", "front_mask", "by_category")
 """The visibility rules of :attr:`StageSettings.visibility`."""
 CATEGORY_VISIBILITY = {"jacket": "front"}
