@@ -46,6 +46,38 @@ def test_table_shapes_and_truth(tiny_table, shirts):
     assert (np.abs(pix) < 1).mean() > 0.95
 
 
+def test_a_grown_dataset_reuses_the_rows_of_an_earlier_table(tiny_table, shirts, shirt_prior,
+                                                             tmp_path, monkeypatch):
+    """A table over more samples copies the rows an earlier table of the same workdir holds
+    (found by its rows.json, or, for a table written before it had one, as a table of the first
+    N samples) and builds only the new ones; the result equals a fresh build."""
+    import warpgarment.deform.data as data
+
+    built = []
+    real = data.sample_targets
+    monkeypatch.setattr(data, "sample_targets", lambda s, *a, **k: built.append(1) or
+                        real(s, *a, **k))
+    for legacy in (False, True):
+        work = tmp_path / f"work{int(legacy)}"
+        data.build_table(shirts, "shirt", shirt_prior, work, grid=GRID, image_size=64,
+                         limit=3, progress=False)
+        (first,) = work.glob("table-*")
+        if legacy:
+            (first / "rows.json").unlink()
+        built.clear()
+        grown = data.build_table(shirts, "shirt", shirt_prior, work, grid=GRID, image_size=64,
+                                 progress=False)
+        assert len(built) == 1 and len(list(work.glob("table-*"))) == 2
+        for name in ("images", "estimated", "skin", "pix_front", "pix_back", "occupied",
+                     "positions"):
+            np.testing.assert_array_equal(getattr(grown, name), getattr(tiny_table, name))
+    # another lattice shares no rows
+    built.clear()
+    data.build_table(shirts, "shirt", shirt_prior, work, grid=GRID + 2, image_size=64,
+                     limit=2, progress=False)
+    assert len(built) == 2
+
+
 def test_body_of_a_sample_is_its_body(shirts):
     from warpgarment.synth.sample import read_sample
 

@@ -199,6 +199,55 @@ def table_key(rows: list[dict], category: str, prior, grid: int,
     return h.hexdigest()[:16]
 
 
+def _row_keys(rows: list[dict], category: str, prior, grid: int, image_size: int) -> list[str]:
+    """One key per row: what its table row depends on (the row, the prior's prototype, the
+    lattice and the image size)."""
+    common = hashlib.sha256()
+    common.update(np.ascontiguousarray(prior.prototype()[0]).tobytes())
+    common.update(json.dumps([category, grid, image_size, prior.domain.tolist()]).encode())
+    out = []
+    for r in rows:
+        h = common.copy()
+        h.update(json.dumps(r, sort_keys=True).encode())
+        out.append(h.hexdigest()[:16])
+    return out
+
+
+def _reuse_rows(folder: Path, rows: list[dict], keys: list[str], arrays: dict,
+                done: np.ndarray, category: str, prior, grid: int, image_size: int) -> int:
+    """Copy into the table being built (``arrays``, ``done``) the rows that another finished
+    or partial table of the same workdir already holds for the same samples, prior, lattice and
+    image size, so that a dataset grown by a second ``synth`` run does not rebuild its old rows.
+    A table records its rows' keys (``rows.json``); one written before it did is recognised
+    when it is a table of the first N of ``rows`` (:func:`table_key` of them). Returns the rows
+    copied."""
+    index = {k: i for i, k in enumerate(keys)}
+    copied = 0
+    for other in sorted(folder.parent.glob("table-*")):
+        if other == folder or not (other / "done.npy").is_file():
+            continue
+        if (other / "rows.json").is_file():
+            theirs = json.loads((other / "rows.json").read_text())
+        else:
+            n = int(other.name.rsplit("-", 1)[-1]) if other.name.rsplit("-", 1)[-1].isdigit() \
+                else -1
+            if not 0 < n <= len(rows) or other.name != (
+                    f"table-{table_key(rows[:n], category, prior, grid, image_size)}-{n}"):
+                continue
+            theirs = keys[:n]
+        their_done = np.load(other / "done.npy")
+        pairs = [(index[k], j) for j, k in enumerate(theirs)
+                 if k in index and j < len(their_done) and their_done[j] and not done[index[k]]]
+        if not pairs:
+            continue
+        mine, src = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+        for name, a in arrays.items():
+            a[mine] = np.load(other / f"{name}.npy", mmap_mode="r")[src]
+        done[mine] = True
+        copied += len(pairs)
+    return copied
+
+
 def sample_rows(data: Path, category: str, splits=None) -> list[dict]:
     """The manifest rows of a category's samples (sorted by id), optionally of some splits."""
     from ..synth import read_manifest
@@ -244,6 +293,16 @@ def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
         mode = "r+" if path.is_file() else "w+"
         arrays[name] = np.lib.format.open_memmap(path, mode=mode, dtype=dtype, shape=shape)
     done = np.load(done_path) if done_path.is_file() else np.zeros(n, bool)
+    keys = _row_keys(rows, category, prior, grid, image_size)
+    if not (folder / "rows.json").is_file():
+        with atomic_path(folder / "rows.json") as tmp:
+            Path(tmp).write_text(json.dumps(keys))
+    if not done.all() and _reuse_rows(folder, rows, keys, arrays, done, category, prior, grid,
+                                      image_size):
+        for a in arrays.values():
+            a.flush()
+        with atomic_path(done_path) as tmp, open(tmp, "wb") as f:
+            np.save(f, done)
     todo = np.flatnonzero(~done)
     if len(todo):
         binding = prototype_binding(prior, grid)
