@@ -48,9 +48,10 @@ def test_table_shapes_and_truth(tiny_table, shirts):
 
 def test_a_grown_dataset_reuses_the_rows_of_an_earlier_table(tiny_table, shirts, shirt_prior,
                                                              tmp_path, monkeypatch):
-    """A table over more samples copies the rows an earlier table of the same workdir holds
-    (found by its rows.json, or, for a table written before it had one, as a table of the first
-    N samples) and builds only the new ones; the result equals a fresh build."""
+    """A table over more samples copies the rows an earlier table of the same workdir (or of
+    one beside it) holds, found by its rows.json, or, for a table written before it had one, as
+    a table of the first N samples, and builds only the new ones; the result equals a fresh
+    build."""
     import warpgarment.deform.data as data
 
     built = []
@@ -58,7 +59,7 @@ def test_a_grown_dataset_reuses_the_rows_of_an_earlier_table(tiny_table, shirts,
     monkeypatch.setattr(data, "sample_targets", lambda s, *a, **k: built.append(1) or
                         real(s, *a, **k))
     for legacy in (False, True):
-        work = tmp_path / f"work{int(legacy)}"
+        work = tmp_path / f"case{int(legacy)}" / "work"
         data.build_table(shirts, "shirt", shirt_prior, work, grid=GRID, image_size=64,
                          limit=3, progress=False)
         (first,) = work.glob("table-*")
@@ -71,6 +72,11 @@ def test_a_grown_dataset_reuses_the_rows_of_an_earlier_table(tiny_table, shirts,
         for name in ("images", "estimated", "skin", "pix_front", "pix_back", "occupied",
                      "positions"):
             np.testing.assert_array_equal(getattr(grown, name), getattr(tiny_table, name))
+    # a workdir beside it (another DATA/deform_* folder) finds them too
+    built.clear()
+    data.build_table(shirts, "shirt", shirt_prior, work.parent / "beside", grid=GRID,
+                     image_size=64, progress=False)
+    assert len(built) == 0
     # another lattice shares no rows
     built.clear()
     data.build_table(shirts, "shirt", shirt_prior, work, grid=GRID + 2, image_size=64,
@@ -264,6 +270,9 @@ def test_train_and_eval_commands(shirts, tmp_path, capsys):
     assert main(args + ["--resume", "--epochs", "2"]) == 0
     assert len(json.loads(out.with_suffix(".json").read_text())["history"]) == 2
     capsys.readouterr()
+    # its checkpoint is not resumed on other samples (a grown or cut dataset)
+    assert main(args + ["--resume", "--limit", "3"]) == 2
+    assert "another --workdir" in capsys.readouterr().err
     assert main(["eval-deform", "--category", "shirt", "--data", str(shirts), "--weights",
                  str(out), "--split", "all", "--limit", "1", "--quiet", "--card"]) == 0
     line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

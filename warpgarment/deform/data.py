@@ -217,13 +217,17 @@ def _reuse_rows(folder: Path, rows: list[dict], keys: list[str], arrays: dict,
                 done: np.ndarray, category: str, prior, grid: int, image_size: int) -> int:
     """Copy into the table being built (``arrays``, ``done``) the rows that another finished
     or partial table of the same workdir already holds for the same samples, prior, lattice and
-    image size, so that a dataset grown by a second ``synth`` run does not rebuild its old rows.
+    image size (and of the workdirs beside it: ``DATA/deform_*``), so that a dataset grown by a
+    second ``synth`` run does not rebuild its old rows.
     A table records its rows' keys (``rows.json``); one written before it did is recognised
     when it is a table of the first N of ``rows`` (:func:`table_key` of them). Returns the rows
     copied."""
     index = {k: i for i, k in enumerate(keys)}
     copied = 0
-    for other in sorted(folder.parent.glob("table-*")):
+    # this workdir's tables, then those of the other workdirs beside it (``DATA/deform_*``)
+    others = sorted(folder.parent.glob("table-*")) + sorted(
+        p for p in folder.parent.parent.glob("*/table-*") if p.parent != folder.parent)
+    for other in others:
         if other == folder or not (other / "done.npy").is_file():
             continue
         if (other / "rows.json").is_file():

@@ -13,6 +13,7 @@ a shorter schedule ended (a warm restart), recorded in the card with the weights
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from dataclasses import asdict, dataclass
@@ -59,7 +60,10 @@ def _augment(images, pix_f, pix_b, rng: np.random.Generator, s: DeformSettings):
     theta[:, :, 2] = -shift / scale[:, None]
     grid = F.affine_grid(theta, list(images.shape), align_corners=False)
     out = F.grid_sample(images, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
-    move = lambda p: p * scale[:, None, None] + shift[:, None, :]
+
+    def move(p):
+        return p * scale[:, None, None] + shift[:, None, :]
+
     return out, move(pix_f), move(pix_b)
 
 
@@ -172,11 +176,17 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     ckpt = workdir / "checkpoint.pt"
     best_path = workdir / "best.pt"
     history, start, best = [], 0, None
+    # which samples a checkpoint was made on: a run on a grown dataset does not resume it
+    samples = [len(table), hashlib.sha256(json.dumps(list(table.ids)).encode()).hexdigest()[:16]]
     if resume and ckpt.is_file():
         state = torch.load(ckpt, weights_only=False)
         if state["config"] != config.to_dict():
             raise ValueError(f"--resume: {ckpt} was made with {state['config']}, not "
                              f"{config.to_dict()}")
+        if state.get("samples", samples) != samples:
+            raise ValueError(f"--resume: {ckpt} was made on another set of samples "
+                             f"({state['samples'][0]}) than this table's ({len(table)}: the data "
+                             "changed since); pass another --workdir to train afresh")
         net.load_state_dict(state["net"])
         opt.load_state_dict(state["opt"])
         sched.load_state_dict(state["sched"])
@@ -213,7 +223,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
             _save(best_path, {"net": net.state_dict()})
         _save(ckpt, {"net": net.state_dict(), "opt": opt.state_dict(),
                      "sched": sched.state_dict(), "history": history, "epoch": epoch + 1,
-                     "best": best, "config": config.to_dict()})
+                     "best": best, "config": config.to_dict(), "samples": samples})
         log(f"train-deform {category}: epoch {epoch + 1} train {row['error_mm']:.1f} mm, "
             f"val {row['val_error_mm']:.1f} mm, val occupancy {row['val_occupancy_acc']:.3f} "
             f"({row['seconds']:.0f} s)")
