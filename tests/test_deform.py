@@ -306,6 +306,32 @@ def test_train_and_eval_commands(shirts, tmp_path, capsys):
     assert f"--init {missing}" in capsys.readouterr().err
 
 
+
+def test_init_record_of_a_copy_of_the_shipped_weights(tmp_path):
+    """A warm restart from a copy of the shipped weights, without its card beside it, records
+    the shipped card's commands; a changed copy records only its path and SHA-256."""
+    import hashlib
+    import shutil
+
+    from warpgarment.deform.predict import WEIGHTS_DIR
+    from warpgarment.deform.train import _init_record
+
+    shipped = WEIGHTS_DIR / "shirt.safetensors"
+    card = json.loads(shipped.with_suffix(".json").read_text())
+    copy = tmp_path / "copy.safetensors"
+    shutil.copyfile(shipped, copy)
+    model = DeformationModel.load("shirt", copy)
+    assert model.card == {}
+    rec = _init_record(copy, model)
+    assert rec["weights"] == str(copy)
+    assert rec["sha256"] == hashlib.sha256(shipped.read_bytes()).hexdigest()
+    assert rec["training_command"] == card["training_command"] != ""
+    assert rec["epochs"] == len(card["history"]) > 0
+    data = bytearray(copy.read_bytes())
+    data[-1] ^= 1  # the last byte of a weight: still loadable, no longer the shipped file
+    copy.write_bytes(bytes(data))
+    rec = _init_record(copy, model)
+    assert rec["training_command"] == "" and rec["epochs"] == 0
 def test_shipped_shirt_model(shirts, tiny_table):
     from warpgarment.deform.predict import WEIGHTS_DIR
     from warpgarment.render import Camera

@@ -270,11 +270,16 @@ def _init_model(category: str, init, prior, config: DeformConfig):
 
 
 def _init_record(init, model) -> dict:
-    import hashlib
-
+    """What the card records of ``--init``: its path, SHA-256 and its own card's commands. A
+    file without a card beside it that is a copy of the shipped weights takes the shipped card."""
     card = model.card
+    sha = hashlib.sha256(Path(init).read_bytes()).hexdigest()
+    shipped = WEIGHTS_DIR / f"{model.category}.safetensors"
+    if not card and shipped.is_file() and shipped.with_suffix(".json").is_file() and (
+            hashlib.sha256(shipped.read_bytes()).hexdigest() == sha):
+        card = json.loads(shipped.with_suffix(".json").read_text())
     return {"weights": str(init),
-            "sha256": hashlib.sha256(Path(init).read_bytes()).hexdigest(),
+            "sha256": sha,
             "training_command": card.get("training_command", ""),
             "data_command": card.get("data_command", ""),
             "best_epoch": card.get("best_epoch"),
