@@ -314,7 +314,7 @@ def test_init_record_of_a_copy_of_the_shipped_weights(tmp_path):
     import shutil
 
     from warpgarment.deform.predict import WEIGHTS_DIR
-    from warpgarment.deform.train import _init_record
+    from warpgarment.deform.train import _init_card, _init_record
 
     shipped = WEIGHTS_DIR / "shirt.safetensors"
     card = json.loads(shipped.with_suffix(".json").read_text())
@@ -327,11 +327,16 @@ def test_init_record_of_a_copy_of_the_shipped_weights(tmp_path):
     assert rec["sha256"] == hashlib.sha256(shipped.read_bytes()).hexdigest()
     assert rec["training_command"] == card["training_command"] != ""
     assert rec["epochs"] == len(card["history"]) > 0
+    # the training picture draws the shipped history before the restart's epochs
+    assert _init_card(copy, model)["history"] == card["history"]
     data = bytearray(copy.read_bytes())
     data[-1] ^= 1  # the last byte of a weight: still loadable, no longer the shipped file
     copy.write_bytes(bytes(data))
     rec = _init_record(copy, model)
     assert rec["training_command"] == "" and rec["epochs"] == 0
+    assert _init_card(copy, model) == {}
+
+
 def test_shipped_shirt_model(shirts, tiny_table):
     from warpgarment.deform.predict import WEIGHTS_DIR
     from warpgarment.render import Camera

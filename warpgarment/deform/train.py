@@ -231,7 +231,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     out.parent.mkdir(parents=True, exist_ok=True)
     save_weights(net, category, out, Prototype.of(prior))
     curve = out.with_name(out.stem + "_training.png")
-    before = start_model.card.get("history", []) if start_model is not None else []
+    before = _init_card(init, start_model).get("history", []) if start_model is not None else []
     plot_history(history, curve, f"D {category}: {len(train)} training samples", before)
     card = {"category": category, "model": "deform", "weights": str(out),
             "config": config.to_dict(),
@@ -269,17 +269,29 @@ def _init_model(category: str, init, prior, config: DeformConfig):
     return model, model.net.config
 
 
-def _init_record(init, model) -> dict:
-    """What the card records of ``--init``: its path, SHA-256 and its own card's commands. A
-    file without a card beside it that is a copy of the shipped weights takes the shipped card."""
+def _init_card(init, model) -> dict:
+    """The card of the ``--init`` weights: their own, or, for a file without a card beside it
+    that is a copy of the shipped weights, the shipped card."""
     card = model.card
-    sha = hashlib.sha256(Path(init).read_bytes()).hexdigest()
+    if card:
+        return card
     shipped = WEIGHTS_DIR / f"{model.category}.safetensors"
-    if not card and shipped.is_file() and shipped.with_suffix(".json").is_file() and (
-            hashlib.sha256(shipped.read_bytes()).hexdigest() == sha):
-        card = json.loads(shipped.with_suffix(".json").read_text())
+    if shipped.is_file() and shipped.with_suffix(".json").is_file() and (
+            _sha256(shipped) == _sha256(init)):
+        return json.loads(shipped.with_suffix(".json").read_text())
+    return {}
+
+
+def _sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _init_record(init, model) -> dict:
+    """What the card records of ``--init``: its path, SHA-256 and its card's commands
+    (:func:`_init_card`)."""
+    card = _init_card(init, model)
     return {"weights": str(init),
-            "sha256": sha,
+            "sha256": _sha256(init),
             "training_command": card.get("training_command", ""),
             "data_command": card.get("data_command", ""),
             "best_epoch": card.get("best_epoch"),
@@ -317,7 +329,8 @@ def embed_prototype(category: str, isp_weights, *, weights=None, command: str = 
 
 def plot_history(history: list[dict], path: Path, title: str, before: list[dict] = ()) -> None:
     """Training and validation position error and validation occupancy error per epoch;
-    ``before``: the history of the weights a warm restart began from, drawn first (its epochs
+    ``before``: the history of the weights a warm restart began from (from their card, or the
+    shipped one for a copy of the shipped weights: :func:`_init_card`), drawn first (its epochs
     numbered before this run's, a dotted line where the restart begins)."""
     import matplotlib
 
