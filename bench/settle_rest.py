@@ -6,11 +6,15 @@ re-flattened from the fit (``flatten``) and re-flattened with up to two strain c
 correction kept while it raises the IoU with the input mask; ``correctedN``: up to N); for each:
 CD x 10^3 / IoU / deepest vertex inside the body [mm] after settling, its frames, how far 10
 frames of the simulator with the body held still then move it [mm], seconds, corrections kept.
-Mode ``curved`` is ``corrected`` with the bending's rest angles taken from the fitted state
-instead of 0 (the fit's folds as the simulator's rest; not the fitter's: a stage would have to
-carry them for ``simulate``). Mode ``criteria`` settles with 0, 1 and 2 corrections and reports
-which each way of choosing among them would keep (the mean distance from the fit, the image
-loss, the IoU with the input mask, and the true CD as an oracle).
+Mode ``hemA`` is ``corrected`` on a pattern flattened with
+:func:`warpgarment.fit.fitter.hem_prestress` of amount ``A`` (more cloth along the hem); the
+summary adds ``corrected|hemA``, what ``settle_fitted(hem_cloth=(0, A))`` keeps of the two (the
+lower mask score) and how many took the hem. Mode ``curved`` is ``corrected`` with the
+bending's rest angles taken from the fitted state instead of 0 (the fit's folds as the
+simulator's rest; not the fitter's: a stage would have to carry them for ``simulate``). Mode
+``criteria`` settles with 0, 1 and 2 corrections and reports which each way of choosing among
+them would keep (the mean distance from the fit, the image loss, the IoU with the input mask,
+and the true CD as an oracle).
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
 
@@ -73,15 +77,17 @@ def main() -> None:
                 row[mode] = criteria(r.garment, x, obs, truth)
                 continue
             t = time.perf_counter()
-            rest, corrections = (mode, 0)
-            if mode in ("corrected", "curved"):
+            rest, corrections, hem = (mode, 0, (0.0,))
+            if mode.startswith("hem"):  # hemA: corrected, on a pattern with hem_prestress A
+                rest, corrections, hem = "flatten", STRAIN_CORRECTIONS, (float(mode[3:]),)
+            elif mode in ("corrected", "curved"):
                 rest, corrections = "flatten", STRAIN_CORRECTIONS
             elif mode.startswith("corrected"):  # correctedN: up to N corrections
                 rest, corrections = "flatten", int(mode[len("corrected"):])
             with curved_rest(x if mode == "curved" else None):
                 g, settled, st = settle_fitted(r.garment, x, obs.body, rest=rest,
                                                corrections=corrections,
-                                               score=mask_score(obs, faces))
+                                               score=mask_score(obs, faces), hem_cloth=hem)
                 cloth = g.cloth()
             mt = metrics(obs, settled, faces, truth)
             still = sim.Simulator(cloth, settled, obs.body.collider(query_radius=0.05),
@@ -91,7 +97,8 @@ def main() -> None:
             row[mode] = [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
                          round(mt["max_penetration_m"] * 1e3, 1), st["frames"],
                          round(float(np.linalg.norm(still.x.numpy() - settled, axis=1).max())
-                               * 1e3, 2), round(time.perf_counter() - t, 1), st["corrections"]]
+                               * 1e3, 2), round(time.perf_counter() - t, 1), st["corrections"],
+                         round(st["score"], 5), st["at_rest"]]
         rows.append(row)
         print(json.dumps(row), flush=True)
     summary = {"count": len(rows), "columns": "cd_x1e3, iou, (frames, still10_mm)"}
@@ -106,6 +113,15 @@ def main() -> None:
         if mode != "both":
             summary[mode] += [round(float(np.mean([r[mode][k] for r in rows])), 1)
                               for k in (3, 4)]
+    for mode in modes:
+        if mode.startswith("hem") and "corrected" in modes:
+            # what settle_fitted(hem_cloth=(0, A)) keeps: the lower score, at rest where the
+            # one without came to rest
+            picked = [r[mode] if r[mode][7] < r["corrected"][7] and (
+                r[mode][8] or not r["corrected"][8]) else r["corrected"] for r in rows]
+            summary[f"corrected|{mode}"] = [round(float(np.mean([p[k] for p in picked])), 4)
+                                            for k in (0, 1)] + [
+                sum(p is r[mode] for p, r in zip(picked, rows))]
     print(json.dumps(summary), flush=True)
 
 

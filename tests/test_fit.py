@@ -429,6 +429,38 @@ def test_carried_strain_and_a_prestressed_flattening(shirt_prior):
                                                      rel=0.02)
 
 
+def test_hem_prestress_adds_cloth_along_the_hem():
+    from warpgarment.fit.fitter import flatten_pattern, hem_prestress, triangle_frames
+    from warpgarment.isp import ShapePrior
+
+    prior = ShapePrior.load("skirt")
+    g = prior.mesh(prior.latents[7], spacing=0.05)
+    x = g.rest_positions
+    eye = np.broadcast_to(np.eye(2), (len(g.faces), 2, 2))
+    np.testing.assert_allclose(hem_prestress(g, x, 0.0), eye)
+    pre = hem_prestress(g, x, 0.5)
+    # world up, in each face's flat frame, is kept; the way across it is stretched
+    frames = triangle_frames(g, x)
+    p = x[g.faces]
+    edges3d = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # (F, 3, 2)
+    up = np.einsum("fab,b->fa", frames @ np.linalg.pinv(edges3d), np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose(np.einsum("fab,fb->fa", pre, up), up, atol=1e-9)
+    height = p[:, :, 1].mean(axis=1)
+    top, bottom = height >= np.percentile(height, 90), height <= np.percentile(height, 10)
+    gain = np.linalg.det(pre)  # the area a face gains
+    assert np.all(np.abs(gain[top] - 1.0) < 0.1) and np.median(gain[bottom]) > 1.35
+    # flattened with it, the pattern has more cloth at the hem than at the waist
+    flat, _ = flatten_pattern(g, x)
+    more, _ = flatten_pattern(g, x, prestress=pre)
+
+    def area(fuv):
+        a, b = fuv[:, 1] - fuv[:, 0], fuv[:, 2] - fuv[:, 0]
+        return 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+
+    ratio = area(more.face_uv) / area(flat.face_uv)
+    assert np.median(ratio[bottom]) > 1.25 and np.median(ratio[top]) < 1.1
+
+
 def test_pattern_stretch_of_a_stretched_sheet():
     from types import SimpleNamespace
 

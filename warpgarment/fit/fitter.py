@@ -369,6 +369,37 @@ def carried_strain(garment, x: np.ndarray, moved: np.ndarray, power: float = 1.0
     return np.einsum("fik,fk,fjk->fij", v, np.maximum(w, 1e-12) ** (0.5 * power), v)
 
 
+def hem_prestress(garment, x: np.ndarray, amount: float) -> np.ndarray:
+    """A ``prestress`` for :func:`flatten_pattern` (F, 2, 2) that gives the pattern more cloth
+    along the hem: each triangle of the fitted state ``x`` (V, 3) stretched by ``1 + amount h``
+    along its horizontal tangent (the in-plane direction across world up, +y), ``h`` from 0 at
+    the garment's top to 1 at its bottom (the 2nd and 98th percentiles of ``x``'s height), scaled
+    by the squared sine of the triangle's tilt from horizontal (a level triangle has no
+    horizontal tangent of its own and is left as it is).
+
+    A flared skirt's fitted hem is smooth where the true one is folded, 12-22% shorter along its
+    edge: a pattern flattened from it has too little cloth to stand out as far at rest, and the
+    settled hem falls inward (docs/FIT.md, "Where the settled skirts lose")."""
+    x = np.asarray(x, np.float64)
+    faces = np.asarray(garment.faces)
+    d = np.asarray(garment.face_uv, np.float64)
+    signed = ((d[:, 1, 0] - d[:, 0, 0]) * (d[:, 2, 1] - d[:, 0, 1])
+              - (d[:, 2, 0] - d[:, 0, 0]) * (d[:, 1, 1] - d[:, 0, 1]))
+    sign = np.where(signed < 0, -1.0, 1.0)
+    p = x[faces]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    ax = e1 / np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-12)
+    ay = e2 - np.einsum("fi,fi->f", e2, ax)[:, None] * ax
+    ay = sign[:, None] * ay / np.maximum(np.linalg.norm(ay, axis=1, keepdims=True), 1e-12)
+    # world up in each triangle's flat frame (:func:`_local_frames`), and across it
+    up = np.stack([ax[:, 1], ay[:, 1]], axis=1)
+    across = np.stack([-up[:, 1], up[:, 0]], axis=1)
+    top, bottom = np.percentile(x[:, 1], [98.0, 2.0])
+    h = np.clip((top - p[:, :, 1].mean(axis=1)) / max(top - bottom, 1e-9), 0.0, 1.0)
+    return (np.eye(2)[None] + (amount * h)[:, None, None]
+            * np.einsum("fa,fb->fab", across, across))
+
+
 def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS,
                     grip: float = WAISTBAND_GRIP, prestress: np.ndarray | None = None):
     """The garment with each panel re-flattened from the fitted state ``x`` (V, 3): new pattern
@@ -638,7 +669,8 @@ def mask_score(obs: Observation, faces):
 
 def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
                   frames: int = SETTLE_FRAMES, damping: float = SETTLE_DAMPING,
-                  corrections: int = STRAIN_CORRECTIONS, score=None):
+                  corrections: int = STRAIN_CORRECTIONS, score=None,
+                  hem_cloth: tuple = (0.0,)):
     """The pattern refined against the fitted state ``x`` by ``rest`` (:data:`REST_MODES`),
     then :func:`settle` on it: (garment with that pattern, settled positions, stats). Stats
     add ``pattern_scale`` (the median stretch of ``x`` against ISP's pattern along its two axes;
@@ -652,20 +684,42 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
     ``x``; a correction is kept while it lowers ``score`` (a settled state (V, 3) -> a number;
     :func:`fit` passes :func:`mask_score`; by default the mean distance from ``x``) and comes to
     rest where the one before did. ``frames`` and the other stats of :func:`settle` are the kept
-    settling's; ``score`` is the kept state's."""
-    pre = None
+    settling's; ``score`` is the kept state's.
+
+    ``hem_cloth``: with ``"flatten"``, each amount of :func:`hem_prestress` is tried (0: none),
+    each with its corrections, and the one whose settled state scores lowest is kept (stats
+    ``hem_cloth``; ``hem_scores``, each amount's)."""
+    if score is None:
+        def score(state):
+            return float(np.linalg.norm(state - x, axis=1).mean())
+    amounts = tuple(hem_cloth) if rest == "flatten" else (0.0,)
+    if not amounts:
+        raise ValueError("hem_cloth: expected at least one amount")
+    best, scores = None, []
+    for amount in amounts:
+        pre = hem_prestress(garment, x, amount) if amount else None
+        out = _settle_on(garment, x, body, rest, frames, damping, corrections, score, pre)
+        out[2]["hem_cloth"] = float(amount)
+        scores.append(round(out[2]["score"], 5))
+        # kept while it scores lower and comes to rest where the one kept did
+        if best is None or (out[2]["score"] < best[2]["score"]
+                            and (out[2]["at_rest"] or not best[2]["at_rest"])):
+            best = out
+    best[2]["hem_scores"] = scores
+    return best
+
+
+def _settle_on(garment, x, body, rest, frames, damping, corrections, score, pre):
+    """:func:`settle_fitted` for one starting ``prestress`` ``pre`` (None: none)."""
     if rest == "flatten":
         base = garment
-        garment, scale = flatten_pattern(base, x)
+        garment, scale = flatten_pattern(base, x, prestress=pre)
     elif rest == "rescale":
         garment, scale = rescale_pattern(garment, x)
     elif rest == "pattern":
         scale = pattern_stretch(garment, x)
     else:
         raise ValueError(f"rest {rest!r}: expected one of {', '.join(REST_MODES)}")
-    if score is None:
-        def score(state):
-            return float(np.linalg.norm(state - x, axis=1).mean())
     settled, stats = settle(garment, x, body, frames=frames, damping=damping)
     value = score(settled)
     kept = 0
