@@ -8,13 +8,14 @@ CD x 10^3 / IoU / deepest vertex inside the body [mm] after settling, its frames
 frames of the simulator with the body held still then move it [mm], seconds, corrections kept.
 Mode ``hemA`` is ``corrected`` on a pattern flattened with
 :func:`warpgarment.fit.fitter.hem_prestress` of amount ``A`` (more cloth along the hem); the
-summary adds ``corrected|hemA``, what ``settle_fitted(hem_cloth=(0, A))`` keeps of the two (the
-lower mask score) and how many took the hem. Mode ``curved`` is ``corrected`` with the
-bending's rest angles taken from the fitted state instead of 0 (the fit's folds as the
-simulator's rest; not the fitter's: a stage would have to carry them for ``simulate``). Mode
-``criteria`` settles with 0, 1 and 2 corrections and reports which each way of choosing among
-them would keep (the mean distance from the fit, the image loss, the IoU with the input mask,
-and the true CD as an oracle).
+summary adds ``corrected|hemA``, what ``settle_fitted(hem_cloth=(0, A))`` keeps of the two (one
+at rest over one not, else the lower mask score) and how many took the hem. Mode ``curved``
+is ``corrected`` with the bending's rest angles taken from the fitted state instead of 0 (the
+fit's folds as the simulator's rest; not the fitter's: a stage would have to carry them for
+``simulate``). Mode ``criteria`` settles with 0, 1 and 2 corrections and reports which each
+way of choosing among them would keep (the mean distance from the fit, the image loss, the IoU
+with the input mask, and the true CD as an oracle). Each row adds the kept state's score and
+whether it came to rest.
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
 
@@ -44,6 +45,9 @@ def main() -> None:
     p.add_argument("--category", default="shirt")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--modes", default="pattern,rescale,flatten,corrected")
+    p.add_argument("--cache", default=None,
+                   help="folder for each sample's fitted state (ID.npz): a later run with the "
+                        "same folder settles them again without fitting")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -51,7 +55,8 @@ def main() -> None:
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body
     from warpgarment.fit import Observation, fit
-    from warpgarment.fit.fitter import STRAIN_CORRECTIONS, mask_score, settle_fitted
+    from warpgarment.fit.fitter import (STRAIN_CORRECTIONS, collapsed_faces, mask_score,
+                                        settle_fitted)
     from warpgarment.fit.run import metrics
     from warpgarment.render import Camera
     from warpgarment.synth.corrupt import corrupt_normals
@@ -66,15 +71,25 @@ def main() -> None:
         n, m = corrupt_normals(s["normals"], s["mask"], rng, boundary=False)
         obs = Observation(n, m, sample_body(s), Camera.from_dict(s["camera"]))
         truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
-        r = fit(obs, model, settle_frames=0, progress=False)
-        x = r.stages["vertex"].positions
-        faces = r.garment.faces
+        cached = Path(args.cache) / f"{sid}.npz" if args.cache else None
+        if cached is not None and cached.is_file():
+            # the prediction is deterministic: its garment (ISP's pattern) is made again
+            garment = model.predict(n, m, obs.body, obs.camera).garment
+            x = np.load(cached)["x"]
+        else:
+            r = fit(obs, model, settle_frames=0, progress=False)
+            garment, x = r.garment, r.stages["vertex"].positions
+            if cached is not None:
+                cached.parent.mkdir(parents=True, exist_ok=True)
+                np.savez(cached, x=x)
+        faces = garment.faces
         mt = metrics(obs, x, faces, truth)
         row = {"id": sid, "both": [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
-                                   round(mt["max_penetration_m"] * 1e3, 1)]}
+                                   round(mt["max_penetration_m"] * 1e3, 1)],
+               "collapsed_faces": int(collapsed_faces(garment, x).sum())}
         for mode in modes:
             if mode == "criteria":
-                row[mode] = criteria(r.garment, x, obs, truth)
+                row[mode] = criteria(garment, x, obs, truth)
                 continue
             t = time.perf_counter()
             rest, corrections, hem = (mode, 0, (0.0,))
@@ -85,7 +100,7 @@ def main() -> None:
             elif mode.startswith("corrected"):  # correctedN: up to N corrections
                 rest, corrections = "flatten", int(mode[len("corrected"):])
             with curved_rest(x if mode == "curved" else None):
-                g, settled, st = settle_fitted(r.garment, x, obs.body, rest=rest,
+                g, settled, st = settle_fitted(garment, x, obs.body, rest=rest,
                                                corrections=corrections,
                                                score=mask_score(obs, faces), hem_cloth=hem)
                 cloth = g.cloth()
@@ -115,10 +130,11 @@ def main() -> None:
                               for k in (3, 4)]
     for mode in modes:
         if mode.startswith("hem") and "corrected" in modes:
-            # what settle_fitted(hem_cloth=(0, A)) keeps: the lower score, at rest where the
-            # one without came to rest
-            picked = [r[mode] if r[mode][7] < r["corrected"][7] and (
-                r[mode][8] or not r["corrected"][8]) else r["corrected"] for r in rows]
+            # what settle_fitted(hem_cloth=(0, A)) keeps: one at rest over one not, else the
+            # lower score
+            picked = [r[mode] if (r[mode][8] and not r["corrected"][8]) or (
+                r[mode][8] == r["corrected"][8] and r[mode][7] < r["corrected"][7])
+                else r["corrected"] for r in rows]
             summary[f"corrected|{mode}"] = [round(float(np.mean([p[k] for p in picked])), 4)
                                             for k in (0, 1)] + [
                 sum(p is r[mode] for p, r in zip(picked, rows))]

@@ -429,6 +429,56 @@ def test_carried_strain_and_a_prestressed_flattening(shirt_prior):
                                                      rel=0.02)
 
 
+def test_a_crushed_triangle_can_keep_its_pattern_shape_when_flattened():
+    from warpgarment.fit.fitter import collapsed_faces, flatten_pattern
+    from warpgarment.isp import ShapePrior
+
+    prior = ShapePrior.load("skirt")
+    g = prior.mesh(prior.latents[7], spacing=0.05)
+    x = np.asarray(g.rest_positions, np.float64).copy()
+    assert not collapsed_faces(g, x).any()
+    intact, _ = flatten_pattern(g, x)
+    # crush one face: its first corner moved 95% of the way to the middle of its opposite edge
+    # (flattened from its fitted shape it became a sliver of 6% of its area; all the way, the
+    # flattening failed on a singular matrix)
+    f = np.asarray(g.faces)
+    k = len(f) // 2
+    x[f[k, 0]] += 0.95 * (0.5 * (x[f[k, 1]] + x[f[k, 2]]) - x[f[k, 0]])
+    assert collapsed_faces(g, x, ring=False).sum() == 1
+    crushed = collapsed_faces(g, x)  # and the faces around it
+    assert crushed[k] and 3 < crushed.sum() < 20
+
+    def area(fuv):
+        a, b = fuv[:, 1] - fuv[:, 0], fuv[:, 2] - fuv[:, 0]
+        return 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+
+    # flattened from its fitted shape, the crushed face is a sliver; kept at its pattern shape
+    # it is not
+    assert area(flatten_pattern(g, x)[0].face_uv)[k] < 0.1 * area(g.face_uv)[k]
+    flat, _ = flatten_pattern(g, x, keep=crushed)
+    assert np.all(area(flat.face_uv)[crushed] > 0.3 * area(g.face_uv)[crushed])
+    far = ~np.isin(f, f[crushed]).any(axis=1)
+    assert np.median(np.abs(area(flat.face_uv)[far] / area(intact.face_uv)[far] - 1)) < 0.01
+    x[f[k, 0]] = 0.5 * (x[f[k, 1]] + x[f[k, 2]])  # all the way: a line, always kept
+    line, _ = flatten_pattern(g, x)
+    assert np.isfinite(line.face_uv).all() and area(line.face_uv)[k] > 0.1 * area(g.face_uv)[k]
+    from warpgarment.fit.fitter import carried_strain
+
+    strain = carried_strain(g, x, 1.1 * x, power=-1.0)
+    np.testing.assert_allclose(strain[k], np.eye(2))
+    np.testing.assert_allclose(strain[far], np.broadcast_to(np.eye(2) / 1.1, strain[far].shape),
+                               atol=1e-6)
+
+
+def test_a_settling_at_rest_is_kept_over_one_that_is_not():
+    from warpgarment.fit.fitter import _better
+
+    rest, moving = {"at_rest": True}, {"at_rest": False}
+    assert _better(rest, 0.5, moving, 0.1) and not _better(moving, 0.1, rest, 0.5)
+    assert _better(rest, 0.1, rest, 0.5) and not _better(rest, 0.5, rest, 0.5)
+    assert _better(moving, 0.1, moving, 0.5)
+
+
 def test_hem_prestress_adds_cloth_along_the_hem():
     from warpgarment.fit.fitter import flatten_pattern, hem_prestress, triangle_frames
     from warpgarment.isp import ShapePrior

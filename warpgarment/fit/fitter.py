@@ -363,8 +363,13 @@ def triangle_frames(garment, x: np.ndarray) -> np.ndarray:
 def carried_strain(garment, x: np.ndarray, moved: np.ndarray, power: float = 1.0) -> np.ndarray:
     """How each triangle of ``x`` (V, 3) is stretched in ``moved`` (V, 3): (F, 2, 2), the right
     stretch tensor of the map between their flat frames (:func:`triangle_frames`) raised to
-    ``power`` (symmetric, in ``x``'s frames; -1: its inverse)."""
-    a = triangle_frames(garment, moved) @ np.linalg.inv(triangle_frames(garment, x))
+    ``power`` (symmetric, in ``x``'s frames; -1: its inverse). A triangle that ``x`` has
+    crushed to a line carries none (the identity)."""
+    fx = triangle_frames(garment, x)
+    line = np.abs(np.linalg.det(fx)) < 1e-14  # twice the area [m^2]: a crushed triangle
+    fx[line] = np.eye(2)
+    a = triangle_frames(garment, moved) @ np.linalg.inv(fx)
+    a[line] = np.eye(2)
     w, v = np.linalg.eigh(np.swapaxes(a, 1, 2) @ a)
     return np.einsum("fik,fk,fjk->fij", v, np.maximum(w, 1e-12) ** (0.5 * power), v)
 
@@ -400,8 +405,45 @@ def hem_prestress(garment, x: np.ndarray, amount: float) -> np.ndarray:
             * np.einsum("fa,fb->fab", across, across))
 
 
+COLLAPSED_AREA = 0.2
+"""A fitted triangle with less than this fraction of its pattern area is collapsed
+(:func:`collapsed_faces`)."""
+COLLAPSED_ANGLE = 10.0
+"""... or one with a corner under this many degrees (the priors' meshes: 20 or more)."""
+
+
+def collapsed_faces(garment, x: np.ndarray, ring: bool = True) -> np.ndarray:
+    """The faces (F,) bool that the state ``x`` (V, 3) has collapsed: under
+    :data:`COLLAPSED_AREA` of their pattern area or with a corner under :data:`COLLAPSED_ANGLE`;
+    with ``ring``, and every face sharing a corner with one (a crushed triangle's corner has
+    moved its neighbours too).
+
+    Stage B moves vertices freely, and the membrane energy (StVK) costs little when a triangle
+    is crushed, so a fit can fold a few triangles flat (on 11 of 14 unseen skirts, 2-21 of about
+    1,400 faces; the thinnest 0.2% of its area). Flattened from such a triangle, the pattern
+    gets a sliver that the simulator may not integrate stably at its time step: on one skirt its
+    corners jittered 10-50 mm a frame and the garment never came to rest (docs/FIT.md)."""
+    p = np.asarray(x, np.float64)[np.asarray(garment.faces)]
+    d = np.asarray(garment.face_uv, np.float64)
+    area3 = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    area2 = 0.5 * np.abs((d[:, 1, 0] - d[:, 0, 0]) * (d[:, 2, 1] - d[:, 0, 1])
+                         - (d[:, 2, 0] - d[:, 0, 0]) * (d[:, 1, 1] - d[:, 0, 1]))
+    cos_max = np.full(len(p), -1.0)
+    for k in range(3):
+        a, b = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
+        c = np.einsum("fi,fi->f", a, b) / np.maximum(
+            np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-18)
+        cos_max = np.maximum(cos_max, c)
+    out = (area3 < COLLAPSED_AREA * area2) | (cos_max > np.cos(np.radians(COLLAPSED_ANGLE)))
+    if ring and out.any():
+        f = np.asarray(garment.faces)
+        out = np.isin(f, f[out]).any(axis=1)
+    return out
+
+
 def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS,
-                    grip: float = WAISTBAND_GRIP, prestress: np.ndarray | None = None):
+                    grip: float = WAISTBAND_GRIP, prestress: np.ndarray | None = None,
+                    keep: np.ndarray | None = None):
     """The garment with each panel re-flattened from the fitted state ``x`` (V, 3): new pattern
     coordinates that keep the lengths and angles of ``x``'s triangles as far as a flat panel can
     (as-rigid-as-possible parameterisation: cotangent-weighted local-global iterations started at
@@ -416,7 +458,11 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
     (:data:`WAISTBAND_GRIP`); the outlines keep the flattened band. ``prestress`` (F, 2, 2):
     a linear map applied to each fitted triangle in its own flat frame (:func:`triangle_frames`)
     before the flattening, e.g. :func:`carried_strain`'s inverse: the pattern then comes out
-    shorter where the cloth has to be stretched to carry its weight."""
+    shorter where the cloth has to be stretched to carry its weight. ``keep`` (F,) bool: faces
+    whose target is their current pattern triangle instead of the fitted one (no prestress),
+    e.g. :func:`collapsed_faces`: the fit says nothing of their rest metric. A fitted triangle
+    crushed to a line (under a millionth of its pattern area) always is one: it has no shape to
+    flatten."""
     from dataclasses import replace
 
     x = np.asarray(x, np.float64)
@@ -424,6 +470,12 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
     old = np.asarray(garment.face_uv, np.float64)
     new = old.copy()
     pid = np.asarray(garment.panel_ids)
+    p3 = x[faces]
+    d3 = old
+    line = 0.5 * np.linalg.norm(np.cross(p3[:, 1] - p3[:, 0], p3[:, 2] - p3[:, 0]), axis=1) < (
+        0.5e-6 * np.abs((d3[:, 1, 0] - d3[:, 0, 0]) * (d3[:, 2, 1] - d3[:, 0, 1])
+                        - (d3[:, 2, 0] - d3[:, 0, 0]) * (d3[:, 1, 1] - d3[:, 0, 1])))
+    crushed = line if keep is None else line | np.asarray(keep, bool)
     for p in np.unique(pid):
         sel = np.flatnonzero(pid == p)
         verts, local = np.unique(faces[sel], return_inverse=True)
@@ -439,6 +491,8 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
         if prestress is not None:
             # the target triangle: the fitted one mapped by ``prestress`` (F, 2, 2) in its frame
             q = np.einsum("fab,fkb->fka", prestress[sel], q)
+        flat = crushed[sel]
+        q[flat] = d[flat] - d[flat, :1]  # a collapsed one: its pattern triangle
         # cotangent weight of each corner's opposite edge (clamped: obtuse corners)
         cot = np.zeros((len(sel), 3))
         for k in range(3):
@@ -683,37 +737,64 @@ def settle_fitted(garment, x: np.ndarray, body, *, rest: str = "flatten",
     fitted triangles before flattening again (``prestress``), and the garment settled again from
     ``x``; a correction is kept while it lowers ``score`` (a settled state (V, 3) -> a number;
     :func:`fit` passes :func:`mask_score`; by default the mean distance from ``x``) and comes to
-    rest where the one before did. ``frames`` and the other stats of :func:`settle` are the kept
+    rest where the one before did; one that comes to rest where the one before did not is kept
+    whatever its score. ``frames`` and the other stats of :func:`settle` are the kept
     settling's; ``score`` is the kept state's.
 
     ``hem_cloth``: with ``"flatten"``, each amount of :func:`hem_prestress` is tried (0: none),
-    each with its corrections, and the one whose settled state scores lowest is kept (stats
-    ``hem_cloth``; ``hem_scores``, each amount's)."""
+    each with its corrections, and the one whose settled state scores lowest is kept (one that
+    comes to rest over one that does not; stats ``hem_cloth``; ``hem_scores``, each amount's).
+
+    If the kept settling did not come to rest and ``x`` has crushed triangles
+    (:func:`collapsed_faces`), it is done again with those and their neighbours flattened to
+    their pattern shapes (``flatten_pattern(keep=)``), and that one is kept if it is better as
+    above (stats ``kept_faces``: how many faces it kept so, 0 if none). Only then: done always,
+    on unseen skirts it was about even on average where it changed anything, and left one that
+    had come to rest still moving (docs/FIT.md, "Crushed triangles")."""
     if score is None:
         def score(state):
             return float(np.linalg.norm(state - x, axis=1).mean())
-    amounts = tuple(hem_cloth) if rest == "flatten" else (0.0,)
+    amounts = tuple(float(a) for a in hem_cloth) if rest == "flatten" else (0.0,)
     if not amounts:
-        raise ValueError("hem_cloth: expected at least one amount")
+        raise ValueError("hem_cloth: expected one or more amounts")
     best, scores = None, []
     for amount in amounts:
         pre = hem_prestress(garment, x, amount) if amount else None
         out = _settle_on(garment, x, body, rest, frames, damping, corrections, score, pre)
         out[2]["hem_cloth"] = float(amount)
         scores.append(round(out[2]["score"], 5))
-        # kept while it scores lower and comes to rest where the one kept did
-        if best is None or (out[2]["score"] < best[2]["score"]
-                            and (out[2]["at_rest"] or not best[2]["at_rest"])):
+        if best is None or _better(out[2], out[2]["score"], best[2], best[2]["score"]):
             best = out
     best[2]["hem_scores"] = scores
+    best[2]["kept_faces"] = 0
+    keep = collapsed_faces(garment, x) if rest == "flatten" else None
+    if not best[2]["at_rest"] and keep is not None and keep.any():
+        # slivers flattened from crushed triangles can keep the simulator from coming to rest:
+        # again with those triangles (and their neighbours) at their pattern shapes
+        out = _settle_on(garment, x, body, rest, frames, damping, corrections, score,
+                         hem_prestress(garment, x, best[2]["hem_cloth"])
+                         if best[2]["hem_cloth"] else None, keep)
+        if _better(out[2], out[2]["score"], best[2], best[2]["score"]):
+            out[2].update(hem_cloth=best[2]["hem_cloth"], hem_scores=scores,
+                          kept_faces=int(keep.sum()))
+            best = out
     return best
 
 
-def _settle_on(garment, x, body, rest, frames, damping, corrections, score, pre):
-    """:func:`settle_fitted` for one starting ``prestress`` ``pre`` (None: none)."""
+def _better(stats: dict, score: float, than: dict, than_score: float) -> bool:
+    """Whether a settling (its :func:`settle` stats and score) is to be kept over another: one
+    that came to rest over one that did not, else the lower score."""
+    if stats["at_rest"] != than["at_rest"]:
+        return bool(stats["at_rest"])
+    return score < than_score
+
+
+def _settle_on(garment, x, body, rest, frames, damping, corrections, score, pre, keep=None):
+    """:func:`settle_fitted` for one starting ``prestress`` ``pre`` (None: none); ``keep``:
+    :func:`flatten_pattern`'s."""
     if rest == "flatten":
         base = garment
-        garment, scale = flatten_pattern(base, x, prestress=pre)
+        garment, scale = flatten_pattern(base, x, prestress=pre, keep=keep)
     elif rest == "rescale":
         garment, scale = rescale_pattern(garment, x)
     elif rest == "pattern":
@@ -727,10 +808,10 @@ def _settle_on(garment, x, body, rest, frames, damping, corrections, score, pre)
         step = carried_strain(garment, x, settled, power=-1.0)
         pre = step if pre is None else step @ pre
         pre = 0.5 * (pre + np.swapaxes(pre, 1, 2))
-        g, _ = flatten_pattern(base, x, prestress=pre)
+        g, _ = flatten_pattern(base, x, prestress=pre, keep=keep)
         s, st = settle(g, x, body, frames=frames, damping=damping)
         v = score(s)
-        if v >= value or (stats["at_rest"] and not st["at_rest"]):
+        if not _better(st, v, stats, value):
             break
         garment, settled, stats, value, kept = g, s, st, v, kept + 1
     stats["pattern_scale"] = [round(float(v), 4) for v in scale]
