@@ -14,8 +14,9 @@ is ``corrected`` with the bending's rest angles taken from the fitted state inst
 fit's folds as the simulator's rest; not the fitter's: a stage would have to carry them for
 ``simulate``). Mode ``criteria`` settles with 0, 1 and 2 corrections and reports which each
 way of choosing among them would keep (the mean distance from the fit, the image loss, the IoU
-with the input mask, and the true CD as an oracle). Each row adds the kept state's score and
-whether it came to rest.
+with the input mask, and the true CD as an oracle). Each row adds the kept state's score,
+whether it came to rest and the faces its settling kept at their pattern shapes (the fallback for
+crushed triangles; 0: none), and how many faces the fit crushed (``collapsed_faces``).
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
 
@@ -86,7 +87,7 @@ def main() -> None:
         mt = metrics(obs, x, faces, truth)
         row = {"id": sid, "both": [round(mt["cd_x1e3"], 3), round(mt["iou_true_mask"], 3),
                                    round(mt["max_penetration_m"] * 1e3, 1)],
-               "collapsed_faces": int(collapsed_faces(garment, x).sum())}
+               "collapsed_faces": int(collapsed_faces(garment, x, ring=False).sum())}
         for mode in modes:
             if mode == "criteria":
                 row[mode] = criteria(garment, x, obs, truth)
@@ -113,7 +114,7 @@ def main() -> None:
                          round(mt["max_penetration_m"] * 1e3, 1), st["frames"],
                          round(float(np.linalg.norm(still.x.numpy() - settled, axis=1).max())
                                * 1e3, 2), round(time.perf_counter() - t, 1), st["corrections"],
-                         round(st["score"], 5), st["at_rest"]]
+                         round(st["score"], 5), st["at_rest"], st["kept_faces"]]
         rows.append(row)
         print(json.dumps(row), flush=True)
     summary = {"count": len(rows), "columns": "cd_x1e3, iou, (frames, still10_mm)"}

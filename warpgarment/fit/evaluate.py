@@ -104,7 +104,8 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
         rec["settle"] = {"frames": st["frames"],
                          "last_frame_move_m": round(st["last_frame_move_m"], 6),
                          "corrections": st.get("corrections", 0),
-                         "check_move_m": st.get("check_move_m")}
+                         "check_move_m": st.get("check_move_m"),
+                         "kept_faces": st.get("kept_faces", 0)}
     return (rec, overlay(obs, positions["both"], faces, f"{sid} both"),
             overlay(obs, positions["settled"], faces, f"{sid} settled"))
 

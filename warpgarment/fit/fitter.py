@@ -471,11 +471,10 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
     new = old.copy()
     pid = np.asarray(garment.panel_ids)
     p3 = x[faces]
-    d3 = old
     line = 0.5 * np.linalg.norm(np.cross(p3[:, 1] - p3[:, 0], p3[:, 2] - p3[:, 0]), axis=1) < (
-        0.5e-6 * np.abs((d3[:, 1, 0] - d3[:, 0, 0]) * (d3[:, 2, 1] - d3[:, 0, 1])
-                        - (d3[:, 2, 0] - d3[:, 0, 0]) * (d3[:, 1, 1] - d3[:, 0, 1])))
-    crushed = line if keep is None else line | np.asarray(keep, bool)
+        0.5e-6 * np.abs((old[:, 1, 0] - old[:, 0, 0]) * (old[:, 2, 1] - old[:, 0, 1])
+                        - (old[:, 2, 0] - old[:, 0, 0]) * (old[:, 1, 1] - old[:, 0, 1])))
+    pattern_shape = line if keep is None else line | np.asarray(keep, bool)
     for p in np.unique(pid):
         sel = np.flatnonzero(pid == p)
         verts, local = np.unique(faces[sel], return_inverse=True)
@@ -491,8 +490,8 @@ def flatten_pattern(garment, x: np.ndarray, iterations: int = FLATTEN_ITERATIONS
         if prestress is not None:
             # the target triangle: the fitted one mapped by ``prestress`` (F, 2, 2) in its frame
             q = np.einsum("fab,fkb->fka", prestress[sel], q)
-        flat = crushed[sel]
-        q[flat] = d[flat] - d[flat, :1]  # a collapsed one: its pattern triangle
+        own = pattern_shape[sel]
+        q[own] = d[own] - d[own, :1]  # kept at (a translate of) its pattern triangle
         # cotangent weight of each corner's opposite edge (clamped: obtuse corners)
         cot = np.zeros((len(sel), 3))
         for k in range(3):
