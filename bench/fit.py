@@ -9,7 +9,8 @@ estimated normals (``corrupt_normals``) on the true mask, fitted with the shippe
 the image terms alone at one point per face (the published centre) against this project's
 default of nine, in the same run, as a ratio; and where the category's stage B does not start
 from stage A's result alone (jackets: from both starts), the fit with the published start, in the
-same run, as a ratio.
+same run, as a ratio; and where the category's stage B weighs extra terms (skirts: the barrier
+against crushed triangles), the fit without them, in the same run, as a ratio.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def main() -> None:
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body, sample_rows
     from warpgarment.fit import STAGE_A, STAGE_B, Observation, fit
-    from warpgarment.fit.fitter import resolve_category
+    from warpgarment.fit.fitter import resolve_category, with_weights
     from warpgarment.fit.losses import ImageTarget, image_losses
     from warpgarment.render import Camera, visible_faces
     from warpgarment.synth import SynthConfig, synthesize
@@ -88,6 +89,11 @@ def main() -> None:
         t0 = time.perf_counter()
         fit(obs, model, stage_b=replace(STAGE_B, start="finetune"), progress=False)
         published = time.perf_counter() - t0
+    extra = dict(dict(STAGE_B.weights_by_category).get(args.category, ()))
+    if extra:  # what the category's extra stage-B terms cost, against the fit without them
+        t0 = time.perf_counter()
+        fit(obs, model, stage_b=with_weights(STAGE_B, {k: 0.0 for k in extra}), progress=False)
+        plain = time.perf_counter() - t0
     prof = cProfile.Profile()              # a second fit under the profiler, for the shares
     t0 = time.perf_counter()
     prof.enable()
@@ -104,6 +110,9 @@ def main() -> None:
     if start != "finetune":
         print(f"stage B from {start!r} (the {args.category}'s default): fit {total:.1f} s against "
               f"{published:.1f} s from stage A's result alone (ratio {total / published:.2f})")
+    if extra:
+        print(f"stage B with {extra} (the {args.category}'s default): fit {total:.1f} s against "
+              f"{plain:.1f} s without (ratio {total / plain:.2f})")
     print(f"\nprofiled fit {profiled:.1f} s (the profiler's own overhead included)")
     print("| part | seconds (profiled) | share |\n|---|---|---|")
     for label, (file_end, name) in PARTS.items():

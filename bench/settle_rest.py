@@ -19,6 +19,10 @@ whether it came to rest and the faces its settling kept at their pattern shapes 
 crushed triangles; 0: none), and how many faces the fit crushed (``collapsed_faces``).
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
+        [--stage-b-weight crush=10]
+
+``--stage-b-weight TERM=W`` sets one of stage B's loss weights for the fit (every category;
+``warpgarment eval`` has the same option).
 
 ``DIR`` holds the factory's samples (``warpgarment synth --category shirt --count 10 --seed 1
 --samples-per-garment 1 --out DIR`` makes the ones of ``warpgarment eval``). Estimated normals on
@@ -49,6 +53,8 @@ def main() -> None:
     p.add_argument("--cache", default=None,
                    help="folder for each sample's fitted state (ID.npz): a later run with the "
                         "same folder settles them again without fitting")
+    p.add_argument("--stage-b-weight", action="append", default=[], metavar="TERM=W",
+                   help="set one of stage B's loss weights (e.g. crush=10); repeatable")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -56,13 +62,15 @@ def main() -> None:
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body
     from warpgarment.fit import Observation, fit
-    from warpgarment.fit.fitter import (STRAIN_CORRECTIONS, collapsed_faces, mask_score,
-                                        settle_fitted)
+    from warpgarment.fit.evaluate import parse_weights
+    from warpgarment.fit.fitter import (STAGE_B, STRAIN_CORRECTIONS, collapsed_faces,
+                                        mask_score, settle_fitted, with_weights)
     from warpgarment.fit.run import metrics
     from warpgarment.render import Camera
     from warpgarment.synth.corrupt import corrupt_normals
     from warpgarment.synth.sample import read_sample
 
+    stage_b = with_weights(STAGE_B, parse_weights(args.stage_b_weight))
     model = DeformationModel.load(args.category)
     modes = args.modes.split(",")
     rows = []
@@ -78,7 +86,7 @@ def main() -> None:
             garment = model.predict(n, m, obs.body, obs.camera).garment
             x = np.load(cached)["x"]
         else:
-            r = fit(obs, model, settle_frames=0, progress=False)
+            r = fit(obs, model, stage_b=stage_b, settle_frames=0, progress=False)
             garment, x = r.garment, r.stages["vertex"].positions
             if cached is not None:
                 cached.parent.mkdir(parents=True, exist_ok=True)

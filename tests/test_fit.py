@@ -344,6 +344,14 @@ def test_eval_command(tiny_model, tmp_path, capsys):
     assert main(args[:-1] + ["--count", "0"]) == 2
     assert main(args + ["--stage-a-lr", "0"]) == 2
     assert "--stage-a-lr" in capsys.readouterr().err
+    # a stage-B weight given outright: recorded in eval.json; the stages before B are the same
+    assert main(args + ["--stage-b-weight", "crush=1e4"]) == 0
+    crushed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert crushed["stage_b_weights"]["crush"] == 1e4 and "crush" not in line["stage_b_weights"]
+    assert crushed["raw"] == line["raw"] and crushed["finetune_only"] == line["finetune_only"]
+    for bad in ("crush", "crush=-1", "shine=1"):
+        assert main(args + ["--stage-b-weight", bad]) == 2
+        assert "--stage-b-weight" in capsys.readouterr().err
 
 
 def test_a_samples_true_garment_is_the_one_the_factory_draped(shirts, anny_rest_body):
@@ -468,6 +476,43 @@ def test_a_crushed_triangle_can_keep_its_pattern_shape_when_flattened():
     np.testing.assert_allclose(strain[k], np.eye(2))
     np.testing.assert_allclose(strain[far], np.broadcast_to(np.eye(2) / 1.1, strain[far].shape),
                                atol=1e-6)
+
+
+def test_the_crush_barrier_costs_only_crushed_faces_and_pushes_them_open():
+    from warpgarment.fit.fitter import CRUSH_STRETCH, crush_energy
+
+    # one right triangle in the pattern (edges 0.1 m), laid out in 3D
+    rest = torch.tensor([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]], dtype=torch.float64)
+    faces = torch.tensor([[0, 1, 2]])
+    dm_inv = torch.linalg.inv(torch.tensor([[[0.1, 0.0], [0.0, 0.1]]], dtype=torch.float64))
+    scale = torch.tensor([2.0], dtype=torch.float64)
+
+    def energy(x):
+        return crush_energy(x, faces, dm_inv, scale)
+
+    assert float(energy(rest)) == 0.0
+    # rotated and stretched: no cost (the barrier only sees compression)
+    turn = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+    assert float(energy(1.3 * rest @ turn.T)) == 0.0
+    # squeezed along y to s of its length: sum scale (1 - s^2 / CRUSH_STRETCH^2)^2 below the knee
+    for s in (0.9, 0.6, CRUSH_STRETCH):
+        assert float(energy(rest * torch.tensor([1.0, s, 1.0]))) < 1e-12
+    for s in (0.4, 0.2, 0.0):
+        want = 2.0 * (1.0 - s**2 / CRUSH_STRETCH**2) ** 2
+        np.testing.assert_allclose(float(energy(rest * torch.tensor([1.0, s, 1.0]))), want,
+                                   rtol=1e-6)
+    # crushed to a line and to a sliver by shear: the full cost, and the gradient opens it
+    line = rest.clone()
+    line[2] = torch.tensor([0.05, 1e-4, 0.0])
+    x = line.clone().requires_grad_(True)
+    e = energy(x)
+    e.backward()
+    assert float(e) > 1.9 and float(x.grad[2, 1]) < 0.0  # descent moves the corner off the line
+    eps = 1e-7
+    probe = line.clone()
+    probe[2, 1] += eps
+    np.testing.assert_allclose(float(x.grad[2, 1]), (float(energy(probe)) - float(e)) / eps,
+                               rtol=1e-3)
 
 
 def test_a_settling_at_rest_is_kept_over_one_that_is_not():
@@ -613,3 +658,14 @@ def test_the_default_visibility_and_stage_b_rate_are_chosen_by_category():
     assert resolve_category(replace(STAGE_B, start="lower"), "jacket").start == "lower"
     resolved = resolve_category(STAGE_B, "jacket")
     assert resolve_category(resolved, "shirt") is resolved  # resolved once, for one category
+    # skirts' stage B has the barrier against crushed triangles; a weight given outright is kept
+    # for every category, skirts included
+    from warpgarment.fit.fitter import with_weights
+
+    assert resolve_category(STAGE_B, "skirt").weights["crush"] > 0
+    for category in ("shirt", "trousers", "dress", "jacket"):
+        assert resolve_category(STAGE_B, category).weights.get("crush", 0.0) == 0.0
+    off = with_weights(STAGE_B, {"crush": 0.0})
+    assert resolve_category(off, "skirt").weights["crush"] == 0.0
+    assert resolve_category(with_weights(STAGE_B, {"crush": 3.0}), "shirt").weights["crush"] == 3.0
+    assert resolve_category(off, "skirt").weights["cd"] == STAGE_B.weights["cd"]

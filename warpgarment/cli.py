@@ -253,7 +253,7 @@ def _fit(args) -> int:
 def _eval(args) -> int:
     import json
 
-    from .fit.evaluate import eval_fit
+    from .fit.evaluate import eval_fit, parse_weights
 
     result = eval_fit(args.category, args.count, args.seed, args.out, normals=args.normals,
                       mask=args.mask, weights=args.weights,
@@ -262,6 +262,7 @@ def _eval(args) -> int:
                       workers=args.workers, executor=args.executor, ray_address=args.ray_address,
                       visibility=args.visibility, stage_a_lr=args.stage_a_lr,
                       stage_b_lr=args.stage_b_lr, stage_b_start=args.stage_b_start,
+                      stage_b_weights=parse_weights(args.stage_b_weight),
                       progress=not args.quiet,
                       **({} if args.clearance is None else {"clearance": args.clearance}))
     print(json.dumps(result))
@@ -501,6 +502,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "the lower stage-B loss), both (from each, keeping the lower final "
                         "loss); default: the fitter's, by_category: both for jackets, otherwise "
                         "finetune (docs/FIT.md)")
+    v.add_argument("--stage-b-weight", action="append", default=[], metavar="TERM=W",
+                   help="set one of stage B's loss weights for every category (repeatable; "
+                        "e.g. crush=0 turns off the barrier against crushed triangles that "
+                        "skirts get by default; docs/FIT.md)")
     v.add_argument("--clearance", type=float, default=None,
                    help="move D's prediction this far [m] out of the body before fitting "
                         "(default: the inference's, 0.002; 0: as D puts it)")

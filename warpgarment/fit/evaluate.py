@@ -110,13 +110,33 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
             overlay(obs, positions["settled"], faces, f"{sid} settled"))
 
 
+def parse_weights(items) -> dict:
+    """``["term=w", ...]`` (``--stage-b-weight``) -> {term: w}: a known loss term, a finite
+    weight >= 0."""
+    from .fitter import WEIGHT_TERMS
+
+    out = {}
+    for item in items or ():
+        term, eq, value = str(item).partition("=")
+        try:
+            w = float(value)
+        except ValueError:
+            w = float("nan")
+        if not eq or term not in WEIGHT_TERMS or not (math.isfinite(w) and w >= 0):
+            raise ValueError(f"--stage-b-weight {item!r}: expected TERM=W with TERM one of "
+                             f"{', '.join(WEIGHT_TERMS)} and W a number >= 0")
+        out[term] = w
+    return out
+
+
 def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estimated",
              mask: str = "true", weights=None, stage_a_iterations: int | None = None,
              stage_b_iterations: int | None = None, size: int = 256, workers: int = 1,
              executor: str = "local", ray_address: str | None = None,
              visibility: str | None = None, stage_a_lr: float | None = None,
              stage_b_lr: float | None = None, clearance: float = CLEARANCE,
-             stage_b_start: str | None = None, progress: bool = True) -> dict:
+             stage_b_start: str | None = None, stage_b_weights: dict | None = None,
+             progress: bool = True) -> dict:
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -124,7 +144,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     from ..parallel import check_executor, run_tasks
     from ..render import save_png
     from ..synth import SynthConfig, synthesize
-    from .fitter import STAGE_A, STAGE_B, STAGE_B_STARTS, VISIBILITY, resolve_category, with_lr
+    from .fitter import (STAGE_A, STAGE_B, STAGE_B_STARTS, VISIBILITY, resolve_category,
+                         with_lr, with_weights)
     from .run import _model
 
     if normals not in ("gt", "estimated"):
@@ -149,6 +170,8 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         stage_a = with_lr(stage_a, stage_a_lr)
     if stage_b_lr is not None:
         stage_b = with_lr(stage_b, stage_b_lr)
+    if stage_b_weights:
+        stage_b = with_weights(stage_b, stage_b_weights)
     if stage_b_start is not None:
         if stage_b_start not in STAGE_B_STARTS:
             raise ValueError(f"--stage-b-start {stage_b_start!r}: expected one of "
@@ -182,6 +205,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
               "stage_a_lr": resolve_category(stage_a, category).lr,
               "stage_b_lr": resolve_category(stage_b, category).lr,
               "stage_b_start": resolve_category(stage_b, category).start,
+              "stage_b_weights": resolve_category(stage_b, category).weights,
               "clearance": clearance}
     for name in ROWS:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)

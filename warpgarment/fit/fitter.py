@@ -20,7 +20,8 @@ a quarter of their vertices inside the body, and the first simulated frame pushe
 (up to 9 cm); with it, stage B improves on stage A. On jackets, three more (by category, each
 measured on unseen and validation jackets): the image terms see the garment's front surface,
 stage B runs at twice the rate, and it runs from D's raw prediction as well as from stage A's
-result, keeping the run that ends at the lower loss.
+result, keeping the run that ends at the lower loss. On skirts stage B adds a barrier against
+crushed triangles (:func:`crush_energy`, measured on unseen and validation skirts).
 
 Dimensions: V vertices, F faces, Q points.
 """
@@ -78,6 +79,9 @@ class StageSettings:
     """``(category, lr)`` pairs that replace :attr:`lr` for those categories (the fitter's
     default for stage B, :data:`CATEGORY_STAGE_B_LR`); empty: :attr:`lr` for every category.
     Setting a learning rate by hand (``eval --stage-b-lr``) clears it."""
+    weights_by_category: tuple = ()
+    """``(category, ((term, weight), ...))`` pairs whose weights are set over :attr:`weights`
+    for those categories (the fitter's default for stage B, :data:`CATEGORY_STAGE_B_WEIGHTS`)."""
     start: str = "finetune"
     """Stage B only: where it starts (:data:`STAGE_B_STARTS`). ``finetune``: stage A's result
     (the published schedule); ``lower``: whichever of stage A's result and D's raw prediction has
@@ -109,11 +113,21 @@ stages on 30 (seed 1) and on 10 validation jackets (seed 2); settled, the IoU ro
 held on the 10."""
 
 
+WEIGHT_TERMS = ("cd", "normal", "occupancy", "anchor", "crush", "strain", "bend", "gravity",
+                "collision")
+"""The loss terms a stage may weigh."""
+CATEGORY_STAGE_B_WEIGHTS = {"skirt": {"crush": 10.0}}
+"""Stage B's loss weights set over the default's by category. ``crush``
+(:func:`crush_energy`): measured on unseen skirts (docs/FIT.md, "A barrier against crushed
+triangles")."""
+
+
 def resolve_category(settings: StageSettings, category: str) -> StageSettings:
     """``settings`` for ``category``: ``by_category`` visibility and stage-B start replaced by
-    that category's, and the learning rate by that category's in
-    :attr:`StageSettings.lr_by_category`. Settings with none of these are returned as they
-    are."""
+    that category's, the learning rate by that category's in
+    :attr:`StageSettings.lr_by_category` and the weights updated by that category's in
+    :attr:`StageSettings.weights_by_category`. Settings with none of these are returned as
+    they are."""
     from dataclasses import replace
 
     changes = {}
@@ -124,6 +138,10 @@ def resolve_category(settings: StageSettings, category: str) -> StageSettings:
         changes["lr_by_category"] = ()
     if settings.start == "by_category":
         changes["start"] = CATEGORY_STAGE_B_START.get(category, "finetune")
+    if settings.weights_by_category:
+        changes["weights"] = {**settings.weights,
+                              **dict(dict(settings.weights_by_category).get(category, ()))}
+        changes["weights_by_category"] = ()
     return replace(settings, **changes) if changes else settings
 
 
@@ -132,6 +150,16 @@ def with_lr(settings: StageSettings, lr: float) -> StageSettings:
     from dataclasses import replace
 
     return replace(settings, lr=lr, lr_by_category=())
+
+
+def with_weights(settings: StageSettings, weights: dict) -> StageSettings:
+    """``settings`` with ``weights`` (term -> weight) set over its weights for every category
+    (over :attr:`StageSettings.weights_by_category`'s too)."""
+    from dataclasses import replace
+
+    by = tuple((c, tuple((t, w) for t, w in terms if t not in weights))
+               for c, terms in settings.weights_by_category)
+    return replace(settings, weights={**settings.weights, **weights}, weights_by_category=by)
 
 
 SIM_COLLISION = 1e6
@@ -143,7 +171,9 @@ STAGE_A = StageSettings(300, 1e-4, {"cd": 1.0, "normal": 1.0, "occupancy": 1.0, 
 STAGE_B = StageSettings(400, 1e-4, {"cd": 1.0, "normal": 2.0, "strain": 0.2, "bend": 5.0,
                                     "gravity": 1.0, "collision": 1.0, "anchor": 1.0},
                         collision_stiffness=SIM_COLLISION, visibility="by_category",
-                        lr_by_category=tuple(CATEGORY_STAGE_B_LR.items()), start="by_category")
+                        lr_by_category=tuple(CATEGORY_STAGE_B_LR.items()), start="by_category",
+                        weights_by_category=tuple((c, tuple(w.items()))
+                                                  for c, w in CATEGORY_STAGE_B_WEIGHTS.items()))
 
 
 @dataclass
@@ -156,8 +186,8 @@ class StageResult:
     best_iteration: int = 0
     seconds: float = 0.0
     settings: dict = field(default_factory=dict)
-    """The stage's learning rate and visibility rule as run (``lr``, ``visibility``; empty for
-    ``raw`` and ``settle``)."""
+    """The stage's learning rate, visibility rule and loss weights as run (``lr``,
+    ``visibility``, ``weights``; empty for ``raw`` and ``settle``)."""
 
 
 @dataclass
@@ -187,6 +217,10 @@ class _Problem:
         self.cloth = garment.cloth()
         self.collider = obs.body.collider(query_radius=0.05)
         self.body_arrays = (np.asarray(obs.body.vertices), np.asarray(obs.body.faces))
+        self.dm_inv = self.cloth.dm_inv.to(torch.float64)
+        self.crush_scale = (self.cloth.rest_area.to(torch.float64)
+                            * self.cloth.material.mu * self.cloth.material.thickness)
+        """A_f mu h [J] of each face: what a fully crushed face costs in the ``crush`` term."""
         self.anchor: torch.Tensor | None = None
         """D's raw prediction (V, 3): where the ``anchor`` term holds the hidden vertices."""
         self.collision = (2500.0, 2e-3)
@@ -224,9 +258,34 @@ class _Problem:
             # mean squared move of the hidden vertices from D's prediction [cm^2]
             move = ((x - self.anchor)[hidden] * 100.0) ** 2
             out["anchor"] = move.sum(1).mean() if bool(hidden.any()) else x.sum() * 0
+        out["crush"] = crush_energy(x, self.faces, self.dm_inv, self.crush_scale)
         phys = _physics(x, self.cloth, self.collider, *self.collision)
         out.update({k: phys[k] for k in ("strain", "bend", "gravity", "collision")})
         return out
+
+
+CRUSH_STRETCH = 0.5
+"""The ``crush`` term starts where a face is compressed below this fraction of its pattern
+length in some direction (its smaller principal stretch)."""
+
+
+def crush_energy(x: torch.Tensor, faces: torch.Tensor, dm_inv: torch.Tensor,
+                 scale: torch.Tensor, stretch: float = CRUSH_STRETCH) -> torch.Tensor:
+    """A barrier against crushed triangles [J]: sum_f scale_f (1 - l_f / s^2)^2 over the faces
+    whose smaller squared principal stretch l_f (the smaller eigenvalue of F^T F, F = Ds Dm^-1)
+    is under s^2, s = ``stretch``. It grows to ``scale_f`` as a face is crushed to a line (or
+    to a point). StVK's membrane energy is bounded there (about mu h A / 3 a crushed direction)
+    and falls again as a face inverts, so alone it lets stage B fold triangles flat."""
+    p = x[faces]
+    ds = torch.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], dim=2)  # (F, 3, 2)
+    f = ds @ dm_inv
+    c = f.transpose(1, 2) @ f  # (F, 2, 2)
+    tr = c[:, 0, 0] + c[:, 1, 1]
+    det = c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] * c[:, 1, 0]
+    disc = torch.sqrt(torch.clamp(tr * tr - 4.0 * det, min=0.0) + 1e-20)
+    smallest = 0.5 * (tr - disc)
+    short = torch.relu(1.0 - smallest / stretch**2)
+    return (scale * short * short).sum()
 
 
 def _total(terms: dict, weights: dict) -> torch.Tensor:
@@ -241,7 +300,8 @@ def _run_stage(name: str, params, positions_fn, problem: _Problem, settings: Sta
     problem.use(settings)
     t0 = time.perf_counter()
     result = StageResult(name, np.zeros(0), settings={"lr": settings.lr,
-                                                      "visibility": settings.visibility})
+                                                      "visibility": settings.visibility,
+                                                      "weights": dict(settings.weights)})
     best = float("inf")
     since = 0
     bar = tqdm(range(settings.iterations), desc=f"fit {name}", unit="it", disable=not progress)
