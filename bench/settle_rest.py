@@ -19,10 +19,11 @@ whether it came to rest and the faces its settling kept at their pattern shapes 
 crushed triangles; 0: none), and how many faces the fit crushed (``collapsed_faces``).
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
-        [--stage-b-weight crush=10]
+        [--stage-b-weight crush=10] [--crush-stretch 0.5]
 
 ``--stage-b-weight TERM=W`` sets one of stage B's loss weights for the fit (every category;
-``warpgarment eval`` has the same option).
+``warpgarment eval`` has the same option); ``--crush-stretch`` where the ``crush`` term starts
+(``fitter.CRUSH_STRETCH``).
 
 ``DIR`` holds the factory's samples (``warpgarment synth --category shirt --count 10 --seed 1
 --samples-per-garment 1 --out DIR`` makes the ones of ``warpgarment eval``). Estimated normals on
@@ -55,8 +56,14 @@ def main() -> None:
                         "same folder settles them again without fitting")
     p.add_argument("--stage-b-weight", action="append", default=[], metavar="TERM=W",
                    help="set one of stage B's loss weights (e.g. crush=10); repeatable")
+    p.add_argument("--crush-stretch", type=float, default=None,
+                   help="where the crush term starts (default: fitter.CRUSH_STRETCH, 0.5)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
+    if args.crush_stretch is not None:
+        import warpgarment.fit.fitter as fitter
+
+        fitter.CRUSH_STRETCH = args.crush_stretch
 
     import sim
     from warpgarment.deform import DeformationModel

@@ -258,7 +258,8 @@ class _Problem:
             # mean squared move of the hidden vertices from D's prediction [cm^2]
             move = ((x - self.anchor)[hidden] * 100.0) ** 2
             out["anchor"] = move.sum(1).mean() if bool(hidden.any()) else x.sum() * 0
-        out["crush"] = crush_energy(x, self.faces, self.dm_inv, self.crush_scale)
+        out["crush"] = crush_energy(x, self.faces, self.dm_inv, self.crush_scale,
+                                    stretch=CRUSH_STRETCH)
         phys = _physics(x, self.cloth, self.collider, *self.collision)
         out.update({k: phys[k] for k in ("strain", "bend", "gravity", "collision")})
         return out
