@@ -19,11 +19,11 @@ whether it came to rest and the faces its settling kept at their pattern shapes 
 crushed triangles; 0: none), and how many faces the fit crushed (``collapsed_faces``).
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
-        [--stage-b-weight crush=10] [--crush-stretch 0.5]
+        [--stage-b-weight crush=10] [--stage-a-weight crush=10] [--crush-stretch 0.5]
 
 ``--stage-b-weight TERM=W`` sets one of stage B's loss weights for the fit (every category;
-``warpgarment eval`` has the same option); ``--crush-stretch`` where the ``crush`` term starts
-(``fitter.CRUSH_STRETCH``).
+``warpgarment eval`` has the same option), ``--stage-a-weight`` one of stage A's;
+``--crush-stretch`` where the ``crush`` term starts (``fitter.CRUSH_STRETCH``).
 
 ``DIR`` holds the factory's samples (``warpgarment synth --category shirt --count 10 --seed 1
 --samples-per-garment 1 --out DIR`` makes the ones of ``warpgarment eval``). Estimated normals on
@@ -56,6 +56,8 @@ def main() -> None:
                         "same folder settles them again without fitting")
     p.add_argument("--stage-b-weight", action="append", default=[], metavar="TERM=W",
                    help="set one of stage B's loss weights (e.g. crush=10); repeatable")
+    p.add_argument("--stage-a-weight", action="append", default=[], metavar="TERM=W",
+                   help="set one of stage A's loss weights (e.g. crush=10); repeatable")
     p.add_argument("--crush-stretch", type=float, default=None,
                    help="where the crush term starts (default: fitter.CRUSH_STRETCH, 0.5)")
     args = p.parse_args()
@@ -70,7 +72,7 @@ def main() -> None:
     from warpgarment.deform.data import sample_body
     from warpgarment.fit import Observation, fit
     from warpgarment.fit.evaluate import parse_weights
-    from warpgarment.fit.fitter import (STAGE_B, STRAIN_CORRECTIONS, collapsed_faces,
+    from warpgarment.fit.fitter import (STAGE_A, STAGE_B, STRAIN_CORRECTIONS, collapsed_faces,
                                         mask_score, settle_fitted, with_weights)
     from warpgarment.fit.run import metrics
     from warpgarment.render import Camera
@@ -78,6 +80,7 @@ def main() -> None:
     from warpgarment.synth.sample import read_sample
 
     stage_b = with_weights(STAGE_B, parse_weights(args.stage_b_weight))
+    stage_a = with_weights(STAGE_A, parse_weights(args.stage_a_weight, "--stage-a-weight"))
     model = DeformationModel.load(args.category)
     modes = args.modes.split(",")
     rows = []
@@ -93,7 +96,8 @@ def main() -> None:
             garment = model.predict(n, m, obs.body, obs.camera).garment
             x = np.load(cached)["x"]
         else:
-            r = fit(obs, model, stage_b=stage_b, settle_frames=0, progress=False)
+            r = fit(obs, model, stage_a=stage_a, stage_b=stage_b, settle_frames=0,
+                    progress=False)
             garment, x = r.garment, r.stages["vertex"].positions
             if cached is not None:
                 cached.parent.mkdir(parents=True, exist_ok=True)

@@ -115,6 +115,17 @@ class Collider:
         Returns:
             (P,) tensor in the points' precision.
         """
+        return self.distance_and_normal(points, radius=radius)[0]
+
+    def distance_and_normal(self, points, *, radius: float | None = None
+                            ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`signed_distance` and its gradient with respect to the points: the unit
+        direction from the nearest surface point (the face's outward normal where that point lies
+        inside a face); zero vectors where none of the surface is within ``radius``.
+
+        Returns:
+            ((P,), (P, 3)) tensors in the points' precision.
+        """
         from .kernels_collision import distance_kernels
 
         x = points if isinstance(points, torch.Tensor) else torch.as_tensor(np.asarray(points))
@@ -123,14 +134,16 @@ class Collider:
         dtype = torch.float64 if x.dtype == torch.float64 else torch.float32
         x = x.detach().to(dtype).contiguous()
         scalar = wp.float64 if dtype == torch.float64 else wp.float32
+        vec = wp.types.vector(3, scalar)
         out = torch.empty(x.shape[0], dtype=dtype)
+        normal = torch.empty(x.shape[0], 3, dtype=dtype)
         if x.shape[0]:
             wp.launch(distance_kernels(scalar).point_distance, x.shape[0],
-                      inputs=[warp_view(x, wp.types.vector(3, scalar)), self.mesh_id,
-                              self.points(dtype)[0], self._faces_wp,
+                      inputs=[warp_view(x, vec), self.mesh_id, self.points(dtype)[0],
+                              self._faces_wp,
                               float(radius if radius is not None else self.query_radius)],
-                      outputs=[warp_view(out, scalar)], device=DEVICE)
-        return out
+                      outputs=[warp_view(out, scalar), warp_view(normal, vec)], device=DEVICE)
+        return out, normal
 
     @property
     def faces_wp(self) -> wp.array:

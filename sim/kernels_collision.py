@@ -220,7 +220,8 @@ def collision_kernels(scalar) -> SimpleNamespace:
 
 @functools.cache
 def distance_kernels(scalar) -> SimpleNamespace:
-    """Plain signed-distance query of points against a collider, for diagnostics."""
+    """Plain signed-distance query of points against a collider, with its gradient (diagnostics,
+    the fitter's contact term)."""
     c = common_funcs(scalar)
     vec3 = c.vec3
     ck = collision_kernels(scalar)
@@ -233,9 +234,11 @@ def distance_kernels(scalar) -> SimpleNamespace:
         body_faces: wp.array2d(dtype=wp.int32),
         radius: float,
         distance: wp.array(dtype=scalar),
+        normal: wp.array(dtype=vec3),
     ):
-        """Signed distance of each point to the surface (negative inside); ``radius`` if none
-        of the surface is within ``radius``."""
+        """Signed distance of each point to the surface (negative inside) and its gradient (a
+        unit vector); ``radius`` and a zero vector if none of the surface is within
+        ``radius``."""
         v = wp.tid()
         xv = x[v]
         q = wp.mesh_query_point_sign_normal(mesh, wp.vec3(float(xv[0]), float(xv[1]),
@@ -245,7 +248,9 @@ def distance_kernels(scalar) -> SimpleNamespace:
             d, n, curv = ck.signed_distance(xv, body[body_faces[f, 0]], body[body_faces[f, 1]],
                                             body[body_faces[f, 2]], scalar(q.sign))
             distance[v] = d
+            normal[v] = n
         else:
             distance[v] = scalar(radius)
+            normal[v] = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
 
     return SimpleNamespace(point_distance=point_distance)

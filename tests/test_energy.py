@@ -318,3 +318,29 @@ def test_warm_started_contact_query_matches_a_cold_one(rng, sphere):
     torch.testing.assert_close(warm.distance[near], fresh.distance[near], rtol=0, atol=0)
     assert bool((warm.distance[~near] >= 0.01).all())
     torch.testing.assert_close(warm.grad, fresh.grad, rtol=0, atol=0)
+
+
+def test_distance_and_normal_match_signed_distance_and_its_finite_difference(rng, sphere):
+    body_v, body_f = sphere
+    collider = sim.Collider.from_mesh(body_v, body_f, query_radius=0.05)
+    # points around the sphere, inside and outside it, and some beyond the query radius
+    dirs = rng.normal(size=(200, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    x = torch.from_numpy(dirs * rng.uniform(0.21, 0.32, size=(200, 1)))
+    d, n = collider.distance_and_normal(x)
+    assert d.dtype == torch.float64 and n.shape == (200, 3)
+    torch.testing.assert_close(d, collider.signed_distance(x), rtol=0, atol=0)
+    found = d < 0.05 - 1e-9
+    assert bool(found.any()) and bool((~found).any())
+    assert float(n[~found].abs().max()) == 0.0
+    torch.testing.assert_close(n[found].norm(dim=1), torch.ones(int(found.sum()),
+                                                                 dtype=torch.float64))
+    # the gradient of the distance: central differences agree away from the facets' edges
+    h = 1e-6
+    fd = torch.stack([(collider.signed_distance(x + h * e) - collider.signed_distance(x - h * e))
+                      / (2 * h) for e in torch.eye(3, dtype=torch.float64)], dim=1)
+    cos = (fd[found] * n[found]).sum(1) / fd[found].norm(dim=1)
+    assert float(torch.quantile(cos, 0.9)) > 1 - 1e-6 and float(cos.min()) > 0.9
+    # and it points out of the body: along the radius, outside and inside alike
+    radial = torch.nn.functional.normalize(x, dim=1)
+    assert float((n[found] * radial[found]).sum(1).min()) > 0.8

@@ -515,6 +515,40 @@ def test_the_crush_barrier_costs_only_crushed_faces_and_pushes_them_open():
                                rtol=1e-3)
 
 
+def test_the_contact_term_draws_only_near_cloth_onto_the_body():
+    import sim
+    import trimesh
+    from warpgarment.fit.fitter import CONTACT_BAND, CONTACT_GAP, contact_energy
+
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))  # flat faces: exact distances
+    collider = sim.Collider(box.vertices, box.faces, query_radius=0.05)
+    near, far = CONTACT_BAND
+
+    def energy(heights):
+        x = torch.tensor([[0.1, 0.5 + h, -0.2] for h in heights], dtype=torch.float64)
+        return contact_energy(x, collider), x
+
+    # at or inside the gap, and beyond the band: nothing
+    for h in (CONTACT_GAP, 0.5 * CONTACT_GAP, far, 0.04):
+        assert float(energy([h])[0]) == 0.0
+    # within the band's near part: (d - gap)^2 in cm^2; in its far part, tapered; a mean
+    d = 0.5 * near
+    np.testing.assert_allclose(float(energy([d])[0]), ((d - CONTACT_GAP) * 100) ** 2, rtol=1e-6)
+    d2 = 0.5 * (near + far)
+    want = 0.5 * (((d - CONTACT_GAP) * 100) ** 2 + 0.5 * ((d2 - CONTACT_GAP) * 100) ** 2)
+    np.testing.assert_allclose(float(energy([d, d2])[0]), want, rtol=1e-6)
+    # the gradient pulls the vertex straight down onto the face, as a finite difference says
+    e, x = energy([d])
+    x = x.clone().requires_grad_(True)
+    e = contact_energy(x, collider)
+    e.backward()
+    g = x.grad[0].numpy()
+    assert g[1] > 0.0 and abs(g[0]) < 1e-9 * g[1] and abs(g[2]) < 1e-9 * g[1]
+    eps = 1e-6
+    np.testing.assert_allclose(g[1], (float(energy([d + eps])[0]) - float(energy([d - eps])[0]))
+                               / (2 * eps), rtol=1e-4)
+
+
 def test_a_settling_at_rest_is_kept_over_one_that_is_not():
     from warpgarment.fit.fitter import _better
 
@@ -665,6 +699,11 @@ def test_the_default_visibility_and_stage_b_rate_are_chosen_by_category():
     assert resolve_category(STAGE_B, "skirt").weights["crush"] > 0
     for category in ("shirt", "trousers", "dress", "jacket"):
         assert resolve_category(STAGE_B, category).weights.get("crush", 0.0) == 0.0
+    # jackets' stage B draws the cloth near the body onto it; the others' does not
+    assert resolve_category(STAGE_B, "jacket").weights["contact"] > 0
+    for category in ("shirt", "skirt", "trousers", "dress"):
+        assert resolve_category(STAGE_B, category).weights.get("contact", 0.0) == 0.0
+    assert "contact" not in resolve_category(STAGE_A, "jacket").weights
     off = with_weights(STAGE_B, {"crush": 0.0})
     assert resolve_category(off, "skirt").weights["crush"] == 0.0
     assert resolve_category(with_weights(STAGE_B, {"crush": 3.0}), "shirt").weights["crush"] == 3.0

@@ -110,9 +110,9 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
             overlay(obs, positions["settled"], faces, f"{sid} settled"))
 
 
-def parse_weights(items) -> dict:
-    """``["term=w", ...]`` (``--stage-b-weight``) -> {term: w}: a known loss term, a finite
-    weight >= 0."""
+def parse_weights(items, option: str = "--stage-b-weight") -> dict:
+    """``["term=w", ...]`` (``option``, named in the error) -> {term: w}: a known loss term, a
+    finite weight >= 0."""
     from .fitter import WEIGHT_TERMS
 
     out = {}
@@ -123,7 +123,7 @@ def parse_weights(items) -> dict:
         except ValueError:
             w = float("nan")
         if not eq or term not in WEIGHT_TERMS or not (math.isfinite(w) and w >= 0):
-            raise ValueError(f"--stage-b-weight {item!r}: expected TERM=W with TERM one of "
+            raise ValueError(f"{option} {item!r}: expected TERM=W with TERM one of "
                              f"{', '.join(WEIGHT_TERMS)} and W a number >= 0")
         out[term] = w
     return out

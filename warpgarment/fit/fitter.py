@@ -17,11 +17,12 @@ true one, and worsened the visible faces (5.5 -> 7.0 mm where strain / 10 gave 4
 simulator's contact stiffness (1e6) in the collision term instead of the published 2,500: at
 2,500 a vertex 8 mm inside the body costs 1e-3 J against a strain energy near 1 J, so fits kept
 a quarter of their vertices inside the body, and the first simulated frame pushed them out
-(up to 9 cm); with it, stage B improves on stage A. On jackets, three more (by category, each
+(up to 9 cm); with it, stage B improves on stage A. On jackets, four more (by category, each
 measured on unseen and validation jackets): the image terms see the garment's front surface,
-stage B runs at twice the rate, and it runs from D's raw prediction as well as from stage A's
-result, keeping the run that ends at the lower loss. On skirts stage B adds a barrier against
-crushed triangles (:func:`crush_energy`, measured on unseen and validation skirts).
+stage B runs at twice the rate, it runs from D's raw prediction as well as from stage A's
+result, keeping the run that ends at the lower loss, and it draws the cloth near the body onto
+it (:func:`contact_energy`). On skirts stage B adds a barrier against crushed triangles
+(:func:`crush_energy`, measured on unseen and validation skirts).
 
 Dimensions: V vertices, F faces, Q points.
 """
@@ -113,13 +114,14 @@ stages on 30 (seed 1) and on 10 validation jackets (seed 2); settled, the IoU ro
 held on the 10."""
 
 
-WEIGHT_TERMS = ("cd", "normal", "occupancy", "anchor", "crush", "strain", "bend", "gravity",
-                "collision")
+WEIGHT_TERMS = ("cd", "normal", "occupancy", "anchor", "crush", "contact", "strain", "bend",
+                "gravity", "collision")
 """The loss terms a stage may weigh."""
-CATEGORY_STAGE_B_WEIGHTS = {"skirt": {"crush": 10.0}}
+CATEGORY_STAGE_B_WEIGHTS = {"skirt": {"crush": 10.0}, "jacket": {"contact": 0.1}}
 """Stage B's loss weights set over the default's by category. ``crush``
 (:func:`crush_energy`): measured on unseen skirts (docs/FIT.md, "A barrier against crushed
-triangles")."""
+triangles"); ``contact`` (:func:`contact_energy`): measured on unseen and validation jackets
+(docs/FIT.md, "Cloth drawn onto the body")."""
 
 
 def resolve_category(settings: StageSettings, category: str) -> StageSettings:
@@ -260,6 +262,7 @@ class _Problem:
             out["anchor"] = move.sum(1).mean() if bool(hidden.any()) else x.sum() * 0
         out["crush"] = crush_energy(x, self.faces, self.dm_inv, self.crush_scale,
                                     stretch=CRUSH_STRETCH)
+        out["contact"] = contact_energy(x, self.collider)
         phys = _physics(x, self.cloth, self.collider, *self.collision)
         out.update({k: phys[k] for k in ("strain", "bend", "gravity", "collision")})
         return out
@@ -287,6 +290,32 @@ def crush_energy(x: torch.Tensor, faces: torch.Tensor, dm_inv: torch.Tensor,
     smallest = 0.5 * (tr - disc)
     short = torch.relu(1.0 - smallest / stretch**2)
     return (scale * short * short).sum()
+
+
+CONTACT_GAP = 2.5e-3
+"""Where the ``contact`` term pulls cloth near the body to [m]: just outside the simulator's
+contact distance (2 mm), at which the simulated garments' resting vertices sit."""
+CONTACT_BAND = (0.01, 0.02)
+"""Cloth nearer the body than the first distance [m] is pulled with the full weight, the pull
+falling to 0 at the second; farther cloth is not pulled."""
+
+
+def contact_energy(x: torch.Tensor, collider, gap: float = CONTACT_GAP,
+                   band: tuple = CONTACT_BAND) -> torch.Tensor:
+    """Mean over the vertices of w_i (d_i - gap)^2 [cm^2] for those farther than ``gap`` from
+    the body (signed distance d_i), w_i 1 within ``band[0]`` and falling linearly to 0 at
+    ``band[1]``: cloth near the body is drawn onto it, where a draped garment rests (on 10
+    unseen jackets 40% of the true garments' vertices lie within 5 mm of the body, most of them
+    at the simulator's contact distance, and 32% of their fits'). d_i is linearised about the
+    current positions along the distance's gradient (:meth:`sim.Collider.distance_and_normal`):
+    the gradient is exact for a fixed nearest face; w_i carries none."""
+    xd = x.detach().to(torch.float64)
+    d, grad = collider.distance_and_normal(xd)
+    near, far = band
+    w = torch.clamp((far - d) / (far - near), 0.0, 1.0) * (d > gap)
+    lin = d + ((x - xd) * grad).sum(1)
+    gap_cm = torch.relu(lin - gap) * 100.0
+    return (w * gap_cm * gap_cm).mean()
 
 
 def _total(terms: dict, weights: dict) -> torch.Tensor:
