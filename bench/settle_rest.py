@@ -20,6 +20,15 @@ crushed triangles; 0: none), and how many faces the fit crushed (``collapsed_fac
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
         [--stage-b-weight crush=10] [--stage-a-weight crush=10] [--crush-stretch 0.5]
+        [--cache DIR] [--diagnose]
+
+``--diagnose`` adds to every settled mode where the settling moved the garment (docs/FIT.md,
+"Why a settled skirt's flare falls", "Cloth drawn onto the body"): per fifth of the fit's
+vertices by height, bottom to top, their mean move down and away from the garment's vertical
+axis [mm] (``drift_mm``: [dy, dr]; dr < 0 toward the axis) and the median and 10th percentile of
+the cloth's stretch along the horizontal tangent from the fit to the settled state (``hoop``);
+and the fraction of vertices within 5 mm of the body of the true garment, the fit and the
+settled garment (``near_body``).
 
 ``--stage-b-weight TERM=W`` sets one of stage B's loss weights for the fit (every category;
 ``warpgarment eval`` has the same option), ``--stage-a-weight`` one of stage A's;
@@ -60,6 +69,8 @@ def main() -> None:
                    help="set one of stage A's loss weights (e.g. crush=10); repeatable")
     p.add_argument("--crush-stretch", type=float, default=None,
                    help="where the crush term starts (default: fitter.CRUSH_STRETCH, 0.5)")
+    p.add_argument("--diagnose", action="store_true",
+                   help="add where settling moved each garment (drift_mm, hoop, near_body)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     if args.crush_stretch is not None:
@@ -134,6 +145,8 @@ def main() -> None:
                          round(float(np.linalg.norm(still.x.numpy() - settled, axis=1).max())
                                * 1e3, 2), round(time.perf_counter() - t, 1), st["corrections"],
                          round(st["score"], 5), st["at_rest"], st["kept_faces"]]
+            if args.diagnose:
+                row[f"{mode}_diagnose"] = diagnose(faces, x, settled, obs.body, s["positions"])
         rows.append(row)
         print(json.dumps(row), flush=True)
     summary = {"count": len(rows), "columns": "cd_x1e3, iou, (frames, still10_mm)"}
@@ -159,6 +172,50 @@ def main() -> None:
                                             for k in (0, 1)] + [
                 sum(p is r[mode] for p, r in zip(picked, rows))]
     print(json.dumps(summary), flush=True)
+
+
+def diagnose(faces, x, settled, body, truth, bands: int = 5) -> dict:
+    """Where settling moved a fitted garment ``x`` (V, 3) [m] to ``settled``: per band of the
+    fit's vertices by height (bottom first), the mean move [dy, dr] [mm] (dr: the change of the
+    horizontal distance to the vertical axis through the fit's mean, < 0 inward) and the median
+    and 10th percentile of each face's stretch along its horizontal tangent (the hoop
+    direction; faces whose normal is within 17 degrees of vertical are left out); and the
+    fraction of vertices within 5 mm of ``body`` of ``truth``, the fit and the settled state."""
+    faces = np.asarray(faces)
+    x, settled = np.asarray(x, np.float64), np.asarray(settled, np.float64)
+    cuts = np.quantile(x[:, 1], np.linspace(0.0, 1.0, bands + 1))
+    cuts[-1] += 1e-9
+    axis = x[:, [0, 2]].mean(0)
+    radius = [np.linalg.norm(p[:, [0, 2]] - axis, axis=1) for p in (x, settled)]
+    band = np.clip(np.searchsorted(cuts, x[:, 1], side="right") - 1, 0, bands - 1)
+    # hoop stretch: the horizontal tangent t of each fitted face as a e1 + b e2, mapped by the
+    # settled face's edges
+    p, q = x[faces], settled[faces]
+    e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], 2)  # (F, 3, 2)
+    normal = np.cross(e[..., 0], e[..., 1])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    t = np.cross(np.array([0.0, 1.0, 0.0]), normal)
+    tn = np.linalg.norm(t, axis=1)
+    ok = tn > 0.3
+    t /= np.maximum(tn, 1e-12)[:, None]
+    gram = np.einsum("fki,fkj->fij", e, e) + 1e-18 * np.eye(2)
+    ab = np.linalg.solve(gram, np.einsum("fki,fk->fi", e, t)[..., None])[..., 0]
+    f = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], 2)
+    hoop = np.linalg.norm(np.einsum("fij,fj->fi", f, ab), axis=1)
+    face_band = np.clip(np.searchsorted(cuts, p[:, :, 1].mean(1), side="right") - 1, 0,
+                        bands - 1)
+    drift, stretch = [], []
+    for b in range(bands):
+        sel = band == b
+        drift.append([round(float((settled[sel, 1] - x[sel, 1]).mean() * 1e3), 1),
+                      round(float((radius[1][sel] - radius[0][sel]).mean() * 1e3), 1)])
+        h = hoop[ok & (face_band == b)]
+        stretch.append([round(float(np.median(h)), 3), round(float(np.percentile(h, 10)), 3)]
+                       if len(h) else None)
+    collider = body.collider(query_radius=0.2)
+    near = [round(float((np.asarray(collider.signed_distance(np.asarray(v, np.float64))) <
+                         0.005).mean()), 3) for v in (truth, x, settled)]
+    return {"drift_mm": drift, "hoop": stretch, "near_body": near}
 
 
 @contextlib.contextmanager

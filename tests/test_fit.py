@@ -292,19 +292,42 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
     del body["camera"]
     no_camera = tmp_path / "body.json"
     no_camera.write_text(json.dumps(body))
+    body = json.loads((folder / "body.json").read_text())
+    name = next(iter(body["shape"]))
+    body["shape"][name] = 1.5
+    out_of_range = tmp_path / "range.json"
+    out_of_range.write_text(json.dumps(body))
+    body["shape"][name], body["pose"] = 0.5, "x"
+    bad_pose = tmp_path / "pose.json"
+    bad_pose.write_text(json.dumps(body))
     not_image = tmp_path / "text.png"
     not_image.write_text("hello")
+    # a third of the mask's pixels grey (128, 128, 128): zero vectors, no direction
+    rgb = cv2.imread(str(folder / "normal.png"))
+    rows, cols = np.nonzero(cv2.imread(str(folder / "mask.png"), cv2.IMREAD_GRAYSCALE) > 127)
+    rgb[rows[::3], cols[::3]] = 128
+    grey = tmp_path / "grey.png"
+    cv2.imwrite(str(grey), rgb)
     cases = [("--mask", empty, "empty"), ("--mask", small, "10 x 10"),
              ("--body", no_camera, "missing key(s) ['camera']"),
+             ("--body", out_of_range, f"shape '{name}' = 1.5, expected a number in [0, 1]"),
+             ("--body", bad_pose, "pose is str 'x'"),
+             ("--normal", grey, f"{len(rows[::3])} mask pixels have no normal"),
              ("--normal", not_image, "not an image"),
-             ("--normal", tmp_path / "nope.png", "no such file")]
+             ("--normal", tmp_path / "nope.png", "no such file"),
+             ("--category", "hat", "invalid choice: 'hat'")]
     for flag, value, message in cases:
         capsys.readouterr()
         a = list(args)
         a[a.index("--out") + 1] = str(bad)
         a[a.index(flag) + 1] = str(value)
-        assert main(a) == 2, flag
+        try:
+            status = main(a)
+        except SystemExit as exc:  # argparse's own errors (an unknown category)
+            status = exc.code
+        assert status == 2, flag
         err = capsys.readouterr().err
+        assert err.count("\n") == 1, err
         assert message in err and str(value) in err, err
         assert not bad.exists()
     assert main(args[:args.index("--weights")] + ["--weights", str(tmp_path / "w.safetensors"),
@@ -408,6 +431,28 @@ def test_fit_batch_fits_each_folder_records_failures_and_resumes(tiny_model, shi
     assert "no such folder" in capsys.readouterr().err
     assert main(["fit", "--category", "shirt", "--out", str(out)]) == 2
     assert "--normal is required" in capsys.readouterr().err
+
+
+def test_fit_batch_on_ray_matches_local_workers(tiny_model, shirts, tiny_table, tmp_path):
+    pytest.importorskip("ray")
+    import shutil
+
+    from warpgarment.fit.run import fit_batch
+
+    _, weights = tiny_model
+    batch = tmp_path / "batch"
+    for sid in tiny_table.ids[:2]:
+        shutil.copytree(shirts / sid, batch / sid)
+    quick = dict(stage_a=replace(STAGE_A, iterations=3), stage_b=replace(STAGE_B, iterations=3),
+                 settle_frames=2, weights=weights, quiet=True, workers=2)
+    local = fit_batch(batch, "shirt", tmp_path / "local", **quick)
+    remote = fit_batch(batch, "shirt", tmp_path / "ray", executor="ray", **quick)
+    assert local["fitted"] == remote["fitted"] == 2
+    rows = [{r["id"]: r for r in map(json.loads, (tmp_path / name / "batch.jsonl").read_text()
+                                     .splitlines())} for name in ("local", "ray")]
+    for sid in tiny_table.ids[:2]:
+        assert (tmp_path / "ray" / sid / "garment.usdc").is_file()
+        assert rows[1][sid]["iou"] == pytest.approx(rows[0][sid]["iou"], abs=2e-3)
 
 
 def test_carried_strain_and_a_prestressed_flattening(shirt_prior):

@@ -269,8 +269,15 @@ def _eval(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors in one line (exit status 2), like the commands' own."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="warpgarment", description=__doc__.splitlines()[0])
+    p = _Parser(prog="warpgarment", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     from .demo import DEMO_CATEGORY, DEMO_SEEDS
 

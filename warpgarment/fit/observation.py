@@ -34,7 +34,12 @@ def read_normal_map(path) -> tuple[np.ndarray, np.ndarray]:
     if img.ndim != 3 or img.shape[2] < 3 or img.dtype != np.uint8:
         raise ValueError(f"normal map {path}: expected an 8-bit RGB image, got shape "
                          f"{img.shape} {img.dtype}")
-    return decode_normals(cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2RGB))
+    rgb = cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2RGB)
+    normals, valid = decode_normals(rgb)
+    # an encoded unit vector has length 1 within the 8-bit steps; mid-grey (128, 128, 128) or
+    # near it is a zero vector, no direction
+    length = np.linalg.norm(rgb.astype(np.float32) / 255.0 * 2.0 - 1.0, axis=2)
+    return normals, valid & (length > 0.5)
 
 
 def read_mask(path) -> np.ndarray:
@@ -58,6 +63,10 @@ def body_from_spec(spec: dict, where: str = "body.json"):
         raise ValueError(f"{where}: missing key(s) {missing}")
     if spec["backend"] != "anny":
         raise ValueError(f"{where}: backend {spec['backend']!r}; this reader takes 'anny' bodies")
+    for key in ("shape", "pose"):
+        if not isinstance(spec[key], dict):
+            raise ValueError(f"{where}: {key} is {type(spec[key]).__name__} {spec[key]!r:.40}, "
+                             "expected an object of named values")
     for name, value in spec["shape"].items():
         if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
             raise ValueError(f"{where}: shape {name!r} = {value!r}, expected a number in [0, 1]")
@@ -83,7 +92,7 @@ def read_observation(normal, mask, body_json) -> Observation:
         raise ValueError(f"mask {mask}: it is empty (no garment pixel)")
     if (m & ~valid).mean() > 0.01 * max(m.mean(), 1e-9):
         raise ValueError(f"normal map {normal}: {int((m & ~valid).sum())} mask pixels have no "
-                         "normal (black)")
+                         "normal (black, or a zero vector)")
     normals = np.where((m & valid)[..., None], normals, 0.0).astype(np.float32)
     path = Path(body_json)
     if not path.is_file():
