@@ -350,14 +350,18 @@ def test_eval_command(tiny_model, tmp_path, capsys):
     for name in ("eval.md", "eval.json", "samples.jsonl", "best_worst.png"):
         assert (out / name).is_file(), name
     assert line["visibility"] == "two_layers"
-    # the same sample fitted again with the image terms seeing the garment's front surface only
-    assert main(args + ["--visibility", "front"]) == 0
+    # the same sample fitted again with the image terms seeing the garment's front surface only,
+    # and not settled (the paper's four rows)
+    quick = args + ["--settle-frames", "0"]
+    assert main(quick + ["--visibility", "front"]) == 0
     again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert again["visibility"] == "front" and again["count"] == 1
+    assert "settled" not in again and "truth_settled" not in again and "both" in again
+    assert "settled" not in (out / "eval.md").read_text()
     assert again["raw"] == line["raw"]  # the same prediction; only the stages see otherwise
     assert line["stage_a_lr"] == line["stage_b_lr"] == 1e-4
     # stage B from both starts: its run from raw is the vertex_only row, not fitted again
-    assert main(args + ["--stage-b-start", "both"]) == 0
+    assert main(quick + ["--stage-b-start", "both"]) == 0
     both = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert both["stage_b_start"] == "both" and line["stage_b_start"] == "finetune"  # a shirt
     assert both["vertex_only"] == line["vertex_only"] and both["raw"] == line["raw"]
@@ -365,10 +369,12 @@ def test_eval_command(tiny_model, tmp_path, capsys):
     assert rec["stage_b"]["start"] in ("raw", "finetune")
     assert rec["stage_b"]["from_finetune"] == line["both"]  # the published start's result
     assert main(args[:-1] + ["--count", "0"]) == 2
+    assert main(args + ["--settle-frames", "-1"]) == 2
+    assert "--settle-frames -1" in capsys.readouterr().err
     assert main(args + ["--stage-a-lr", "0"]) == 2
     assert "--stage-a-lr" in capsys.readouterr().err
     # a stage-B weight given outright: recorded in eval.json; the stages before B are the same
-    assert main(args + ["--stage-b-weight", "crush=1e4"]) == 0
+    assert main(quick + ["--stage-b-weight", "crush=1e4"]) == 0
     crushed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert crushed["stage_b_weights"]["crush"] == 1e4 and "crush" not in line["stage_b_weights"]
     assert crushed["raw"] == line["raw"] and crushed["finetune_only"] == line["finetune_only"]

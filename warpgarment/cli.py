@@ -263,7 +263,7 @@ def _eval(args) -> int:
                       visibility=args.visibility, stage_a_lr=args.stage_a_lr,
                       stage_b_lr=args.stage_b_lr, stage_b_start=args.stage_b_start,
                       stage_b_weights=parse_weights(args.stage_b_weight),
-                      progress=not args.quiet,
+                      settle_frames=args.settle_frames, progress=not args.quiet,
                       **({} if args.clearance is None else {"clearance": args.clearance}))
     print(json.dumps(result))
     return 0
@@ -521,6 +521,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which faces both stages' image terms see (default: the fitter's, "
                         "by_category: front for jackets, otherwise two_layers, the published "
                         "front two layers; docs/FIT.md)")
+    v.add_argument("--settle-frames", type=int, default=None,
+                   help="most frames settling the fit and the truth may take (default: "
+                        "fit.fitter.SETTLE_FRAMES; 0: no settling, the paper's four rows only, "
+                        "in well under the time)")
     v.add_argument("--size", type=int, default=256, help="image side [px] (default 256)")
     v.add_argument("--workers", type=int, default=1, help="local worker processes")
     v.add_argument("--executor", default="local", choices=["local", "ray"],

@@ -9,7 +9,8 @@ whose masks are rendered from the ground truth) unless ``mask="estimated"``, whi
 dilates it by a pixel or two as well (by an estimate, not a measurement, that alone caps the IoU
 against the true mask near 0.92 for a shirt at 256 px). One JSON line; also ``eval.md`` (a
 Markdown table), ``samples.jsonl`` (per sample) and ``best_worst.png`` (the best and the worst
-fit by CD) in ``--out``."""
+fit by CD) in ``--out``. With ``settle_frames=0`` nothing is settled and the rows are the
+paper's four (``--settle-frames 0``: its Table 2 in about two thirds of the time)."""
 
 from __future__ import annotations
 
@@ -51,16 +52,19 @@ def true_garment(sample: dict):
 
 
 def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
-                 stage_a, stage_b, clearance=CLEARANCE) -> tuple[dict, np.ndarray, np.ndarray]:
+                 stage_a, stage_b, clearance=CLEARANCE, settle_frames: int | None = None
+                 ) -> tuple[dict, np.ndarray, np.ndarray | None]:
     """Fit one sample both ways; its row of metrics and the overlays of its fit (both stages)
-    and of its settled result."""
+    and of its settled result. ``settle_frames``: the most frames settling the fit and the
+    truth take (None: the fitter's default; 0: nothing settled, no settled rows, no overlay)."""
     from ..deform.data import sample_body
     from ..render import Camera
     from ..synth.corrupt import corrupt_normals
     from ..synth.sample import read_sample
-    from .fitter import Observation, fit, settle
+    from .fitter import SETTLE_FRAMES, Observation, fit, settle
     from .run import _model, metrics, overlay
 
+    frames = SETTLE_FRAMES if settle_frames is None else settle_frames
     model = _model(category, None if weights is None else str(weights))
     sid = Path(folder).name
     s = read_sample(folder)
@@ -73,7 +77,7 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
     ts = time.perf_counter()
     both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, clearance=clearance,
-               progress=False)
+               settle_frames=frames, progress=False)
     seconds = time.perf_counter() - ts
     if "vertex_from_raw" in both.stages:  # stage B from both starts: one of them is the row
         from_raw = both.stages["vertex_from_raw"]
@@ -84,9 +88,11 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     positions = {"raw": both.stages["raw"].positions,
                  "finetune_only": both.stages["finetune"].positions,
                  "vertex_only": from_raw.positions,
-                 "both": both.stages["vertex"].positions,
-                 "settled": both.garment.positions,
-                 "truth_settled": settle(true_garment(s), s["positions"], body)[0]}
+                 "both": both.stages["vertex"].positions}
+    if frames > 0:
+        positions["settled"] = both.garment.positions
+        positions["truth_settled"] = settle(true_garment(s), s["positions"], body,
+                                            frames=frames)[0]
     rec = {"id": sid, "seconds": round(seconds, 2)}
     for name, x in positions.items():
         mt = metrics(obs, x, s["faces"] if name == "truth_settled" else faces, truth)
@@ -107,7 +113,7 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
                          "check_move_m": st.get("check_move_m"),
                          "kept_faces": st.get("kept_faces", 0)}
     return (rec, overlay(obs, positions["both"], faces, f"{sid} both"),
-            overlay(obs, positions["settled"], faces, f"{sid} settled"))
+            overlay(obs, positions["settled"], faces, f"{sid} settled") if frames > 0 else None)
 
 
 def parse_weights(items, option: str = "--stage-b-weight") -> dict:
@@ -136,7 +142,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
              visibility: str | None = None, stage_a_lr: float | None = None,
              stage_b_lr: float | None = None, clearance: float = CLEARANCE,
              stage_b_start: str | None = None, stage_b_weights: dict | None = None,
-             progress: bool = True) -> dict:
+             settle_frames: int | None = None, progress: bool = True) -> dict:
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -155,6 +161,9 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     if count < 1:
         raise ValueError(f"--count {count}: expected at least 1")
     check_executor(workers, executor)
+    if settle_frames is not None and settle_frames < 0:
+        raise ValueError(f"--settle-frames {settle_frames}: expected 0 (no settling) or more")
+    rows_kept = ROWS if settle_frames != 0 else ROWS[:4]
     if not (math.isfinite(clearance) and 0 <= clearance <= 0.05):
         raise ValueError(f"--clearance {clearance!r}: expected 0 to 0.05 m")
     out = Path(out)
@@ -189,7 +198,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
                ray_address=ray_address, quiet=not progress)
     rows = sample_rows(data, category)
     calls = [(str(data / row["id"]), category, weights, normals, mask, stage_a, stage_b,
-              clearance if clearance > 0 else None) for row in rows]
+              clearance if clearance > 0 else None, settle_frames) for row in rows]
     per_sample, pictures = [], []
     t0 = time.perf_counter()
     bar = tqdm(total=len(calls), desc=f"eval {category}", unit="image", disable=not progress)
@@ -207,7 +216,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
               "stage_b_start": resolve_category(stage_b, category).start,
               "stage_b_weights": resolve_category(stage_b, category).weights,
               "clearance": clearance}
-    for name in ROWS:
+    for name in rows_kept:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}
     result["seconds_per_image"] = round(float(np.mean([r["seconds"] for r in per_sample])), 2)
@@ -221,12 +230,13 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
              f"{mask} mask",
              "", "| stage | CD x 10^3 | IoU |", "|---|---|---|"]
     lines += [f"| {name} | {result[name]['cd_x1e3']:.4f} | {result[name]['iou']:.4f} |"
-              for name in ROWS]
+              for name in rows_kept]
     with atomic_path(out / "eval.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
     pictures.sort(key=lambda p: p[0])
     best, worst = pictures[0], pictures[-1]
     save_png(out / "best_worst.png", np.concatenate(
-        [np.concatenate(p[2:], axis=0) for p in (best, worst)], axis=1))
+        [np.concatenate([q for q in p[2:] if q is not None], axis=0) for p in (best, worst)],
+        axis=1))
     write_json(out / "eval.json", result)
     return result
