@@ -113,8 +113,8 @@ def main() -> None:
                 st = r.stages["settle"].losses[0]
                 row["settle_frames"] = st["frames"]
                 row["settle_largest_move_mm"] = round(st["largest_move_m"] * 1e3, 1)
-                x = r.garment.positions
-                still = sim.Simulator(r.garment.cloth(), x,
+                x = r.settled.positions
+                still = sim.Simulator(r.settled.cloth(), x,
                                       obs.body.collider(query_radius=0.05), dt=1.0 / 30.0)
                 for _ in range(10):
                     still.step()

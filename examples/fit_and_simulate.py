@@ -6,10 +6,11 @@
    ``--input DIR``, the demo's scene is made first (a simulated loose skirt on a posed Anny body,
    rendered, its normals corrupted as an estimator's would be).
 2. The fit: D's prediction, fine-tuning D (stage A), refining the vertices (stage B), and
-   settling with the simulator so that the garment starts at rest.
-3. The animation: ``sim.Simulator`` on the fitted garment (its rest state is the recovered
+   settling with the simulator: the garment as the image shows it, and at rest.
+3. The animation: ``sim.Simulator`` on the settled garment (its rest state is the recovered
    pattern, re-flattened from the fit), the body easing from the image's pose into a walk.
-4. The outputs: ``fitted.usdc`` (the fitted garment and its body, simulation-ready),
+4. The outputs: ``fitted.usdc`` (the fitted garment, its settled state and its body,
+   simulation-ready),
    ``walk.usdc`` (the animation: open it in Blender or usdview) and ``walk.png`` (a preview).
 """
 
@@ -62,11 +63,12 @@ def main(argv=None) -> dict:
         stages = {"stage_a": replace(STAGE_A, iterations=args.iterations),
                   "stage_b": replace(STAGE_B, iterations=args.iterations)}
     result = fit(obs, DeformationModel.load(args.category), **stages)
-    garment = result.garment
+    garment = result.settled  # at rest on the still body: the walk starts without a jump
     pose = {j: np.asarray(r, float) for j, r in spec["pose"].items()}
     offset = np.asarray(spec.get("offset", (0.0, 0.0, 0.0)), float)
-    write_garment_stage(out / "fitted.usdc", garment, obs.body, skinned=False, pose=pose,
-                        offset=offset)
+    # the stage holds the garment as the image shows it, and at rest (its "settled" variant)
+    write_garment_stage(out / "fitted.usdc", result.garment, obs.body, skinned=False, pose=pose,
+                        offset=offset, states={"settled": garment.positions})
 
     # 3. the animation: the body eases from the image's pose into a walk over half a second
     anny = body_model("anny")

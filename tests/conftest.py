@@ -112,6 +112,17 @@ def tiny_deform(tiny_table):
 
 
 
+@pytest.fixture(scope="session")
+def tiny_model(tiny_deform, shirt_prior, tmp_path_factory):
+    """The tiny D as a loaded model and its weights file."""
+    from warpgarment.deform import DeformationModel
+    from warpgarment.deform.predict import save_weights
+
+    path = tmp_path_factory.mktemp("d") / "shirt.safetensors"
+    save_weights(tiny_deform[0], "shirt", path)
+    return DeformationModel.load("shirt", path, prior=shirt_prior), path
+
+
 @pytest.fixture(autouse=True)
 def _torch_threads():
     """Every test starts on the suite's two torch threads (results of the simulator depend on the

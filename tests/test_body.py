@@ -135,6 +135,38 @@ def test_smpl_bad_files(tmp_path, smpl_files):
         body_model("smpl")
 
 
+class _Shell:
+    """Reduces, when unpickled, to a shell command (a crafted model file's payload)."""
+
+    def __init__(self, command):
+        self.command = command
+
+    def __reduce__(self):
+        import os
+
+        return (os.system, (self.command,))
+
+
+def test_smpl_pickle_runs_no_code(tmp_path, smpl_files):
+    d, _, pkl = smpl_files
+    marker = tmp_path / "ran"
+    crafted = tmp_path / "crafted.pkl"
+    crafted.write_bytes(pickle.dumps(dict(d, weights=_Shell(f"touch {marker}")), protocol=2))
+    with pytest.raises(ValueError, match=r"crafted.pkl: not a readable SMPL model file .*"
+                       r"(posix|os)\.system.*refused"):
+        SMPLModel(crafted)
+    assert not marker.exists()
+    # a global outside the allowlist is refused even when it is harmless
+    import collections
+
+    odd = tmp_path / "odd.pkl"
+    odd.write_bytes(pickle.dumps(dict(d, extra=collections.OrderedDict()), protocol=2))
+    with pytest.raises(ValueError, match="collections.OrderedDict"):
+        SMPLModel(odd)
+    # the official layout (chumpy arrays, a scipy sparse regressor) still reads
+    assert SMPLModel(pkl).data["J_regressor"].shape == (24, len(d["v_template"]))
+
+
 @pytest.fixture(scope="module")
 def anny():
     return body_model("anny")

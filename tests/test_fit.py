@@ -141,16 +141,6 @@ def test_flatten_pattern_keeps_the_fitted_lengths(shirt_prior):
     np.testing.assert_allclose(ratio[~band], 1.0)
 
 
-@pytest.fixture(scope="module")
-def tiny_model(tiny_deform, shirt_prior, tmp_path_factory):
-    from warpgarment.deform import DeformationModel
-    from warpgarment.deform.predict import save_weights
-
-    path = tmp_path_factory.mktemp("d") / "shirt.safetensors"
-    save_weights(tiny_deform[0], "shirt", path)
-    return DeformationModel.load("shirt", path, prior=shirt_prior), path
-
-
 def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     from warpgarment.deform.data import sample_body
     from warpgarment.synth.sample import read_sample
@@ -170,9 +160,12 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     assert all(h["anchor"] >= 0 for h in a.losses + b.losses)
     # the best iterate is the one returned
     assert a.losses[a.best_iteration]["total"] == min(h["total"] for h in a.losses)
-    # with settling, the result is the settled state, reported with its move
+    # the result is the fitted state; with settling, the settled one beside it, with its move,
+    # on the same (re-flattened) pattern
     settled = r.stages["settle"]
-    np.testing.assert_array_equal(r.garment.positions, settled.positions)
+    np.testing.assert_array_equal(r.garment.positions, b.positions)
+    np.testing.assert_array_equal(r.settled.positions, settled.positions)
+    np.testing.assert_array_equal(r.settled.rest_positions, r.garment.rest_positions)
     assert 1 <= settled.losses[0]["frames"] <= 30
     assert 1 <= settled.losses[0]["passes"] <= settled.losses[0]["frames"]
     # its pattern was re-flattened from the fitted state: far less strained by it than ISP's
@@ -249,14 +242,28 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
                          "shirt", out, truth=folder / "sample.npz", weights=weights, quiet=True,
                          stage_a=replace(STAGE_A, iterations=5),
                          stage_b=replace(STAGE_B, iterations=5))
-    for name in ("garment.ply", "rest.ply", "pattern.png", "pattern.svg", "overlay_raw.png",
-                 "overlay_finetune.png", "overlay_vertex.png", "losses.png", "fit.json",
-                 "garment.usdc"):
+    report_positions = {}
+    for name in ("garment.ply", "settled.ply", "rest.ply", "pattern.png", "pattern.svg",
+                 "overlay_raw.png", "overlay_finetune.png", "overlay_vertex.png",
+                 "overlay_settle.png", "losses.png", "fit.json", "garment.usdc"):
         assert (out / name).is_file(), name
+    assert not (out / "photo_overlay.png").exists()  # no photo given
     data = json.loads((out / "fit.json").read_text())
     assert data == json.loads(json.dumps(report))
-    # settled by default: the result is the settled state, a simulation's first frames keep it
+    # two states written: garment.ply as the image shows it (after both stages), settled.ply
+    # at rest (settled by default), each with its figures
     assert 1 <= data["stages"]["settle"]["iterations"] and "settle" in data["seconds"]
+    import trimesh
+
+    for state, stage in (("fitted", "vertex"), ("settled", "settle")):
+        got = data["states"][state]
+        assert got["stage"] == stage
+        assert got["iou"] == data["stages"][stage]["iou"]
+        assert got["cd_x1e3"] == data["stages"][stage]["cd_x1e3"]
+        mesh = trimesh.load(out / got["file"], process=False)
+        positions = report_positions[stage] = np.asarray(mesh.vertices)
+        assert positions.shape == (data["vertices"], 3)
+    assert np.abs(report_positions["vertex"] - report_positions["settle"]).max() > 1e-4
     for stage in ("raw", "finetune", "vertex", "settle"):
         assert {"iou", "cd_x1e3", "max_penetration_m"} <= set(data["stages"][stage])
         assert 0 <= data["stages"][stage]["iou"] <= 1
@@ -272,14 +279,29 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
     stage = read_garment_stage(out / "garment.usdc")
     spec = json.loads((folder / "body.json").read_text())
     assert set(stage["pose"]) == set(spec["pose"])
+    # the stage holds both states (the fitted one selected), as the PLY files have them
+    assert stage["state"] == "fitted" and set(stage["states"]) == {"fitted", "settled"}
+    for state, stage_name in (("fitted", "vertex"), ("settled", "settle")):
+        np.testing.assert_allclose(stage["states"][state], report_positions[stage_name],
+                                   atol=1e-5)
     anim = tmp_path / "still.usdc"
     simulate_command(out / "garment.usdc", anim, motion="still", frames=3, quiet=True)
     import usd_export
 
-    body_frames = {a.name: a for a in usd_export.read_stage(anim)}["body"].points
+    frames = {a.name: a for a in usd_export.read_stage(anim)}
+    body_frames = frames["body"].points
     assert body_frames.ndim == 3 and len(body_frames) == 4
     np.testing.assert_allclose(body_frames[0], stage["body_points"], atol=1e-5)
     np.testing.assert_allclose(body_frames[-1], stage["body_points"], atol=1e-4)
+    # a simulation starts from the settled state by default, from the fitted one on request
+    np.testing.assert_allclose(frames["garment"].points[0], report_positions["settle"],
+                               atol=1e-5)
+    simulate_command(out / "garment.usdc", anim, motion="still", frames=1, start="fitted",
+                     quiet=True)
+    first = {a.name: a for a in usd_export.read_stage(anim)}["garment"].points[0]
+    np.testing.assert_allclose(first, report_positions["vertex"], atol=1e-5)
+    with pytest.raises(ValueError, match="--start 'rest'"):
+        simulate_command(out / "garment.usdc", anim, start="rest", quiet=True)
     # bad input: exit 2, one line naming the file, nothing left behind
     bad = tmp_path / "bad"
     empty = tmp_path / "empty.png"
@@ -421,7 +443,9 @@ def test_fit_batch_fits_each_folder_records_failures_and_resumes(tiny_model, shi
     assert "not an image" in rows["broken"]["error"]
     for sid in tiny_table.ids[:2]:
         assert (out / sid / "garment.usdc").is_file()
-        assert 0 <= rows[sid]["iou"] <= 1 and rows[sid]["cd_x1e3"] > 0  # sample.npz: the truth
+        for prefix in ("", "settled_"):  # the fitted and the settled garment
+            # sample.npz beside the image: the truth
+            assert 0 <= rows[sid][prefix + "iou"] <= 1 and rows[sid][prefix + "cd_x1e3"] > 0
     assert not (out / "broken").exists()
     # a second run fits only what is missing
     again = fit_batch(batch, "shirt", out, **quick)

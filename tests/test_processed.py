@@ -13,7 +13,8 @@ from warpgarment.body import body_model
 from warpgarment.body.anny_model import _JOINTS
 from warpgarment.body.register import register_anny
 from warpgarment.body.smpl_model import _SEMANTIC, SMPLModel
-from warpgarment.fit.processed import (ALIGNED_PX_PER_M, LABEL_PX_PER_M, LABEL_SIZE, LABELS,
+from warpgarment.fit.prepared import LABELS
+from warpgarment.fit.processed import (ALIGNED_PX_PER_M, LABEL_PX_PER_M, LABEL_SIZE,
                                        aligned_camera, convert_processed, published_alignment)
 from warpgarment.render import Camera, decode_normals, render
 

@@ -58,6 +58,41 @@ def test_round_trip_is_exact(tmp_path, ext):
     assert rb.attributes["backend"] == "anny"
 
 
+@pytest.mark.parametrize("ext", [".usda", ".usdc"])
+def test_states_are_variants_a_dcc_switches(tmp_path, ext):
+    from dataclasses import replace
+
+    from pxr import Usd, UsdGeom
+
+    g = garment_asset()
+    settled = g.points + np.float32([0.0, -0.02, 0.0])
+    g = replace(g, state="fitted", states={"settled": settled})
+    path = ue.write_stage(tmp_path / f"stage{ext}", [g], body=body_asset())
+    assert ue.validation_errors(path) == []
+    back = ue.read_stage(path)[0]
+    assert back.state == "fitted" and set(back.states) == {"settled"}
+    np.testing.assert_array_equal(back.points, g.points)
+    np.testing.assert_array_equal(back.states["settled"], settled)
+    # the composed stage shows the selected variant; selecting the other shows its points
+    stage = Usd.Stage.Open(str(path))
+    prim = stage.GetPrimAtPath("/World/shirt")
+    vset = prim.GetVariantSets().GetVariantSet("state")
+    assert sorted(vset.GetVariantNames()) == ["fitted", "settled"]
+    vset.SetVariantSelection("settled")
+    np.testing.assert_array_equal(np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get()), settled)
+    extent = np.asarray(UsdGeom.Mesh(prim).GetExtentAttr().Get())
+    np.testing.assert_allclose(extent[0], settled.min(0))
+    # states need a name, one set of points, and the mesh's vertex count
+    for bad, match in ((replace(g, state=""), "selected state needs a name"),
+                       (replace(g, states={"fitted": settled}), "state name 'fitted'"),
+                       (replace(g, states={"settled": settled[:3]}), r"state 'settled' must be"),
+                       (replace(garment_asset(frames=3), state="a", states={"b": settled}),
+                        "not to time samples")):
+        with pytest.raises(ValueError, match=match):
+            ue.write_stage(tmp_path / "bad.usda", [bad])
+    assert not (tmp_path / "bad.usda").exists()
+
+
 def test_stage_metadata_and_first_frame_default(tmp_path):
     from pxr import Usd, UsdGeom, UsdPhysics
 

@@ -64,6 +64,13 @@ class MeshAsset:
     """Joints influencing each vertex, (V, K) int."""
     joint_weights: np.ndarray | None = None
     """Their weights, summing to 1 per vertex, (V, K) float."""
+    state: str = ""
+    """With ``states``: the name of the state ``points`` holds, the variant selected."""
+    states: dict = field(default_factory=dict)
+    """Other states of the same mesh, name -> vertex positions [m], (V, 3): with them the mesh
+    gets a ``state`` variant set, one variant per state (``state`` and each of these), each
+    setting ``points`` (a DCC switches between them; readers that know no variants see the
+    selected one). Not with time samples."""
 
     @property
     def frame_count(self) -> int:
@@ -133,6 +140,21 @@ def validate_asset(asset: MeshAsset) -> None:
                              f"({v}, K)")
         if np.asarray(idx).min() < 0 or np.asarray(idx).max() >= j:
             raise ValueError(f"{n}: joint_indices must be in [0, {j})")
+    if asset.states or asset.state:
+        if pts.ndim != 2:
+            raise ValueError(f"{n}: states are alternatives to one set of points, not to time "
+                             f"samples (points {pts.shape})")
+        if not _NAME.match(asset.state or ""):
+            raise ValueError(f"{n}: state {asset.state!r}: the selected state needs a name of "
+                             "letters, digits and underscores")
+        for key, value in asset.states.items():
+            a = np.asarray(value)
+            if not isinstance(key, str) or not _NAME.match(key) or key == asset.state:
+                raise ValueError(f"{n}: state name {key!r}: expected letters, digits and "
+                                 f"underscores, other than the selected {asset.state!r}")
+            if a.shape != (v, 3) or not np.isfinite(a).all():
+                raise ValueError(f"{n}: state {key!r} must be finite ({v}, 3) positions, got "
+                                 f"{a.shape}")
     for key in (*asset.material, *asset.attributes):
         if not _NAME.match(key):
             raise ValueError(f"{n}: attribute name {key!r} is not a valid identifier")

@@ -2,7 +2,8 @@
 
 The stage has one Xform root (the default prim, ``/World``), one UsdGeom.Mesh per asset with its
 first frame as the default value of ``points`` (some readers, Newton's among them, read only that)
-and every frame as a time sample, a UsdPreviewSurface material per asset, and the body (if any)
+and every frame as a time sample (or, for a mesh with several states, a ``state`` variant set
+whose variants each set ``points``), a UsdPreviewSurface material per asset, and the body (if any)
 with UsdPhysics collision. Files are written to a temporary name beside the target and moved
 into place, so a crash never leaves a half-written stage.
 """
@@ -23,6 +24,8 @@ NAMESPACE = "warpgarment"
 """Namespace of the custom attributes this package writes."""
 
 _EXTENSIONS = (".usda", ".usd", ".usdc")
+STATE_VARIANT_SET = "state"
+"""Name of the variant set that holds a mesh's states (:attr:`MeshAsset.states`)."""
 
 
 def _pxr():
@@ -184,8 +187,20 @@ def _write_mesh(stage, asset: MeshAsset, start: int, *, collider: bool) -> None:
     def extent(p):
         return Vt.Vec3fArray([Gf.Vec3f(*p.min(0).tolist()), Gf.Vec3f(*p.max(0).tolist())])
 
-    points_attr.Set(Vt.Vec3fArray.FromNumpy(frames[0]))
-    extent_attr.Set(extent(frames[0]))
+    if asset.states:
+        # points only inside the variants: a direct opinion would be stronger than any variant
+        variants = mesh.GetPrim().GetVariantSets().AddVariantSet(STATE_VARIANT_SET)
+        for name, p in ((asset.state, frames[0]), *asset.states.items()):
+            p = np.asarray(p, dtype=np.float32)
+            variants.AddVariant(name)
+            variants.SetVariantSelection(name)
+            with variants.GetVariantEditContext():
+                points_attr.Set(Vt.Vec3fArray.FromNumpy(p))
+                extent_attr.Set(extent(p))
+        variants.SetVariantSelection(asset.state)
+    else:
+        points_attr.Set(Vt.Vec3fArray.FromNumpy(frames[0]))
+        extent_attr.Set(extent(frames[0]))
     if len(frames) > 1:
         for t, p in enumerate(frames):
             points_attr.Set(Vt.Vec3fArray.FromNumpy(p), Usd.TimeCode(start + t))
@@ -271,6 +286,19 @@ def _read_mesh(prim) -> MeshAsset:
         points = np.stack([np.asarray(points_attr.Get(t), dtype=np.float32) for t in times])
     else:
         points = np.asarray(points_attr.Get(), dtype=np.float32)
+    state, states = "", {}
+    variants = prim.GetVariantSets()
+    if variants.HasVariantSet(STATE_VARIANT_SET):
+        vset = variants.GetVariantSet(STATE_VARIANT_SET)
+        state = vset.GetVariantSelection()
+        layer = prim.GetStage().GetRootLayer()
+        for name in vset.GetVariantNames():
+            if name == state:
+                continue
+            spec = layer.GetAttributeAtPath(prim.GetPath().AppendVariantSelection(
+                STATE_VARIANT_SET, name).AppendProperty("points"))
+            if spec is not None and spec.default is not None:
+                states[name] = np.asarray(spec.default, dtype=np.float32)
     api = UsdGeom.PrimvarsAPI(prim)
     v = points.shape[-2]
     uv = rest = pattern = None
@@ -330,7 +358,7 @@ def _read_mesh(prim) -> MeshAsset:
         display_color=tuple(float(c) for c in color[0]) if color else (0.8, 0.8, 0.8),
         material=material, attributes=attributes,
         collider=prim.HasAPI(UsdPhysics.CollisionAPI), skeleton=skeleton,
-        joint_indices=joint_indices, joint_weights=joint_weights)
+        joint_indices=joint_indices, joint_weights=joint_weights, state=state, states=states)
 
 
 def validation_errors(path) -> list[str]:

@@ -80,7 +80,8 @@ def _simulate(args) -> int:
     if not Path(args.stage).is_file():
         raise FileNotFoundError(f"{args.stage}: no such stage")
     report = simulate_command(Path(args.stage), Path(args.out), motion=args.motion,
-                              frames=args.frames, fps=args.fps, quiet=args.quiet)
+                              frames=args.frames, fps=args.fps, start=args.start,
+                              quiet=args.quiet)
     print(f"{report['frames']} frames of {report['motion']} in {report['seconds']:.1f} s; "
           f"largest penetration {report['max_penetration_m'] * 1e3:.2f} mm, at least "
           f"{report['min_fraction_outside'] * 100:.2f}% of vertices outside the body every frame")
@@ -211,7 +212,8 @@ def _fit(args) -> int:
     settle = {} if args.settle_frames is None else {"settle_frames": args.settle_frames}
     settle["rest"] = args.rest
     if args.batch is not None:
-        given = [n for n in ("normal", "mask", "body", "truth") if getattr(args, n) is not None]
+        given = [n for n in ("normal", "mask", "body", "truth", "photo")
+                 if getattr(args, n) is not None]
         if given:
             raise ValueError(f"--batch: give the images in its folder, not --{given[0]}")
         summary = fit_batch(args.batch, args.category, args.out, weights=args.weights,
@@ -219,34 +221,68 @@ def _fit(args) -> int:
                             ray_address=args.ray_address, quiet=args.quiet, **settle)
         print(json.dumps(summary))
         return 1 if summary["failed"] else 0
-    if args.processed is not None:
+    sources = [f"--{n.replace('_', '-')}" for n in ("processed", "prepared", "body_mesh")
+               if getattr(args, n) is not None]
+    if len(sources) > 1:
+        raise ValueError(f"{sources[0]} and {sources[1]}: give one source of the image")
+    if args.camera is not None and args.body_mesh is None:
+        raise ValueError("--camera: goes with --body-mesh (body.json holds its own camera)")
+    if args.joints is not None and args.body_mesh is None:
+        raise ValueError("--joints: goes with --body-mesh")
+    if sources:
         import tempfile
         from pathlib import Path
 
-        from .fit.processed import convert_processed
+        from .fit import prepared, processed
 
-        given = [n for n in ("normal", "mask", "body") if getattr(args, n) is not None]
+        held = ("normal", "mask", "body") if args.body_mesh is None else ("body",)
+        given = [n for n in held if getattr(args, n) is not None]
         if given:
-            raise ValueError(f"--processed: its folder holds the image, not --{given[0]}")
-        with tempfile.TemporaryDirectory(prefix="warpgarment-processed-") as tmp:
+            raise ValueError(f"{sources[0]}: it gives the {'image' if len(held) > 1 else 'body'}"
+                             f", not --{given[0]}")
+        if args.image is not None and args.body_mesh is not None:
+            raise ValueError("--name: goes with --prepared or --processed")
+        with tempfile.TemporaryDirectory(prefix="warpgarment-inputs-") as tmp:
             inputs = Path(tmp) / "inputs"
-            info = convert_processed(args.processed, args.category, args.smpl_model, inputs,
-                                     name=args.image, progress=not args.quiet)
+            progress = not args.quiet
+            if args.processed is not None:
+                key = "processed"
+                info = processed.convert_processed(args.processed, args.category,
+                                                   args.smpl_model, inputs, name=args.image,
+                                                   progress=progress)
+            elif args.prepared is not None:
+                key = "prepared"
+                info = prepared.convert_prepared(args.prepared, args.category, inputs,
+                                                 name=args.image, progress=progress)
+            else:
+                key = "body_mesh"
+                missing = [n for n in ("normal", "mask", "camera") if getattr(args, n) is None]
+                if missing:
+                    raise ValueError(f"--body-mesh: needs --{missing[0]}")
+                info = prepared.convert_body_mesh(args.normal, args.mask, args.body_mesh,
+                                                  args.camera, inputs, joints=args.joints,
+                                                  photo=args.photo, progress=progress)
+            if args.photo is not None and key != "body_mesh":
+                raise ValueError(f"--photo: {sources[0]}'s folder holds its photo, in its own "
+                                 "frame (the layout's name for it)")
+            photo = inputs / "photo.png" if (inputs / "photo.png").is_file() else None
             report = fit_command(inputs / "normal.png", inputs / "mask.png",
                                  inputs / "body.json", args.category, args.out,
                                  truth=args.truth, weights=args.weights, quiet=args.quiet,
-                                 inputs=inputs, extra={"processed": info}, **settle)
+                                 inputs=inputs, extra={key: info}, photo=photo, **settle)
     else:
         missing = [n for n in ("normal", "mask", "body") if getattr(args, n) is None]
         if missing:
-            raise ValueError(f"fit: --{missing[0]} is required (or --batch DIR, or "
-                             "--processed DIR)")
+            raise ValueError(f"fit: --{missing[0]} is required (or --batch DIR, --prepared "
+                             "DIR, --processed DIR, or --body-mesh with --camera)")
         report = fit_command(args.normal, args.mask, args.body, args.category, args.out,
                              truth=args.truth, weights=args.weights, quiet=args.quiet,
-                             **settle)
-    last = report["stages"]["settle" if "settle" in report["stages"] else "vertex"]
-    print(json.dumps({"out": str(args.out), "iou": last["iou"],
-                      "cd_x1e3": last.get("cd_x1e3"), "seconds": report["seconds"]["total"]}))
+                             photo=args.photo, **settle)
+    line = {"out": str(args.out)}
+    for state, prefix in (("fitted", ""), ("settled", "settled_")):
+        got = report["states"].get(state, {})
+        line.update({prefix + k: got[k] for k in ("iou", "cd_x1e3") if k in got})
+    print(json.dumps({**line, "seconds": report["seconds"]["total"]}))
     return 0
 
 
@@ -303,6 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(run=_drape_demo)
 
     from .body.motion import MOTIONS
+    from .io import GARMENT_STATES
     from .pattern import CATEGORIES
 
     g = sub.add_parser("garment", help="design, sew and drape a garment on the Anny body")
@@ -339,7 +376,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(run=_garment)
 
     m = sub.add_parser("simulate", help="animate a garment stage's body and simulate the garment")
-    m.add_argument("--stage", required=True, help="a stage written by 'garment --usd'")
+    m.add_argument("--stage", required=True,
+                   help="a stage written by 'garment --usd' or 'fit' (garment.usdc)")
+    m.add_argument("--start", default="settled", choices=GARMENT_STATES,
+                   help="a fitted stage's state to start from: settled (at rest, the default) "
+                        "or fitted (as the image shows it)")
     m.add_argument("--motion", default="walk", choices=MOTIONS)
     m.add_argument("--frames", type=int, default=120)
     m.add_argument("--fps", type=float, default=30.0)
@@ -460,8 +501,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead of --normal/--mask/--body: a folder in the published code's "
                         "processed layout (align/NAME_normal_align.png, align/NAME_bni_v2.npz, "
                         "segmentation/NAME-sam-labeled.png); needs --smpl-model")
-    f.add_argument("--image", default=None,
-                   help="with --processed: which image NAME (needed when it holds several)")
+    f.add_argument("--prepared", default=None,
+                   help="instead of --normal/--mask/--body: a folder of photos prepared by "
+                        "today's estimators (NAME_normal_align.png, NAME_seg_align.png, "
+                        "NAME_body.ply, optionally NAME_crop_align.png and a sibling "
+                        "smpl-<category>/NAME_all.pt); no SMPL model file needed")
+    f.add_argument("--name", "--image", dest="image", default=None,
+                   help="with --prepared or --processed: which photo NAME (needed when the "
+                        "folder holds several)")
+    f.add_argument("--body-mesh", default=None, metavar="BODY.ply",
+                   help="instead of --body: the body as a mesh of any topology (SMPL, SMPL-X, "
+                        "a scan) in metres in the camera's world frame; needs --camera")
+    f.add_argument("--camera", default=None, metavar="CAMERA.json",
+                   help="with --body-mesh: the camera of the normal map and mask")
+    f.add_argument("--joints", default=None, metavar="JOINTS.json",
+                   help="with --body-mesh: optional semantic joint positions [m]")
     f.add_argument("--smpl-model", default=None,
                    help="with --processed: the SMPL model file (.pkl or .npz) of its bodies")
     f.add_argument("--workers", type=int, default=1, help="with --batch: local worker processes")
@@ -473,6 +527,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--truth", default=None,
                    help="the sample's sample.npz: also report CD and IoU against it")
     f.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
+    f.add_argument("--photo", default=None, metavar="P.png",
+                   help="the photo in the camera's frame: photo_overlay.png shows the fitted and "
+                        "the settled garment over it")
     f.add_argument("--settle-frames", type=int, default=None,
                    help="most frames of the simulator, body held still, that bring the fitted "
                         "garment to rest (default: fit.fitter.SETTLE_FRAMES; 0: off)")

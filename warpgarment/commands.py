@@ -16,7 +16,7 @@ import sim
 from .body import body_model, builtin_motion
 from .body.motion import blend_between
 from .export import BODY_COLOR, GARMENT_COLOR, read_garment_stage, write_garment_stage
-from .io import atomic_path, write_json, write_ply
+from .io import GARMENT_STATES, atomic_path, write_json, write_ply
 from .pattern import draw_pattern
 from .render import PreviewMesh, contact_sheet, preview, save_png
 
@@ -105,12 +105,22 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
 
 
 def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: int = 120,
-                     fps: float = 30.0, ramp: float = 0.5, quiet: bool = False) -> dict:
+                     fps: float = 30.0, ramp: float = 0.5, start: str = "settled",
+                     quiet: bool = False) -> dict:
     """Drive a stage's body through a motion and simulate its garment; write an animated stage,
     a contact sheet and a per-frame diagnostics CSV (``out`` is the stage to write). A stage
     whose body records a pose (a fitted image's) starts from that pose and eases from it into
-    the motion; ``still`` holds it."""
+    the motion; ``still`` holds it. ``start``: which of a fitted stage's states the garment
+    starts from (:data:`~warpgarment.io.GARMENT_STATES`: at rest, no jump at frame 0; or as
+    the image shows it, the garment then moves from it); a stage with a single state (``garment --usd``) starts
+    from it."""
+    if start not in GARMENT_STATES:
+        raise ValueError(f"--start {start!r}: expected one of {', '.join(GARMENT_STATES)}")
     data = read_garment_stage(stage)
+    if data["states"] and start not in data["states"]:
+        raise ValueError(f"{stage}: no {start!r} state in it (it holds "
+                         f"{', '.join(sorted(data['states']))}); pass --start with one of them")
+    first = data["states"][start] if data["states"] else data["garment_points"]
     if data["backend"] != "anny":
         raise ValueError(f"{stage}: body backend {data['backend']!r} cannot be re-posed here "
                          "(only 'anny' bodies are built in)")
@@ -125,7 +135,7 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
                          " and pose")
     collider = rest_body.collider(query_radius=0.05)
     collider.update(rest_body.vertices + start_offset)
-    s = sim.Simulator(cloth, data["garment_points"], collider, dt=1.0 / fps)
+    s = sim.Simulator(cloth, first, collider, dt=1.0 / fps)
     ramp_frames = max(1, int(round(ramp * fps)))
     garment_frames, body_frames = [s.x.numpy().copy()], [rest_body.vertices + start_offset]
     rows = []
@@ -160,6 +170,7 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
              for k in np.linspace(0, frames, 8).astype(int)]
     save_png(out.with_suffix(".png"), contact_sheet(shots, columns=4))
     report = {"motion": motion, "frames": frames, "fps": fps, "seconds": seconds,
+              "start": start if data["states"] else None,
               "vertices": cloth.vertex_count,
               "max_penetration_m": max(r["max_penetration_m"] for r in rows),
               "min_fraction_outside": 1.0 - max(r["fraction_inside"] for r in rows),

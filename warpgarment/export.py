@@ -38,12 +38,17 @@ def garment_skin(garment: Garment, body: Body):
 def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Material | None = None,
                         garment_frames=None, body_frames=None, fps: float = 30.0,
                         skinned: bool = True, pose: dict | None = None,
-                        offset=None) -> None:
+                        offset=None, states: dict | None = None,
+                        state: str = "fitted") -> None:
     """A stage with the garment (rest shape, pattern coordinates, panels, seams, material; with
     ``skinned``, bound to the body's skeleton with UsdSkel so that a DCC can pose it) and its
     body (collision; backend and shape recorded so that it can be re-posed from the stage; a
     posed body, as a fitted image's, also records its ``pose`` (joint -> rotation vector) and
-    ``offset`` [m] so that a simulation starts from it)."""
+    ``offset`` [m] so that a simulation starts from it).
+
+    ``states``: other states of the garment, name -> positions [m] (V, 3) (a fit's ``settled``
+    one): the garment prim gets a ``state`` variant set, ``garment.positions`` being the variant
+    named ``state`` (selected), each of these another."""
     material = material or sim.Material.snug()
     skin = garment_skin(garment, body) if skinned else (None, None, None)
     extra = {}
@@ -68,7 +73,9 @@ def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Mat
                     "design": json.dumps(garment.pattern.design, sort_keys=True),
                     "seed": -1 if garment.pattern.seed is None else int(garment.pattern.seed),
                     "face_uv": garment.face_uv.reshape(-1), **extra},
-        skeleton=skin[0], joint_indices=skin[1], joint_weights=skin[2])
+        skeleton=skin[0], joint_indices=skin[1], joint_weights=skin[2],
+        state=state if states else "",
+        states={k: np.asarray(v, float) for k, v in (states or {}).items()})
     body_asset = usd_export.MeshAsset(
         name="body", points=b_points, faces=body.faces, display_color=BODY_COLOR,
         attributes={"backend": body.backend, "shape": json.dumps(body.shape, sort_keys=True),
@@ -81,7 +88,9 @@ def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Mat
 
 
 def read_garment_stage(path) -> dict:
-    """What :func:`write_garment_stage` wrote: garment arrays, body arrays and attributes."""
+    """What :func:`write_garment_stage` wrote: garment arrays, body arrays and attributes;
+    ``garment_points`` are the selected state's (or the first frame's), ``states`` maps every
+    state's name to its positions (empty for a stage without states)."""
     assets = {a.name: a for a in usd_export.read_stage(path)}
     if "garment" not in assets or "body" not in assets:
         raise ValueError(f"{path}: expected a 'garment' and a 'body' mesh in the stage")
@@ -89,6 +98,9 @@ def read_garment_stage(path) -> dict:
     first = (lambda p: p if p.ndim == 2 else p[0])
     return {
         "garment_points": first(g.points).astype(np.float64), "faces": g.faces,
+        "state": g.state,
+        "states": {**({g.state: first(g.points).astype(np.float64)} if g.state else {}),
+                   **{k: v.astype(np.float64) for k, v in g.states.items()}},
         "uv": g.uv.astype(np.float64),
         "face_uv": np.asarray(g.attributes["face_uv"], float).reshape(-1, 3, 2),
         "rest_points": g.rest_points.astype(np.float64), "panel_ids": g.panel_ids,

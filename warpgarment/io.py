@@ -10,6 +10,11 @@ from pathlib import Path
 import numpy as np
 
 
+GARMENT_STATES = ("settled", "fitted")
+"""The states a fitted garment is written in: at rest on the still body (``settled.ply``), and as
+the image shows it after both fitting stages (``garment.ply``); a fit's USD stage holds both as
+the variants of its garment's ``state`` variant set."""
+
 _umask: list = []
 
 
@@ -95,3 +100,23 @@ def write_json(path, data: dict) -> None:
     """JSON file, written atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(json_text(data))
+
+
+def _numpy_safe_globals() -> list:
+    """What a torch file's pickle needs to rebuild numpy arrays and scalars, nothing else."""
+    found = [np.ndarray, np.dtype, np.zeros(1).__reduce__()[0], np.float64(1).__reduce__()[0]]
+    for t in (np.float16, np.float32, np.float64, np.int8, np.int16, np.int32, np.int64,
+              np.uint8, np.uint16, np.uint32, np.uint64, np.bool_, np.str_, np.bytes_):
+        found.append(type(np.dtype(t)))
+    return found
+
+
+def load_torch(path):
+    """A torch file's content, read with ``torch.load(weights_only=True)`` and numpy's array and
+    scalar types allowed explicitly: tensors, containers, numbers, strings and numpy arrays come
+    back; a file that names any other class or function raises ``pickle.UnpicklingError``
+    before anything of it runs."""
+    import torch
+
+    with torch.serialization.safe_globals(_numpy_safe_globals()):
+        return torch.load(path, map_location="cpu", weights_only=True)

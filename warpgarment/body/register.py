@@ -5,7 +5,8 @@ and its skeleton, so a body that comes from another model cannot pose their garm
 :func:`register_anny` finds the Anny body nearest to it instead: the phenotypes, the rotations of
 :data:`JOINT_NAMES` and a translation that bring Anny's semantic joints and surface onto the
 given ones (Adam on Anny's own differentiable forward pass; first the joints alone, then joints
-and a two-way surface Chamfer, which settles the twists that joint positions leave open).
+and a two-way surface Chamfer, which settles the twists that joint positions leave open). A body
+given as a bare mesh of any topology, without joints, is registered by its surface alone.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ class Registration:
     offset: np.ndarray
     """Translation [m] added to the posed Anny body, (3,)."""
     joint_rms_m: float
-    """RMS distance between Anny's and the target's semantic joints [m]."""
+    """RMS distance between Anny's and the target's semantic joints [m]; NaN without joints."""
     surface_mean_m: float
     """Mean distance from a target vertex to the nearest Anny vertex [m]."""
     surface_p95_m: float
@@ -87,7 +88,7 @@ def smpl_initial_pose(theta: np.ndarray, arm_angle: float) -> dict:
     return pose
 
 
-def register_anny(vertices, joints: dict, *, init_pose: dict | None = None,
+def register_anny(vertices, joints: dict | None = None, *, init_pose: dict | None = None,
                   joint_iterations: int = JOINT_ITERATIONS,
                   surface_iterations: int = SURFACE_ITERATIONS, samples: int = SAMPLES,
                   seed: int = 0, progress: bool = False) -> Registration:
@@ -95,9 +96,12 @@ def register_anny(vertices, joints: dict, *, init_pose: dict | None = None,
 
     Args:
         vertices: the target's surface vertices [m], (N, 3), in the project's frame (Y up,
-            facing +Z).
+            facing +Z); any topology (SMPL, SMPL-X, a scan).
         joints: semantic joint name (:data:`JOINT_NAMES`) -> target position [m], (3,); at
-            least the limbs' joints (hips, knees, ankles, shoulders, elbows, wrists).
+            least the limbs' joints (hips, knees, ankles, shoulders, elbows, wrists). None (or
+            empty): the surface alone, from a standing start (``init_pose``, the rest pose by
+            default) placed at the centre of the target's extent; the first phase then moves
+            only the whole body (placement, root rotation, phenotypes), the second every joint.
         init_pose: a starting pose (semantic joint -> rotation vector); zeros by default.
         joint_iterations, surface_iterations: Adam steps of the two phases.
         samples: target and Anny vertices used by the surface term.
@@ -113,16 +117,18 @@ def register_anny(vertices, joints: dict, *, init_pose: dict | None = None,
     if target.ndim != 2 or target.shape[1] != 3 or len(target) < 10 or \
             not np.isfinite(target).all():
         raise ValueError(f"vertices: expected finite (N, 3) points, N >= 10, got {target.shape}")
+    joints = dict(joints or {})
     unknown = sorted(set(joints) - set(JOINT_NAMES))
     if unknown:
         raise ValueError(f"joints: unknown semantic joint(s) {unknown}")
     limbs = [f"{j}_{s}" for j in ("hip", "knee", "ankle", "shoulder", "elbow", "wrist")
              for s in "lr"]
     missing = [j for j in limbs if j not in joints]
-    if missing:
+    if joints and missing:
         raise ValueError(f"joints: missing the limb joint(s) {missing}")
     names = [j for j in JOINT_NAMES if j in joints]
-    goal = np.array([joints[j] for j in names], np.float64)
+    goal = np.array([np.asarray(joints[j], np.float64).reshape(-1) for j in names] or
+                    np.zeros((0, 3)))
     if goal.shape != (len(names), 3) or not np.isfinite(goal).all():
         raise ValueError("joints: expected a finite (3,) position per joint")
 
@@ -130,7 +136,7 @@ def register_anny(vertices, joints: dict, *, init_pose: dict | None = None,
     m = model._model
     dt = m.dtype
     bones = torch.tensor([model.bone_names.index(_JOINTS[j]) for j in JOINT_NAMES])
-    picked = torch.tensor([JOINT_NAMES.index(j) for j in names])
+    picked = torch.tensor([JOINT_NAMES.index(j) for j in names], dtype=torch.long)
     weight = torch.tensor([1.0 if j in limbs else TRUNK_WEIGHT for j in names], dtype=dt)
     conv = torch.from_numpy(Z_UP_TO_Y_UP).to(dt)
     rng = np.random.default_rng(seed)
@@ -160,26 +166,36 @@ def register_anny(vertices, joints: dict, *, init_pose: dict | None = None,
 
     with torch.no_grad():
         v, j = forward()
-        offset += (goal_t - j).mean(0)
+        if names:
+            offset += (goal_t - j).mean(0)
+        else:  # a standing start at the centre of the target's extent
+            centre = (target.min(0) + target.max(0)) / 2
+            offset += torch.from_numpy(centre).to(dt) - (v.min(0).values + v.max(0).values) / 2
     a_idx = torch.from_numpy(rng.choice(len(v), min(samples, len(v)), replace=False))
 
     def chamfer(a, b):
         d = torch.cdist(a, b)
         return (d.min(1).values ** 2).mean() + (d.min(0).values ** 2).mean()
 
-    steps = [(joint_iterations, 0.05, False), (surface_iterations, 0.01, True)]
+    # with joints: the joints alone, then joints and surface; without: the surface, first moving
+    # only the whole body (the root joint's rotation, placement and phenotypes), then all
+    whole = torch.zeros(len(JOINT_NAMES), 1, dtype=dt)
+    whole[JOINT_NAMES.index("pelvis")] = 1.0
+    steps = [(joint_iterations, 0.05, not names), (surface_iterations, 0.01, True)]
     bar = tqdm(total=joint_iterations + surface_iterations, desc="register Anny", unit="step",
                disable=not progress, leave=False)
-    for count, lr, surface in steps:
-        opt = torch.optim.Adam([rot, logits, offset], lr=lr)
+    for phase, (count, lr, surface) in enumerate(steps):
+        opt = torch.optim.Adam([rot, logits, offset], lr=lr if names or phase else 0.02)
         for _ in range(count):
             v, j = forward()
-            loss = (weight * ((j - goal_t) ** 2).sum(-1)).sum() / weight.sum()
+            loss = (weight * ((j - goal_t) ** 2).sum(-1)).sum() / weight.sum() if names else 0.0
             if surface:
                 loss = loss + chamfer(v[a_idx], target_t)
             loss = loss + 1e-5 * (rot ** 2).sum()
             opt.zero_grad()
             loss.backward()
+            if not names and phase == 0:
+                rot.grad *= whole
             opt.step()
             bar.update(1)
             bar.set_postfix(loss_mm=f"{np.sqrt(max(loss.item(), 0.0)) * 1e3:.1f}")
@@ -194,7 +210,7 @@ def register_anny(vertices, joints: dict, *, init_pose: dict | None = None,
     from scipy.spatial import cKDTree
 
     dist = cKDTree(body.vertices).query(target)[0]
-    return Registration(body=body, shape=shape, pose=pose, offset=off,
-                        joint_rms_m=float(np.sqrt(((got - goal) ** 2).sum(-1).mean())),
+    rms = float(np.sqrt(((got - goal) ** 2).sum(-1).mean())) if names else float("nan")
+    return Registration(body=body, shape=shape, pose=pose, offset=off, joint_rms_m=rms,
                         surface_mean_m=float(dist.mean()),
                         surface_p95_m=float(np.percentile(dist, 95)))

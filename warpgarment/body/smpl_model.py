@@ -55,11 +55,53 @@ class _Opaque:
         raise ValueError("an opaque pickled object holds no array")
 
 
+def _numpy_globals() -> dict:
+    """The numpy callables an array's pickle names, found by pickling one (their module moved
+    between numpy releases: ``numpy.core`` before 2.0, ``numpy._core`` since)."""
+    import scipy.sparse
+
+    reconstruct = np.zeros(1).__reduce__()[0]
+    scalar = np.float64(1.0).__reduce__()[0]
+    allowed = {("numpy", "ndarray"): np.ndarray, ("numpy", "dtype"): np.dtype}
+    for module in ("numpy.core.multiarray", "numpy._core.multiarray"):
+        allowed[(module, "_reconstruct")] = reconstruct
+        allowed[(module, "scalar")] = scalar
+    for name in ("csc_matrix", "csr_matrix", "coo_matrix"):
+        cls = getattr(scipy.sparse, name)
+        for module in ("scipy.sparse", f"scipy.sparse.{name[:3]}", f"scipy.sparse._{name[:3]}"):
+            allowed[(module, name)] = cls
+    import copyreg
+
+    for module in ("copy_reg", "copyreg"):  # Python 2's name and 3's
+        allowed[(module, "_reconstructor")] = copyreg._reconstructor
+    for module in ("__builtin__", "builtins"):
+        allowed[(module, "object")] = object
+    import codecs
+
+    allowed[("_codecs", "encode")] = codecs.encode  # how protocol 2 writes Python 3 bytes
+    return allowed
+
+
 class _Unpickler(pickle.Unpickler):
+    """Resolves only what an SMPL model file needs: numpy arrays and dtypes, scipy's sparse
+    matrices, byte strings, and chumpy's classes (as :class:`_Opaque`). Any other global a file names is
+    refused before anything of it runs, so a crafted file cannot call ``os.system`` or the
+    like (``copyreg._reconstructor`` can then only build those allowed classes)."""
+
+    _allowed: dict | None = None
+
     def find_class(self, module, name):
-        if module.startswith("chumpy"):
+        if module == "chumpy" or module.startswith("chumpy."):
             return _Opaque
-        return super().find_class(module, name)
+        if _Unpickler._allowed is None:
+            _Unpickler._allowed = _numpy_globals()
+        found = _Unpickler._allowed.get((module, name))
+        if found is None:
+            raise pickle.UnpicklingError(
+                f"it names {module}.{name}, which an SMPL model file has no need of (only numpy "
+                "arrays, scipy sparse matrices and chumpy arrays are read); refused without "
+                "running it")
+        return found
 
 
 def _dense(value, key: str, path: Path) -> np.ndarray:
@@ -87,7 +129,8 @@ def load_smpl(path) -> dict:
                 raw = _Unpickler(fh, encoding="latin1").load()
         else:
             raise ValueError(f"{path}: expected an SMPL model file ending in .pkl or .npz")
-    except (pickle.UnpicklingError, EOFError, OSError, ValueError) as exc:
+    except (pickle.UnpicklingError, EOFError, OSError, ValueError, TypeError, AttributeError,
+            IndexError, KeyError) as exc:
         if isinstance(exc, ValueError) and str(exc).startswith(str(path)):
             raise
         raise ValueError(f"{path}: not a readable SMPL model file ({exc})") from None

@@ -133,7 +133,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     the card records it (``init``: path, SHA-256, its card's commands and best epoch)."""
     from tqdm import tqdm
 
-    from ..io import write_json
+    from ..io import load_torch, write_json
     from ..isp import ShapePrior
     from ..isp.train import data_command
 
@@ -179,7 +179,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     # which samples a checkpoint was made on: a run on a grown dataset does not resume it
     samples = [len(table), hashlib.sha256(json.dumps(list(table.ids)).encode()).hexdigest()[:16]]
     if resume and ckpt.is_file():
-        state = torch.load(ckpt, weights_only=False)
+        state = load_torch(ckpt)
         if state["config"] != config.to_dict():
             raise ValueError(f"--resume: {ckpt} was made with {state['config']}, not "
                              f"{config.to_dict()}")
@@ -227,7 +227,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
         log(f"train-deform {category}: epoch {epoch + 1} train {row['error_mm']:.1f} mm, "
             f"val {row['val_error_mm']:.1f} mm, val occupancy {row['val_occupancy_acc']:.3f} "
             f"({row['seconds']:.0f} s)")
-    net.load_state_dict(torch.load(best_path, weights_only=False)["net"])
+    net.load_state_dict(load_torch(best_path)["net"])
     out.parent.mkdir(parents=True, exist_ok=True)
     save_weights(net, category, out, Prototype.of(prior))
     curve = out.with_name(out.stem + "_training.png")

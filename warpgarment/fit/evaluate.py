@@ -90,7 +90,7 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
                  "vertex_only": from_raw.positions,
                  "both": both.stages["vertex"].positions}
     if frames > 0:
-        positions["settled"] = both.garment.positions
+        positions["settled"] = both.settled.positions
         positions["truth_settled"] = settle(true_garment(s), s["positions"], body,
                                             frames=frames)[0]
     rec = {"id": sid, "seconds": round(seconds, 2)}

@@ -195,12 +195,16 @@ class StageResult:
 @dataclass
 class FitResult:
     garment: object
-    """The fitted garment (rest state and pattern from ISP, positions fitted)."""
+    """The fitted garment, as the image shows it: positions after both stages; its pattern and
+    rest state are the ones it is settled on (ISP's, refined against the fitted state)."""
     stages: dict
     """``raw`` (D's prediction), ``finetune`` (stage A), ``vertex`` (stage B) and ``settle``
     (the simulator's equilibrium) -> StageResult."""
     prediction: object
     seconds: dict
+    settled: object = None
+    """The same garment at rest on the still body (positions of stage ``settle``); None when
+    settling is off."""
 
 
 def _physics(x, cloth, collider, stiffness: float = 2500.0, margin: float = 2e-3):
@@ -960,9 +964,10 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
         progress: bool = True) -> FitResult:
     """Fit one image with a :class:`warpgarment.deform.DeformationModel`.
 
-    After stage B the garment is settled (:func:`settle`, at most ``settle_frames`` frames; 0:
-    off) with the simulator and the body held still, so that a simulation started from the
-    result does not jump; stage ``settle`` records it. Before settling the pattern is refined
+    The result's ``garment`` is the fitted one (after stage B, as the image shows it). After
+    stage B the garment is also settled (:func:`settle`, at most ``settle_frames`` frames; 0:
+    off) with the simulator and the body held still, so that a simulation started from it does
+    not jump: the result's ``settled``, recorded as stage ``settle``. Before settling the pattern is refined
     against the fitted state (``rest``, :data:`REST_MODES`: ``"flatten"`` re-flattens each panel
     from it, :func:`flatten_pattern`; ``"rescale"`` only shortens the pattern to its median
     stretch, :func:`rescale_pattern`; ``"pattern"`` keeps ISP's; :func:`settle_fitted`, with up
@@ -1030,22 +1035,23 @@ def fit(obs: Observation, model, *, stage_a: StageSettings = STAGE_A,
     stages = {"raw": raw, "finetune": a}
     b, x0 = _stage_b(problem, stage_b, raw, a, stages, progress)
     t["vertex"] = time.perf_counter()
-    final = b.positions if len(b.positions) else x0
+    fitted = b.positions if len(b.positions) else x0
     stages["vertex"] = b
     if settle_frames > 0:
         ts = time.perf_counter()
         garment, settled, stats = settle_fitted(
-            garment, final, obs.body, rest=rest, frames=settle_frames, damping=settle_damping,
+            garment, fitted, obs.body, rest=rest, frames=settle_frames, damping=settle_damping,
             corrections=corrections, score=mask_score(obs, garment.faces))
         problem.cloth = garment.cloth()
         with torch.no_grad():
             terms = problem.terms(torch.from_numpy(settled))
         stages["settle"] = StageResult("settle", settled, [{
             **{k: float(v) for k, v in terms.items()}, **stats}], 0, time.perf_counter() - ts)
-        final = settled
         t["settle"] = time.perf_counter()
-    fitted = replace(garment, positions=final.copy())
     names = list(t)
     seconds = {names[k]: round(t[names[k]] - t[names[k - 1]], 3) for k in range(1, len(t))}
     seconds["total"] = round(t[names[-1]] - t["start"], 3)
-    return FitResult(fitted, stages, pred, seconds)
+    settled = replace(garment, positions=stages["settle"].positions.copy()) \
+        if "settle" in stages else None
+    return FitResult(replace(garment, positions=np.array(fitted, copy=True)), stages, pred,
+                     seconds, settled)

@@ -37,8 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-LABELS = {"shirt": 60, "jacket": 120, "trousers": 180, "skirt": 240, "dress": 240}
-"""Label value of each category in the published segmentation images."""
+from .prepared import LABELS, registration_figures, write_inputs
+
 ALIGNED_SIZE = 256
 ALIGNED_PX_PER_M = 102.4
 """The aligned frame's scale: the published orthographic camera maps 1 m to 0.8 of the image's
@@ -120,21 +120,6 @@ def aligned_camera():
                   extent=ALIGNED_SIZE / ALIGNED_PX_PER_M)
 
 
-def reframe(image: np.ndarray, source, target, *, nearest: bool) -> np.ndarray:
-    """An image seen by orthographic camera ``source`` as camera ``target`` (same view
-    direction) sees it."""
-    import cv2
-
-    world = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    # project() puts pixel centres at half-integers, OpenCV at integers
-    a = (source.project(world) - 0.5).astype(np.float32)
-    b = (target.project(world) - 0.5).astype(np.float32)
-    m = cv2.getAffineTransform(a, b)
-    return cv2.warpAffine(image, m, (target.width, target.height),
-                          flags=cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR,
-                          borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-
-
 def convert_processed(folder, category: str, smpl_model, out, *, name: str | None = None,
                       size: int = 256, registration: dict | None = None,
                       progress: bool = False) -> dict:
@@ -147,7 +132,7 @@ def convert_processed(folder, category: str, smpl_model, out, *, name: str | Non
     from ..body.register import register_anny, rest_arm_angle, smpl_initial_pose
     from ..body.smpl_model import _SEMANTIC, SMPLModel
     from ..io import write_json
-    from ..render import Camera, decode_normals, encode_normals, save_png
+    from ..render import decode_normals
 
     folder = Path(folder)
     if category not in LABELS:
@@ -204,28 +189,11 @@ def convert_processed(folder, category: str, smpl_model, out, *, name: str | Non
     reg = register_anny(vertices, joints, init_pose=init, progress=progress,
                         **(registration or {}))
 
-    source = aligned_camera()
-    camera = Camera.framing(reg.body.vertices, size=size)
-    n = reframe(normals.astype(np.float32), source, camera, nearest=False)
-    m = reframe(mask.astype(np.uint8), source, camera, nearest=True).astype(bool)
-    norm = np.linalg.norm(n, axis=-1, keepdims=True)
-    m &= norm[..., 0] > 0.5
-    n = np.where(m[..., None], n / np.maximum(norm, 1e-6), 0.0)
-    if not m.any():
-        raise ValueError(f"normal image {normal_path}: no garment pixel is left in the body's "
-                         "frame")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    save_png(out / "normal.png", encode_normals(n, m))
-    save_png(out / "mask.png", np.repeat((m * 255).astype(np.uint8)[..., None], 3, -1))
-    spec = {"backend": "anny", "shape": reg.shape, "pose": reg.pose,
-            "offset": reg.offset.tolist(), "camera": camera.to_dict()}
-    write_json(out / "body.json", spec)
+    write_inputs(normals, mask, aligned_camera(), reg, out, size=size,
+                 where=f"normal image {normal_path}")
     info = {"image": name, "folder": str(root), "smpl_model": str(smpl_model),
             "label": LABELS[category], "label_agreement_iou": round(agreement, 4),
-            "anny_joint_rms_mm": round(reg.joint_rms_m * 1e3, 2),
-            "anny_surface_mean_mm": round(reg.surface_mean_m * 1e3, 2),
-            "anny_surface_p95_mm": round(reg.surface_p95_m * 1e3, 2),
+            **registration_figures(reg),
             "smpl_root_joint": root_joint.tolist(),
             "trans": params["trans"].tolist(), "scale": params["scale"].tolist()}
     write_json(out / "processed.json", info)

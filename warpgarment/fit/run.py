@@ -38,6 +38,57 @@ def overlay(obs: Observation, positions: np.ndarray, faces: np.ndarray, title: s
     return img
 
 
+def photo_overlay(photo: np.ndarray, body, camera, faces: np.ndarray,
+                  states: dict) -> np.ndarray:
+    """The photo beside each state of the garment rendered shaded over it (the photo in the
+    camera's frame, any size of the camera's aspect; ``states``: title -> positions (V, 3)),
+    side by side, RGB uint8."""
+    import cv2
+
+    from ..render import render
+    from ..synth.factory import GARMENT_DEPTH_OFFSET
+
+    h, w = photo.shape[:2]
+    cam = camera.resized(w, h)
+    light = np.array([0.3, 0.4, 1.0]) / np.linalg.norm([0.3, 0.4, 1.0])
+    color = np.array([70.0, 130.0, 235.0])
+    panels = [photo.copy()]
+    for title, x in states.items():
+        r = render([(x, faces), body], cam, depth_offsets=(GARMENT_DEPTH_OFFSET, 0.0))
+        m = r.mask(0)
+        shade = np.clip(np.abs(r.normals @ light), 0.0, 1.0)[..., None] * 0.75 + 0.25
+        img = photo.astype(np.float32)
+        img[m] = 0.35 * img[m] + 0.65 * (shade[m] * color)
+        img = np.clip(img, 0, 255).astype(np.uint8)
+        contours, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(img, contours, -1, (255, 255, 255), 1)
+        panels.append(img)
+    for img, title in zip(panels, ("photo", *states)):
+        cv2.putText(img, title, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3,
+                    cv2.LINE_AA)
+        cv2.putText(img, title, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
+                    cv2.LINE_AA)
+    return np.concatenate(panels, axis=1)
+
+
+def read_photo(path, camera) -> np.ndarray:
+    """A photo in the camera's frame, RGB uint8 (H, W, 3): any size of the camera's aspect."""
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"--photo {path}: no such file")
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise ValueError(f"--photo {path}: not an image OpenCV can read")
+    h, w = img.shape[:2]
+    if abs(w * camera.height - h * camera.width) > max(camera.width, camera.height):
+        raise ValueError(f"--photo {path}: {w} x {h} px, not the camera's aspect "
+                         f"({camera.width} x {camera.height}): expected the photo in the "
+                         "camera's frame")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
 def plot_losses(result: FitResult, path: Path) -> None:
     import matplotlib
 
@@ -96,8 +147,15 @@ def _model(category: str, weights: str | None):
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
                 quiet: bool = False, stage_a: StageSettings = STAGE_A,
                 stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
-                rest: str = "flatten", inputs=None, extra: dict | None = None) -> dict:
+                rest: str = "flatten", inputs=None, extra: dict | None = None,
+                photo=None) -> dict:
     """Fit one image and write its files into ``out``; returns ``fit.json``'s content.
+
+    ``garment.ply`` is the garment as the image shows it (after both stages), ``settled.ply``
+    the same garment at rest on the still body (with settling on), ``garment.usdc`` holds both
+    (the garment's ``state`` variants ``fitted``, selected, and ``settled``) and ``fit.json``
+    the metrics of both (``states``) and of every stage (``stages``). ``photo``: the photo in
+    the camera's frame (:func:`read_photo`), drawn under both states in ``photo_overlay.png``.
     ``rest``: how the pattern is refined against the fit before settling
     (:data:`warpgarment.fit.fitter.REST_MODES`); ``inputs``: a folder copied into
     ``out/inputs`` (what ``--processed`` made the image's inputs from); ``extra``: more keys
@@ -125,13 +183,16 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
             if missing:
                 raise ValueError(f"--truth {truth}: missing array(s) {missing}")
             truth_arrays = {k: d[k] for k in ("positions", "faces", "mask")}
+    photo_rgb = None if photo is None else read_photo(photo, obs.camera)
     model = _model(category, None if weights is None else str(weights))
     t_load = time.perf_counter()
     result = fit(obs, model, stage_a=stage_a, stage_b=stage_b,
                  settle_frames=settle_frames, rest=rest, progress=not quiet)
-    g = result.garment
+    g, settled = result.garment, result.settled
     with atomic_folder(out) as tmp:
         write_ply(tmp / "garment.ply", g.positions, g.faces)
+        if settled is not None:
+            write_ply(tmp / "settled.ply", settled.positions, g.faces)
         write_ply(tmp / "rest.ply", g.rest_positions, g.faces)
         save_png(tmp / "pattern.png", draw_pattern(g.pattern))
         (tmp / "pattern.svg").write_text(pattern_svg(g.pattern))
@@ -145,9 +206,20 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
         plot_losses(result, tmp / "losses.png")
         spec = json.loads(Path(body_json).read_text())
         write_garment_stage(tmp / "garment.usdc", g, obs.body, skinned=False,
-                            pose=spec["pose"], offset=spec.get("offset", (0.0, 0.0, 0.0)))
+                            pose=spec["pose"], offset=spec.get("offset", (0.0, 0.0, 0.0)),
+                            states=None if settled is None else {"settled": settled.positions})
+        written = {"fitted": ("garment.ply", "vertex"), "settled": ("settled.ply", "settle")}
+        states = {name: {"file": f, "stage": st, **{k: stages[st][k] for k in
+                                                    ("iou", "cd_x1e3", "iou_true_mask",
+                                                     "max_penetration_m") if k in stages[st]}}
+                  for name, (f, st) in written.items() if st in stages}
+        if photo_rgb is not None:
+            save_png(tmp / "photo_overlay.png", photo_overlay(
+                photo_rgb, obs.body, obs.camera, g.faces,
+                {name: result.stages[st].positions for name, (_, st) in written.items()
+                 if st in result.stages}))
         report = {"category": category, "vertices": g.vertex_count, "faces": int(len(g.faces)),
-                  "stages": stages, "seconds": {**result.seconds,
+                  "states": states, "stages": stages, "seconds": {**result.seconds,
                                                 "load": round(t_load - t0, 2),
                                                 "total": round(time.perf_counter() - t0, 2)},
                   "prediction_seconds": result.prediction.seconds, **(extra or {})}
@@ -199,10 +271,11 @@ def _fit_batch_item(folder: str, out: str, category: str, weights, settle_frames
                              stage_b=stage_b, rest=rest)
     except (ValueError, FileNotFoundError) as exc:
         return {"id": folder.name, "error": str(exc)}
-    last = report["stages"]["settle" if "settle" in report["stages"] else "vertex"]
-    return {"id": folder.name, "iou": round(last["iou"], 4),
-            **({"cd_x1e3": round(last["cd_x1e3"], 4)} if "cd_x1e3" in last else {}),
-            "seconds": round(time.perf_counter() - t0, 2)}
+    row = {"id": folder.name}
+    for state, prefix in (("fitted", ""), ("settled", "settled_")):
+        got = report["states"].get(state, {})
+        row.update({prefix + k: round(got[k], 4) for k in ("iou", "cd_x1e3") if k in got})
+    return {**row, "seconds": round(time.perf_counter() - t0, 2)}
 
 
 def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
@@ -214,8 +287,10 @@ def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
     (:data:`BATCH_FILES`) into ``out/<name>/``, on local workers or Ray.
 
     Resumable: an image whose ``out/<name>/fit.json`` exists is skipped. ``out/batch.jsonl``
-    gets one line per image as it finishes (id, iou, cd_x1e3 when there is a truth, seconds; or
-    ``error``: why its input was refused). Returns the run's summary."""
+    gets one line per image as it finishes (id; iou, and cd_x1e3 when there is a truth, of the
+    fitted garment, ``garment.ply``; the same of the settled one, ``settled_iou`` and
+    ``settled_cd_x1e3``; seconds; or ``error``: why its input was refused). Returns the run's
+    summary (their means)."""
     from tqdm import tqdm
 
     from ..parallel import check_executor, run_tasks
@@ -248,7 +323,7 @@ def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
     summary = {"images": len(folders), "skipped": len(folders) - len(todo), "fitted": len(done),
                "failed": len(rows) - len(done),
                "seconds": round(time.perf_counter() - t0, 1)}
-    for key in ("iou", "cd_x1e3"):
+    for key in ("iou", "cd_x1e3", "settled_iou", "settled_cd_x1e3"):
         vals = [r[key] for r in done if key in r]
         if vals:
             summary[key] = round(float(np.mean(vals)), 4)

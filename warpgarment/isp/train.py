@@ -50,6 +50,8 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
     """
     from tqdm import tqdm
 
+    from ..io import load_torch
+
     settings = settings or TrainSettings()
     config = config or ISPConfig()
     if int(settings.epochs) != settings.epochs or settings.epochs < 1:
@@ -98,7 +100,7 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
     start_epoch = 0
     ckpt = workdir / "checkpoint.pt"
     if resume and ckpt.is_file():
-        state = torch.load(ckpt, weights_only=False)
+        state = load_torch(ckpt)
         if state["ids"] == list(table.ids) and state["config"] == config.to_dict():
             net.load_state_dict(state["net"])
             latents.data.copy_(state["latents"])

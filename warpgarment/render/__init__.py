@@ -5,7 +5,7 @@ Normal maps are camera-frame unit normals (x right, y up, z toward the viewer); 
 ``round((n + 1) / 2 * 255)`` RGB with a black background.
 """
 
-from .camera import Camera
+from .camera import Camera, reframe
 from .preview import PreviewMesh, contact_sheet, preview, save_png
 from .raster import Fragments, rasterize, raycast
 from .render import (BodyMaps, Render, body_maps, decode_normals, encode_normals, render,
@@ -13,4 +13,4 @@ from .render import (BodyMaps, Render, body_maps, decode_normals, encode_normals
 
 __all__ = ["BodyMaps", "Camera", "Fragments", "PreviewMesh", "Render", "body_maps",
            "contact_sheet", "decode_normals", "encode_normals", "preview", "rasterize", "raycast",
-           "render", "save_png", "vertex_normals", "visible_faces"]
+           "reframe", "render", "save_png", "vertex_normals", "visible_faces"]

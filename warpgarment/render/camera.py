@@ -236,3 +236,18 @@ class Camera:
 
 def _is_torch(x) -> bool:
     return type(x).__module__.startswith("torch")
+
+
+def reframe(image: np.ndarray, source: Camera, target: Camera, *, nearest: bool) -> np.ndarray:
+    """An image seen by orthographic camera ``source`` as camera ``target`` (same view
+    direction) sees it."""
+    import cv2
+
+    world = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    # project() puts pixel centres at half-integers, OpenCV at integers
+    a = (source.project(world) - 0.5).astype(np.float32)
+    b = (target.project(world) - 0.5).astype(np.float32)
+    m = cv2.getAffineTransform(a, b)
+    return cv2.warpAffine(image, m, (target.width, target.height),
+                          flags=cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=0)
