@@ -123,6 +123,18 @@ def tiny_model(tiny_deform, shirt_prior, tmp_path_factory):
     return DeformationModel.load("shirt", path, prior=shirt_prior), path
 
 
+SLOW_FIXTURES = {"shirts", "tiny_table", "tiny_deform", "tiny_model", "tiny", "records",
+                 "tiny_prior", "skirt", "demo"}
+"""Fixtures that synthesise data, drape garments or train a model: a test using one of them is
+in the slow tier (``pytest -m "not slow"`` runs the rest)."""
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(autouse=True)
 def _torch_threads():
     """Every test starts on the suite's two torch threads (results of the simulator depend on the

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import usd_export
 from warpgarment.cli import main
@@ -44,6 +45,7 @@ def test_render_draws_nearest_surface():
     assert corner[2] > 150 and corner[0] < 60  # blue behind, visible around it
 
 
+@pytest.mark.slow
 def test_garment_then_simulate(tmp_path, capsys):
     out = tmp_path / "g"
     stage = tmp_path / "g" / "garment.usda"
@@ -76,6 +78,7 @@ def test_garment_then_simulate(tmp_path, capsys):
     assert float(np.abs(g.points[-1] - g.points[0]).max()) > 0.005
 
 
+@pytest.mark.slow
 def test_draped_garment_starts_at_rest(tmp_path):
     """Over the first 10 frames with the body still, no vertex of a draped garment moves 2 mm:
     the user's path, the garment command's stage simulated by the simulate command."""

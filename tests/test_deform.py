@@ -380,6 +380,7 @@ def test_convnext_encoders(name, params):
 
 @pytest.mark.parametrize("category, goal", [("skirt", 5.74), ("trousers", 0.56),
                                             ("dress", 5.74), ("jacket", 0.88)])
+@pytest.mark.slow
 def test_shipped_model_on_an_unseen_garment(tmp_path, category, goal):
     """The shipped skirt, trousers, dress and jacket models on three unseen garments (seeds
     training never used): together moved much nearer their truth than their rest states, each

@@ -163,6 +163,7 @@ def test_chamfer_is_the_papers():
     assert 20.0 <= cd < 20.0 * 1.05
 
 
+@pytest.mark.slow
 def test_train_and_eval_commands(tmp_path, capsys):
     from warpgarment.cli import main
     from warpgarment.synth import SynthConfig, synthesize
@@ -188,6 +189,7 @@ def test_train_and_eval_commands(tmp_path, capsys):
     assert "--epochs 0" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_shipped_shirt_prior(anny_rest_body):
     from warpgarment.isp.prior import WEIGHTS_DIR
 
@@ -211,6 +213,7 @@ def test_shipped_shirt_prior(anny_rest_body):
     assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
 
 
+@pytest.mark.slow
 def test_shipped_skirt_prior():
     prior = ShapePrior.load("skirt")
     assert prior.card["category"] == "skirt" and prior.card["training_command"]
@@ -229,6 +232,7 @@ def test_shipped_skirt_prior():
     assert prior.mesh(prior.latents[7], waistband=None).face_stiffness is None
 
 
+@pytest.mark.slow
 def test_shipped_trousers_prior():
     from warpgarment.garment import WAISTBAND_STIFFNESS
     from warpgarment.isp.prior import WEIGHTS_DIR
@@ -258,6 +262,7 @@ def test_shipped_trousers_prior():
     assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
 
 
+@pytest.mark.slow
 def test_shipped_dress_prior():
     from warpgarment.isp.prior import WEIGHTS_DIR
 
@@ -286,6 +291,7 @@ def test_shipped_dress_prior():
     assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
 
 
+@pytest.mark.slow
 def test_shipped_jacket_prior():
     """The jacket's front is two halves: the prior meshes them open, each centre edge free,
     hanging apart as the training jackets' do."""
@@ -321,6 +327,7 @@ def test_shipped_jacket_prior():
     assert (fitted & occ).sum() / (fitted | occ).sum() > 0.97
 
 
+@pytest.mark.slow
 def test_fit_latent_keeps_a_code_with_panels_on_empty_maps():
     """Maps with no inside on a side (a failed prediction) would fit a code with no panel there,
     which cannot be meshed: the starting training code is returned instead."""
@@ -333,6 +340,7 @@ def test_fit_latent_keeps_a_code_with_panels_on_empty_maps():
     prior.mesh(z).cloth()  # it meshes and sews
 
 
+@pytest.mark.slow
 def test_a_code_that_cannot_be_sewn_moves_toward_a_training_code(monkeypatch):
     """``mesh_toward``: where a code's panels cannot be sewn, the first code on the way to the
     anchor that can is meshed (and recorded); ``best_training_code`` finds a training code
@@ -381,6 +389,7 @@ def _open_jacket(body, seed, spacing=0.05, apart=0.05):
                          to_layout(face_uv, sewing.panel_ids, names), sewing.panel_ids)
 
 
+@pytest.mark.slow
 def test_an_open_front_is_two_halves_apart_in_the_layout_and_meshes_open(anny_rest_body):
     """The jacket's front halves meet at u = 0 in the pattern; in the prior's layout they lie
     OPEN_FRONT_GAP apart, so a tiny prior learns the opening, meshes the front as two panels

@@ -74,6 +74,7 @@ def test_any_design_in_range_sews(data, measurements):
     check_sewn_mesh(pattern, 0.035)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_drape_closes_seams_without_penetration(category, anny_rest_body, measurements):
     garment = drape(make_pattern(category, measurements, seed=1), anny_rest_body, spacing=0.035)
@@ -100,6 +101,7 @@ def _motion_over_frames(garment, body, frames):
     return float(np.linalg.norm(s.x.numpy() - garment.rest_positions, axis=1).max())
 
 
+@pytest.mark.slow
 def test_fine_drape_starts_from_the_coarse_one(anny_rest_body, measurements):
     """A mesh finer than COARSE_SPACING is draped at COARSE_SPACING first and placed from it."""
     pattern = make_pattern("skirt", measurements, seed=2, length=0.45)
@@ -129,6 +131,7 @@ def test_transfer_reproduces_the_coarse_surface(anny_rest_body, measurements):
     assert float(np.percentile(dist, 99)) < 2e-3 and float(dist.max()) < 1e-2
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes(tmp_path, anny_rest_body, measurements):
     out = []
     for k in range(2):

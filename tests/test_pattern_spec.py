@@ -245,6 +245,7 @@ def test_own_patterns_round_trip_through_the_specification(anny):
                 np.testing.assert_allclose(c, d, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not TEMPLATES, reason="the shared pattern templates are not here")
 @pytest.mark.parametrize("name", ["tee", "skirt_8_panels"])
 def test_shared_templates_drape(name, anny):
@@ -265,6 +266,7 @@ def test_shared_templates_drape(name, anny):
         assert g.rest_positions[:, 1].max() > 0.4
 
 
+@pytest.mark.slow
 def test_garment_command_reads_and_writes_specifications(tmp_path):
     from warpgarment.cli import main
 
@@ -322,6 +324,7 @@ def test_usd_stage_keeps_the_pattern_and_the_waistband(tmp_path, anny):
 
 
 
+@pytest.mark.slow
 def test_a_gored_skirt_falls_evenly_around_the_body(anny):
     from warpgarment.body.measure import measure
     from warpgarment.garment import drape, waist_drop
@@ -341,6 +344,7 @@ def test_a_gored_skirt_falls_evenly_around_the_body(anny):
     assert waist_drop(six, anny) is not None
 
 
+@pytest.mark.slow
 def test_a_gored_dress_is_a_bodice_sewn_to_gores(anny):
     """A full dress in 6 gores: the bodice's waist is cut where the gores' seams meet it (and
     the gores' tops where its side seams do), every stitch joins pieces of one length, and it

@@ -139,20 +139,15 @@ def _check_round_trip(inputs, truth, s, body):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("category, torch_file", [("shirt", True), ("skirt", False)])
-def test_prepared_layout_gives_the_fit_inputs(shirts, tmp_path, category, torch_file):
-    """With the torch file (joints and surface) and without it (the surface alone, from a
-    standing start), in the skirts' 0.8 frame and the others' 1.0."""
+def test_prepared_layout_gives_the_fit_inputs(shirts, tmp_path):
+    """Without the torch file: the surface alone, from a standing start, in the skirts' 0.8
+    frame (with it, the next test)."""
     s, body = _sample(shirts)
-    truth = prepared_scene(tmp_path / "photos", s, body, category=category,
-                           torch_file=torch_file)
-    info = convert_prepared(tmp_path / "photos", category, tmp_path / "inputs")
-    assert info["photo"] == "img" and info["body_scale"] == BODY_SCALE.get(category, 1.0)
-    assert (info["torch_file"] is not None) == torch_file
+    truth = prepared_scene(tmp_path / "photos", s, body, category="skirt")
+    info = convert_prepared(tmp_path / "photos", "skirt", tmp_path / "inputs")
+    assert info["photo"] == "img" and info["body_scale"] == BODY_SCALE["skirt"] == 0.8
+    assert info["torch_file"] is None and "anny_joint_rms_mm" not in info
     assert info["anny_surface_mean_mm"] <= 10.0
-    assert ("anny_joint_rms_mm" in info) == torch_file
-    if torch_file:
-        assert info["anny_joint_rms_mm"] < 15.0  # Anny's own joints, given as SMPL's
     obs = _check_round_trip(tmp_path / "inputs", truth, s, body)
     # the photo is carried into the same camera, at the photo's resolution
     photo = cv2.imread(str(tmp_path / "inputs" / "photo.png"))
@@ -171,7 +166,7 @@ def test_fit_prepared_writes_both_states_and_the_photo_overlay(shirts, tiny_mode
     real = run.fit
     monkeypatch.setattr(run, "fit", lambda obs, model, **kw: real(obs, model, **{**kw, **quick}))
     s, body = _sample(shirts, 1)
-    prepared_scene(tmp_path / "photos", s, body, name="a", torch_file=True)
+    truth = prepared_scene(tmp_path / "photos", s, body, name="a", torch_file=True)
     prepared_scene(tmp_path / "photos", s, body, name="b", photo=False)
     out = tmp_path / "fit"
     _, weights = tiny_model
@@ -186,7 +181,12 @@ def test_fit_prepared_writes_both_states_and_the_photo_overlay(shirts, tiny_mode
                  "inputs/normal.png", "inputs/mask.png", "inputs/body.json", "inputs/photo.png"):
         assert (out / name).is_file(), name
     report = json.loads((out / "fit.json").read_text())
-    assert report["prepared"]["anny_surface_mean_mm"] <= 10.0
+    # with the torch file: joints and surface, in the others' 1.0 frame
+    info = report["prepared"]
+    assert info["photo"] == "a" and info["body_scale"] == 1.0 and info["torch_file"]
+    assert info["anny_surface_mean_mm"] <= 10.0
+    assert info["anny_joint_rms_mm"] < 15.0  # Anny's own joints, given as SMPL's
+    _check_round_trip(out / "inputs", truth, s, body)
     assert set(report["states"]) == {"fitted", "settled"}
     overlay = cv2.imread(str(out / "photo_overlay.png"))
     photo = cv2.imread(str(out / "inputs" / "photo.png"))

@@ -106,6 +106,7 @@ def published_scene(folder, smpl_file, *, name="img", label=LABELS["skirt"],
     return body, garment_view
 
 
+@pytest.mark.slow
 def test_register_anny_recovers_a_posed_anny_body():
     am = body_model("anny")
     pose = {"hip_l": (-0.4, 0.0, 0.0), "knee_l": (0.5, 0.0, 0.0), "shoulder_r": (0.0, 0.0, 0.4),
@@ -137,6 +138,7 @@ def test_published_alignment_is_the_similarity_between_the_frames():
                                   128 - ALIGNED_PX_PER_M * j[3, 1]])
 
 
+@pytest.mark.slow
 def test_convert_processed_gives_the_projects_inputs(tmp_path, smpl_file):
     from warpgarment.fit.observation import read_observation
 

@@ -45,6 +45,7 @@ def test_static_solve_matches_long_dynamics():
     assert float((static.x - dynamic.x).norm(dim=1).max()) < 1e-3
 
 
+@pytest.mark.slow
 def test_swinging_arm_keeps_the_sleeve_outside():
     arm_v, arm_f = capsule_arm()
     body = sim.Collider.from_mesh(arm_v, arm_f)

@@ -117,6 +117,7 @@ def test_synth_out_is_a_file(tmp_path, capsys):
     assert "is a file" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_drapes_of_other_seeds_pass_the_factory_checks(category, anny_rest_body):
     from warpgarment.body.measure import measure

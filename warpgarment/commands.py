@@ -112,8 +112,8 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
     whose body records a pose (a fitted image's) starts from that pose and eases from it into
     the motion; ``still`` holds it. ``start``: which of a fitted stage's states the garment
     starts from (:data:`~warpgarment.io.GARMENT_STATES`: at rest, no jump at frame 0; or as
-    the image shows it, the garment then moves from it); a stage with a single state (``garment --usd``) starts
-    from it."""
+    the image shows it, the garment then moves from it); a stage with a single state
+    (``garment --usd``) starts from it."""
     if start not in GARMENT_STATES:
         raise ValueError(f"--start {start!r}: expected one of {', '.join(GARMENT_STATES)}")
     data = read_garment_stage(stage)
@@ -128,8 +128,8 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
     poses = builtin_motion(motion).poses(fps, frames)
     cloth = sim.Cloth.from_pattern(data["uv"], data["faces"], material=data["material"],
                                    face_uv=data["face_uv"], face_stiffness=data["face_stiffness"])
-    start, start_offset = data["pose"], data["offset"]
-    rest_body = model.body(shape=data["shape"], pose=start)
+    start_pose, start_offset = data["pose"], data["offset"]
+    rest_body = model.body(shape=data["shape"], pose=start_pose)
     if not np.allclose(rest_body.vertices + start_offset, data["body_points"], atol=1e-4):
         raise ValueError(f"{stage}: its body does not match the Anny body of the recorded shape"
                          " and pose")
@@ -143,9 +143,9 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
     for k in tqdm(range(frames), desc=f"simulating {motion}", unit="frame", disable=quiet):
         pose, offset = poses[k]
         if motion == "still":
-            pose = start
+            pose = start_pose
         body = model.body(shape=data["shape"],
-                          pose=blend_between(start, pose, (k + 1) / ramp_frames))
+                          pose=blend_between(start_pose, pose, (k + 1) / ramp_frames))
         verts = body.vertices + start_offset + offset * min(1.0, (k + 1) / ramp_frames)
         stats = s.step(collider_vertices=verts)
         garment_frames.append(s.x.numpy().copy())

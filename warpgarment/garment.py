@@ -687,6 +687,9 @@ def waist_drop(garment: Garment, body: Body) -> float | None:
     return float(np.median(designed - rested))
 
 
+REST_CHECKS = 3
+"""Most times a drape's rest is checked by a new simulator (10 frames moving no vertex more
+than ``still``), settling on from where it moved when it does not pass."""
 COARSE_SPACING = 0.04
 """Mesh spacing [m] of the coarse drape that finer drapes start from."""
 
@@ -747,8 +750,9 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
     animation's by default: implicit Euler is stable there, and the settling takes fewer
     frames), then with the simulator's own damping at 30 fps, each until no vertex moves more
     than ``still`` [m] over 10 frames (or for ``settle_frames`` frames). The second phase
-    catches what the extra damping only slows down (a fold about to snap onto the body), so that
-    animating the result from rest, nothing moves until the body does. (Most drapes come to rest
+    catches what the extra damping only slows down (a fold about to snap onto the body). A new
+    simulator then checks the rest (:data:`REST_CHECKS`), so that animating the result from
+    rest, nothing moves until the body does. (Most drapes come to rest
     within 150 frames of each; skirt templates graded to a snug waist slide and swing into
     place for 226-252, and were still moving 3-6 mm over 10 frames at a cap of 150.)
 
@@ -835,12 +839,32 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
         frames.append(settle.frame)
         windows.append(window)
     rest = settle.x.numpy().copy()
+    # at rest for the simulator it will be animated with, which starts with fresh contact
+    # state: a vertex the running simulator holds in a tight crease (an armpit) may snap out
+    # of it in a new one's first frames; then settling goes on from there
+    checks = 0
+    for checks in range(1, REST_CHECKS + 1):
+        settle = sim.Simulator(garment_cloth, rest, collider, dt=1.0 / 30.0)
+        for _ in range(10):
+            settle.step()
+        moved = float(np.linalg.norm(settle.x.numpy() - rest, axis=1).max())
+        if moved < still:
+            break
+        recent = [settle.x.numpy().copy()]
+        for frame in range(1, settle_frames + 1):
+            settle.step()
+            recent = recent[-9:] + [settle.x.numpy().copy()]
+            if frame >= 10 and np.linalg.norm(recent[-1] - recent[0], axis=1).max() < still:
+                break
+        frames.append(settle.frame)
+        rest = settle.x.numpy().copy()
     report = {
         "sewing_iterations": it, "largest_seam_gap_before_welding": gap,
         "coarse_vertices": coarse.vertex_count if coarse is not None else None,
         "settle_iterations": static_iterations,
         "settle_frames": frames,
         "settle_motion_last_10_frames_m": windows[-1],
+        "rest_checks": checks,
         "vertices": len(rest), "faces": len(faces),
         "largest_penetration": float(settle.penetration().max()),
         "pattern_area": pattern.area,
