@@ -336,3 +336,30 @@ def test_torch_files_are_read_without_running_code(tmp_path):
     with pytest.raises(pickle.UnpicklingError, match="posix.system"):
         load_torch(tmp_path / "bad.pt")
     assert not marker.exists()
+
+
+def test_fit_sources_of_the_image_are_checked_before_any_work(tmp_path, capsys):
+    from warpgarment.cli import main
+
+    base = ["fit", "--category", "shirt", "--out", str(tmp_path / "out"), "--quiet"]
+    cases = [
+        (["--prepared", str(tmp_path), "--normal", "n.png"], "--prepared: it gives the image, "
+         "not --normal"),
+        (["--prepared", str(tmp_path), "--processed", str(tmp_path)], "--processed and "
+         "--prepared: give one source"),
+        (["--normal", "n.png", "--mask", "m.png", "--body-mesh", "b.ply"], "--body-mesh: needs "
+         "--camera"),
+        (["--normal", "n.png", "--mask", "m.png", "--body", "b.json", "--camera", "c.json"],
+         "--camera: goes with --body-mesh"),
+        (["--body-mesh", "b.ply", "--body", "b.json"], "--body-mesh: it gives the body, not "
+         "--body"),
+        (["--prepared", str(tmp_path / "none"), "--photo", "p.png"], "--photo: --prepared's "
+         "folder holds its photo"),
+        (["--prepared", str(tmp_path / "none")], "--prepared " + str(tmp_path / "none") +
+         ": no such folder"),
+    ]
+    for extra, match in cases:
+        assert main(base + extra) == 2, extra
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and match in err, err
+    assert not (tmp_path / "out").exists()

@@ -242,6 +242,9 @@ def _fit(args) -> int:
                              f", not --{given[0]}")
         if args.image is not None and args.body_mesh is not None:
             raise ValueError("--name: goes with --prepared or --processed")
+        if args.photo is not None and args.body_mesh is None:
+            raise ValueError(f"--photo: {sources[0]}'s folder holds its photo, in its own "
+                             "frame (the layout's name for it)")
         with tempfile.TemporaryDirectory(prefix="warpgarment-inputs-") as tmp:
             inputs = Path(tmp) / "inputs"
             progress = not args.quiet
@@ -262,9 +265,6 @@ def _fit(args) -> int:
                 info = prepared.convert_body_mesh(args.normal, args.mask, args.body_mesh,
                                                   args.camera, inputs, joints=args.joints,
                                                   photo=args.photo, progress=progress)
-            if args.photo is not None and key != "body_mesh":
-                raise ValueError(f"--photo: {sources[0]}'s folder holds its photo, in its own "
-                                 "frame (the layout's name for it)")
             photo = inputs / "photo.png" if (inputs / "photo.png").is_file() else None
             report = fit_command(inputs / "normal.png", inputs / "mask.png",
                                  inputs / "body.json", args.category, args.out,
