@@ -533,3 +533,71 @@ def test_a_one_to_many_stitch_sews(anny):
     assert pattern.stitches[0].b == ((1, 4), (1, 3))
     g = drape(pattern, anny, spacing=0.06)
     assert_drape_checks(g, anny)
+
+
+V2 = sorted((SHARED / "v2").glob("*.json")) if (SHARED / "v2").is_dir() else []
+
+
+@pytest.mark.parametrize("kind, params, bulge", [
+    ("circle", [30.0, 0, 1], -1),   # sweep: counter-clockwise about the centre, bulging right
+    ("circle", [30.0, 0, 0], 1),
+    ("quadratic", [[0.5, 0.2]], 1),
+    ("cubic", [[0.3, -0.2], [0.7, -0.2]], -1)])
+def test_curvature_objects_of_the_newer_specification(kind, params, bulge):
+    spec = read_spec(square_skirt({"type": kind, "params": params}), source="v2.json")
+    assert spec.curvature_objects and spec.panels["front"].edges[2].kind == kind
+    pts = spec.edge_points("front", 2)
+    p0, p1 = pts[0], pts[-1]
+    assert np.allclose(p0, [30, 0]) and np.allclose(p1, [-30, 0])
+    # the top edge runs from +x to -x: its right is +y
+    side = np.sign(pts[len(pts) // 2, 1]) * -1
+    assert side == bulge
+    if kind == "circle":   # a radius of half the chord: a half circle through both ends
+        assert np.allclose(np.linalg.norm(pts - [0, 0], axis=1), 30.0)
+    again = read_spec(spec.to_dict(), source="again.json")
+    assert again.curvature_objects
+    np.testing.assert_allclose(again.edge_points("front", 2), pts, atol=1e-9)
+    assert spec.to_dict()["pattern"]["panels"]["front"]["edges"][2]["curvature"]["type"] == kind
+
+
+@pytest.mark.parametrize("curvature, message", [
+    ({"type": "spline", "params": []}, "curvature type 'spline'"),
+    ({"type": "cubic", "params": [[0.5, 0.1]]}, "two control points"),
+    ({"type": "circle", "params": [10.0, 0, 1]}, "shorter than half the edge"),
+    ({"type": "quadratic", "params": [["a", 1]]}, "expected numbers")])
+def test_bad_curvature_objects_name_the_edge(curvature, message):
+    with pytest.raises(SpecError, match=message) as err:
+        read_spec(square_skirt(curvature), source="bad.json")
+    assert "panel 'front' edge 2" in str(err.value)
+
+
+@pytest.mark.parametrize("path", V2, ids=[p.stem for p in V2])
+def test_garmentcode_files_read_and_write_back(path):
+    spec = read_spec(path)
+    kinds = {e.kind for p in spec.panels.values() for e in p.edges}
+    assert {"quadratic", "cubic", "circle"} <= kinds
+    again = read_spec(spec.to_dict(), source="again.json")
+    for name, panel in spec.panels.items():
+        for k in range(len(panel.edges)):
+            np.testing.assert_allclose(again.edge_points(name, k), spec.edge_points(name, k),
+                                       atol=1e-9)
+    assert spec.to_pattern().frame == "garmentcode"
+
+
+@pytest.mark.slow
+def test_a_garmentcode_hoody_drapes(anny):
+    from warpgarment.garment import drape, spec_pattern
+
+    path = SHARED / "v2" / "hoody_mean.json"
+    if not path.is_file():
+        pytest.skip("no shared/patterns/v2")
+    pattern, graded = spec_pattern(read_spec(path), anny)
+    garment = drape(pattern, anny, spacing=0.035)
+    r = garment.report
+    assert r["largest_seam_gap_before_welding"] < 1e-3 and r["largest_penetration"] < 2e-3
+    # in GarmentCode's frame mapped onto the body: the hood over the head, the hem at the hips
+    from warpgarment.body.measure import measure
+
+    m = measure(anny)
+    y = garment.rest_positions[:, 1]
+    assert y.max() > m.neck_y + 0.15 and m.hip_y - 0.15 < y.min() < m.waist_y

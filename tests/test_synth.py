@@ -15,6 +15,7 @@ from warpgarment.cli import main
 from warpgarment.pattern import CATEGORIES
 from warpgarment.synth import (SAMPLE_KEYS, SynthConfig, check_drape, corrupt_normals,
                                read_manifest, read_sample, synthesize)
+from warpgarment.synth.sample import CANONICAL_KEYS
 
 TINY = dict(category="skirt", count=2, seed=5, samples_per_garment=2, size=64, spacing=0.05)
 
@@ -43,7 +44,7 @@ def test_tiny_dataset_layout(tiny):
                                                              "sample.npz"]
         assert stat.S_IMODE(os.stat(folder / "sample.npz").st_mode) & 0o044  # readable by others
         s = read_sample(folder)
-        assert set(SAMPLE_KEYS) <= set(s)
+        assert set(SAMPLE_KEYS) - CANONICAL_KEYS <= set(s)
         v, f = s["positions"], s["faces"]
         assert v.shape == s["rest_positions"].shape and f.max() < len(v)
         assert s["face_uv"].shape == (len(f), 3, 2) and s["uv"].shape == (len(v), 2)
@@ -170,3 +171,55 @@ def test_split_is_a_function_of_the_garment_seed():
     share = {k: splits.count(k) / len(splits) for k in ("train", "val", "test")}
     assert 0.07 < share["test"] < 0.13 and 0.03 < share["val"] < 0.07
     assert json.dumps(share)
+
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "patterns"
+
+
+def test_design_sources_are_checked_and_drawn_by_index(tmp_path):
+    with pytest.raises(ValueError, match="--designs 'mine'"):
+        SynthConfig(category="skirt", count=1, designs="mine")
+    with pytest.raises(ValueError, match="no trousers template"):
+        SynthConfig(category="trousers", count=1, designs="templates",
+                    templates=(str(tmp_path / "skirt_x.json"),))
+    if not SHARED.is_dir():
+        pytest.skip("no shared/patterns")
+    from warpgarment.synth.factory import design_source
+
+    skirts = [p.stem for p in SynthConfig(category="skirt", count=1,
+                                          designs="templates").template_files()]
+    assert "skirt_4_panels" in skirts and "tee" not in skirts
+    held = SynthConfig(category="skirt", count=1, designs="templates",
+                       holdout=("skirt_4_panels",))
+    assert "skirt_4_panels" not in [p.stem for p in held.template_files()]
+    mixed = SynthConfig(category="skirt", count=40, designs="all", seed=2)
+    drawn = [design_source(mixed, i) for i in range(40)]
+    assert drawn == [design_source(mixed, i) for i in range(40)]
+    assert 8 < sum(d is None for d in drawn) < 32
+    assert not any(d and "skirt_4_panels" in d for d in
+                   (design_source(held, i) for i in range(20)))
+
+
+@pytest.mark.slow
+def test_a_template_garment_is_cut_into_canonical_panels(tmp_path):
+    path = SHARED / "skirt_4_panels.json"
+    if not path.is_file():
+        pytest.skip("no shared/patterns")
+    from warpgarment.isp.data import read_garments
+
+    out = tmp_path / "syn"
+    main(["synth", "--category", "skirt", "--count", "1", "--samples-per-garment", "1",
+          "--size", "64", "--spacing", "0.05", "--designs", "templates", "--template",
+          str(path), "--out", str(out), "--quiet"])
+    (row,) = read_manifest(out).values()
+    assert row["design_source"] == "template" and row["template"] == "skirt_4_panels"
+    s = read_sample(out / row["id"])
+    assert CANONICAL_KEYS <= set(s)
+    assert s["canon_face_uv"].shape == s["face_uv"].shape
+    assert set(s["canon_panel_ids"]) == {0, 1} and list(s["canon_panel_sides"]) == [1, -1]
+    (rec,) = read_garments(out, "skirt", splits=None)
+    assert [p.name for p in rec.pattern.panels] == ["front", "back"]
+    for p in rec.pattern.panels:
+        assert set(p.labels) == {"hem", "waist", "side_l", "side_r"}
+    # the sample's own sewing coordinates stay the rest metric: four source panels
+    assert len(s["panel_names"]) == 4

@@ -94,10 +94,17 @@ def _simulate(args) -> int:
 def _synth(args) -> int:
     from .synth import SynthConfig, synthesize
 
+    from .pattern.spec import read_spec
+
+    for t in args.template or ():  # read and checked before any work
+        read_spec(t)
     config = SynthConfig(category=args.category, count=args.count, seed=args.seed,
                          samples_per_garment=args.samples_per_garment, size=args.size,
                          spacing=args.spacing,
-                         shape=tuple(sorted(_key_values(args.shape, "--shape").items())))
+                         shape=tuple(sorted(_key_values(args.shape, "--shape").items())),
+                         designs=args.designs,
+                         templates=tuple(str(t) for t in args.template or ()),
+                         holdout=tuple(args.holdout or ()))
     report = synthesize(config, Path(args.out), workers=args.workers, executor=args.executor,
                         ray_address=args.ray_address, quiet=args.quiet)
     print(f"{report['category']}: {report['samples_made']} samples made from "
@@ -341,6 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .body.motion import MOTIONS
     from .io import GARMENT_STATES
     from .pattern import CATEGORIES
+    from .synth.factory import DESIGNS
 
     g = sub.add_parser("garment", help="design, sew and drape a garment on the Anny body")
     g.add_argument("--category", choices=CATEGORIES, help="one of the project's own patterns")
@@ -401,6 +409,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="garment mesh spacing [m] (default 0.035: 600-1,100 vertices)")
     y.add_argument("--shape", nargs="*", metavar="NAME=VALUE",
                    help="fixed Anny phenotypes instead of drawn ones (within their ranges)")
+    y.add_argument("--designs", default="own", choices=list(DESIGNS),
+                   help="the project's own generator (default), the category's GarmentCode-"
+                        "format templates, or all: half and half; every garment not drawn in "
+                        "the category's two panels is cut into them")
+    y.add_argument("--template", nargs="*", metavar="FILE.json",
+                   help="templates to draw from (default: the shared templates)")
+    y.add_argument("--holdout", nargs="*", metavar="NAME",
+                   help="template names no garment is drawn from (a test set's)")
     y.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
     y.add_argument("--executor", default="local", choices=["local", "ray"])
     y.add_argument("--ray-address", default=None,

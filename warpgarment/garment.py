@@ -238,13 +238,15 @@ def place_stitched(sewing: _Sewing, pattern: Pattern, body: Body,
     behind it (those whose projection lies in its bounding box, 2 cm taller, the head left out)
     are ``gap`` behind its plane, as the project's own front and back panels are placed."""
     from .body.measure import joint_position
-    from .pattern.spec import REF_CENTRE_Z, REF_SHOULDER, REF_SLEEVE_X, REF_WAIST_Y
+    from .pattern.spec import FRAMES, REF_SHOULDER, REF_SLEEVE_X, REF_WAIST_Y
 
     m = measure(body)
-    offset = np.array([0.0, m.waist_y - REF_WAIST_Y, m.centre_z - REF_CENTRE_Z])
-    mapped = pattern.frame == "spec"  # the project's own stitched patterns are placed on it
-    if not mapped:
-        offset = np.zeros(3)
+    mapped = pattern.frame in FRAMES  # the project's own stitched patterns are placed on it
+    offset = np.zeros(3)
+    if mapped:
+        ref_waist, ref_z = FRAMES[pattern.frame]
+        offset = np.array([0.0, m.waist_y - ref_waist, m.centre_z - ref_z])
+    t_pose = pattern.frame == "spec"  # the newer frame's sleeves already hang in an A-pose
     v = body.vertices[~np.isin(body.parts, [PART_NAMES.index("head")])]
     x = np.zeros((len(sewing.points), 3))
     for k, panel in enumerate(pattern.panels):
@@ -252,7 +254,7 @@ def place_stitched(sewing: _Sewing, pattern: Pattern, body: Body,
         uv = sewing.points[sel]
         rot, t = np.asarray(panel.rotation, float), np.asarray(panel.translation, float)
         centre = rot @ np.r_[uv.mean(0), 0.0] + t
-        if mapped and abs(centre[0]) > REF_SLEEVE_X and centre[1] > REF_WAIST_Y + 0.1:
+        if t_pose and abs(centre[0]) > REF_SLEEVE_X and centre[1] > REF_WAIST_Y + 0.1:
             sign = 1.0 if centre[0] > 0 else -1.0
             pivot = np.array([sign * REF_SHOULDER[0], REF_SHOULDER[1], REF_SHOULDER[2]])
             shoulder = joint_position(body, "shoulder_l" if sign > 0 else "shoulder_r")
@@ -425,7 +427,7 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
     than Anny's were stretched 9-18% across her hips and thighs."""
     from dataclasses import replace
 
-    from .pattern.spec import REF_CENTRE_Z, REF_WAIST_Y
+    from .pattern.spec import FRAMES
 
     if pattern.stitches is None or pattern.category not in WAISTED:
         raise ValueError(f"pattern {pattern.category}: only a specification's skirt or trousers "
@@ -443,8 +445,7 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
         rise = max(1.0, (m.waist_y - m.crotch_y) / (height - crotch))
         if rise > 1.0:
             pattern = _stretched(pattern, crotch, height, rise)
-    centre_z = REF_CENTRE_Z if pattern.frame == "spec" else m.centre_z
-    waist = REF_WAIST_Y if pattern.frame == "spec" else m.waist_y  # the waist, in its frame
+    waist, centre_z = FRAMES.get(pattern.frame, (m.waist_y, m.centre_z))  # in its frame
     hip = waist - (m.waist_y - m.hip_y)
     lift = waist - height
     scale = (m.waist_girth + waist_ease) / length
@@ -678,9 +679,10 @@ def waist_drop(garment: Garment, body: Body) -> float | None:
     if pattern.stitches is None:
         designed = uv[:, 1]
     else:
-        from .pattern.spec import REF_WAIST_Y
+        from .pattern.spec import FRAMES
 
-        shift = measure(body).waist_y - REF_WAIST_Y if pattern.frame == "spec" else 0.0
+        shift = (measure(body).waist_y - FRAMES[pattern.frame][0] if pattern.frame in FRAMES
+                 else 0.0)
         designed = np.array([_placed(pattern.panels[k], q[None])[0, 1]
                              for k, q in zip(corner_panel, uv)]) + shift
     rested = garment.rest_positions[garment.faces.reshape(-1)[on], 1]

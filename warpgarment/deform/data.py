@@ -150,14 +150,18 @@ def sample_targets(sample: dict, prior, body, grid: int = GRID, binding=None, *,
     row["skin"] = np.stack([camera.to_camera(p) for p in posed]).astype(np.float32)
     row["pix_front"] = np.stack([normalised_pixels(camera, p) for p in posed]).astype(np.float32)
     row["pix_back"] = np.stack([normalised_pixels(back, p) for p in posed]).astype(np.float32)
-    names = [str(n) for n in sample["panel_names"]]
+    canon = "canon_face_uv" in sample  # a garment cut into the canonical panels
+    prefix = "canon_" if canon else ""
+    names = [str(n) for n in sample[prefix + "panel_names"]]
+    panel_ids = sample[prefix + "panel_ids"]
     faces = sample["faces"]
-    face_uv = to_layout(sample["face_uv"], sample["panel_ids"], names)
+    face_uv = to_layout(sample[prefix + "face_uv"], panel_ids, names)
     pos = sample["positions"].astype(np.float64)
-    side_of_panel = np.array([panel_side(n, sample["category"]) for n in names])
+    side_of_panel = (np.asarray(sample["canon_panel_sides"]) if canon else
+                     np.array([panel_side(n, sample["category"]) for n in names]))
     occ, xyz = [], []
     for side in SIDES:
-        sel = np.flatnonzero(side_of_panel[sample["panel_ids"]] == side)
+        sel = np.flatnonzero(side_of_panel[panel_ids] == side)
         x, hit = interpolate_in_faces(uv, face_uv[sel], pos[faces[sel]])
         occ.append(hit)
         xyz.append(np.where(hit[:, None], camera.to_camera(x), 0.0))

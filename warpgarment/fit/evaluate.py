@@ -38,6 +38,9 @@ def true_garment(sample: dict):
     from ..pattern import make_pattern
 
     category = str(sample["category"])
+    if "canon_face_uv" in sample:
+        raise ValueError("sample: a garment drawn from a template (or cut into canonical "
+                         "panels); evaluating the fit of such samples is not supported yet")
     pattern = make_pattern(category, measure(body_model("anny").body()),
                            seed=int(sample["garment_seed"]))
     band = waistband_faces(pattern, sample["face_uv"], sample["panel_ids"])

@@ -92,6 +92,7 @@ def read_garments(data: Path, category: str, splits=("train",)) -> list[GarmentR
     from ..body.measure import measure
     from ..pattern import make_pattern
     from ..synth import read_manifest
+    from ..synth.factory import canonical_pattern
 
     data = Path(data)
     rows = read_manifest(data)
@@ -111,17 +112,24 @@ def read_garments(data: Path, category: str, splits=("train",)) -> list[GarmentR
         if not path.is_file():
             continue
         with np.load(path, allow_pickle=False) as d:
-            design = json.loads(str(d["design"]))
-            pattern = make_pattern(category, m, **design)
-            panel_ids = d["panel_ids"].astype(np.int64)
-            names = [p.name for p in pattern.panels]
-            if [str(n) for n in d["panel_names"]] != names:
-                raise ValueError(f"{path}: panels {list(d['panel_names'])} differ from its "
-                                 f"design's {names}")
+            pattern = canonical_pattern(d, category)
+            if pattern is not None:  # cut into the canonical panels when it was made
+                panel_ids = d["canon_panel_ids"].astype(np.int64)
+                face_uv = d["canon_face_uv"]
+                names = [p.name for p in pattern.panels]
+            else:
+                design = json.loads(str(d["design"]))
+                pattern = make_pattern(category, m, **design)
+                panel_ids = d["panel_ids"].astype(np.int64)
+                face_uv = d["face_uv"]
+                names = [p.name for p in pattern.panels]
+                if [str(n) for n in d["panel_names"]] != names:
+                    raise ValueError(f"{path}: panels {list(d['panel_names'])} differ from its "
+                                     f"design's {names}")
             out.append(GarmentRecord(gid, row["split"], pattern_in_layout(pattern),
                                      d["rest_positions"].astype(np.float64),
                                      d["faces"].astype(np.int64),
-                                     to_layout(d["face_uv"], panel_ids, names), panel_ids))
+                                     to_layout(face_uv, panel_ids, names), panel_ids))
     return out
 
 

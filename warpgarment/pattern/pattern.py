@@ -116,8 +116,10 @@ class Pattern:
     patterns are)."""
     frame: str = "body"
     """Where the panels' placement is given: "body" (the project's own patterns, placed by
-    their front-view coordinates) or "spec" (a specification's generator frame: mapped onto the
-    body when draped, see :func:`warpgarment.garment.place_stitched`)."""
+    their front-view coordinates), "spec" (the older specification's generator frame) or
+    "garmentcode" (GarmentCode's frame): a specification's is mapped onto the body when draped,
+    see :func:`warpgarment.garment.place_stitched` and
+    :data:`warpgarment.pattern.spec.FRAMES`."""
 
     @property
     def area(self) -> float:

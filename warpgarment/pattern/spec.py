@@ -3,7 +3,8 @@
 The NeurIPS 2021 "Dataset of 3D Garments with Sewing Patterns" (Korosteleva and Lee), its
 generator's templates and GarmentCode's data write one format: ``pattern.panels`` (per panel 2D
 ``vertices``, a closed loop of directed ``edges`` that are straight or quadratic Bezier curves with
-a ``curvature`` control point, and a 3D placement: ``translation`` and XYZ Euler ``rotation`` in
+a ``curvature`` control point (GarmentCode's newer files: a curvature object, quadratic, cubic or a
+circular arc, :data:`CURVES`), and a 3D placement: ``translation`` and XYZ Euler ``rotation`` in
 degrees), ``pattern.stitches`` (pairs, or one-to-many groups, of ``{"panel", "edge"}``
 references), ``properties`` (``units_in_meter``, ``curvature_coords``: ``relative`` or
 ``absolute``) and, for templates, ``parameters`` / ``parameter_order`` (``length``,
@@ -55,12 +56,32 @@ class SpecError(ValueError):
     """A specification that cannot be read: the message names the panel, edge or key."""
 
 
+CURVES = ("quadratic", "cubic", "circle")
+"""The curvature objects of GarmentCode's newer specification (``{"type": ..., "params":
+...}``); the older writes a quadratic's control point as a bare pair."""
+
+
 @dataclass(frozen=True)
 class Edge:
     start: int
     end: int
     control: tuple[float, float] | None = None
-    """Relative control point (a, b) of a quadratic Bezier, or None: straight."""
+    """Relative control point (a, b) of a quadratic Bezier (a cubic's first), or None."""
+    control2: tuple[float, float] | None = None
+    """A cubic Bezier's second relative control point."""
+    arc: tuple[float, bool, bool] | None = None
+    """A circular arc from start to end: (radius [spec units], large-arc flag, sweep flag), the
+    SVG arc's flags as GarmentCode writes them: sweep true turns counter-clockwise about the
+    centre (the arc bulges to the right of start -> end)."""
+
+    @property
+    def kind(self) -> str:
+        """"straight", "quadratic", "cubic" or "circle"."""
+        if self.arc is not None:
+            return "circle"
+        if self.control2 is not None:
+            return "cubic"
+        return "straight" if self.control is None else "quadratic"
 
 
 @dataclass(frozen=True)
@@ -78,6 +99,28 @@ class Panel:
 def _bezier(p0, c, p1, t):
     t = np.asarray(t, float)[:, None]
     return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * c + t ** 2 * p1
+
+
+def _cubic(p0, c0, c1, p1, t):
+    t = np.asarray(t, float)[:, None]
+    return ((1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * c0 + 3 * (1 - t) * t ** 2 * c1
+            + t ** 3 * p1)
+
+
+def _arc(p0, p1, radius: float, large: bool, sweep: bool, t):
+    """Points of a circular arc from p0 to p1 at the fractions ``t`` of its angle (the SVG
+    arc's convention; a radius shorter than half the chord is taken as half the chord)."""
+    chord = p1 - p0
+    d = float(np.linalg.norm(chord))
+    r = max(float(radius), d / 2)
+    left = _perp(chord) / d
+    h = np.sqrt(max(r * r - d * d / 4, 0.0))
+    centre = (p0 + p1) / 2 + (h if bool(large) != bool(sweep) else -h) * left
+    a0 = np.arctan2(*(p0 - centre)[::-1])
+    a1 = np.arctan2(*(p1 - centre)[::-1])
+    turn = (a1 - a0) % (2 * np.pi) if sweep else -((a0 - a1) % (2 * np.pi))
+    a = a0 + np.asarray(t, float) * turn
+    return centre + r * np.stack([np.cos(a), np.sin(a)], axis=1)
 
 
 def _perp(v):
@@ -124,6 +167,9 @@ class PatternSpec:
     Anny body (or written as it was draped), so not graded to it by default."""
     category: str | None = None
     """The category that block records (else :meth:`to_pattern` reads one from the name)."""
+    curvature_objects: bool = False
+    """The file wrote curvatures as GarmentCode's objects (:data:`CURVES`); :meth:`to_dict`
+    writes them back the same way."""
 
     # --- geometry -------------------------------------------------------------------------
     def edge_points(self, panel: str, edge: int, samples: int = BEZIER_SAMPLES) -> np.ndarray:
@@ -132,10 +178,17 @@ class PatternSpec:
         p = self.panels[panel]
         e = p.edges[edge]
         p0, p1 = p.vertices[e.start], p.vertices[e.end]
+        t = np.linspace(0.0, 1.0, samples)
+        if e.arc is not None:
+            out = _arc(p0, p1, *e.arc, t)
+            out[0], out[-1] = p0, p1
+            return out
         if e.control is None:
             return np.stack([p0, p1])
         c = _absolute_control(p0, p1, e.control)
-        return _bezier(p0, c, p1, np.linspace(0.0, 1.0, samples))
+        if e.control2 is not None:
+            return _cubic(p0, c, _absolute_control(p0, p1, e.control2), p1, t)
+        return _bezier(p0, c, p1, t)
 
     def edge_length(self, panel: str, edge: int) -> float:
         """Length of an edge [m]."""
@@ -213,7 +266,8 @@ class PatternSpec:
                   for n, p in self.panels.items()}
         out = PatternSpec(panels, self.stitches, self.units_in_meter, params,
                           self.parameter_order, self.constraints, self.constraint_order,
-                          self.properties, self.source, self.drafted_here, self.category)
+                          self.properties, self.source, self.drafted_here, self.category,
+                          self.curvature_objects)
         out.check()
         return out
 
@@ -264,9 +318,10 @@ class PatternSpec:
                                 tuple((names.index(q), e) for q, e in refs[1:]))
                          for refs in self.stitches)
         design = {n: par["value"] for n, par in self.parameters.items()}
-        return Pattern(category or self.category or _category(self.source), design,
+        newer = self.curvature_objects  # GarmentCode's own files: its frame
+        return Pattern(category or self.category or category_of(self.source), design,
                        tuple(panels), None, {},
-                       stitches=stitches, frame="spec")
+                       stitches=stitches, frame="garmentcode" if newer else "spec")
 
     # --- checks and export ----------------------------------------------------------------
     def check(self) -> None:
@@ -309,8 +364,16 @@ class PatternSpec:
             edges = []
             for e in p.edges:
                 d = {"endpoints": [int(e.start), int(e.end)]}
-                if e.control is not None:
-                    d["curvature"] = [float(e.control[0]), float(e.control[1])]
+                if e.arc is not None:
+                    d["curvature"] = {"type": "circle", "params": [
+                        float(e.arc[0]), int(bool(e.arc[1])), int(bool(e.arc[2]))]}
+                elif e.control2 is not None:
+                    d["curvature"] = {"type": "cubic", "params": [list(map(float, e.control)),
+                                                                  list(map(float, e.control2))]}
+                elif e.control is not None:
+                    pair = [float(e.control[0]), float(e.control[1])]
+                    d["curvature"] = ({"type": "quadratic", "params": [pair]}
+                                      if self.curvature_objects else pair)
                 edges.append(d)
             panels[n] = {"vertices": p.vertices.tolist(), "edges": edges,
                          "translation": p.translation.tolist(),
@@ -343,7 +406,21 @@ REF_SLEEVE_X = 0.26
 it is turned down about the shoulder onto the body's arm."""
 
 
-def _category(source: str) -> str:
+GC_WAIST_Y = 0.96
+"""Height [m] of the waist in GarmentCode's frame (y up from about the floor: its jumpsuit's
+trouser tops lie at 95.8-95.9 cm, its bodice bottoms at 97.9 cm; its body stands in an A-pose,
+sleeves already down about 50 degrees, as the canonical body's arms are at 47)."""
+GC_CENTRE_Z = 0.025
+"""Depth [m] of the torso's middle in GarmentCode's frame (front panels at 25 cm, back at
+-20)."""
+FRAMES = {"spec": (REF_WAIST_Y, REF_CENTRE_Z), "garmentcode": (GC_WAIST_Y, GC_CENTRE_Z)}
+"""A specification's frame -> (waist height, torso middle depth) [m]: "spec" for the older
+templates, "garmentcode" for the newer specification's files."""
+
+
+def category_of(source: str) -> str:
+    """The category a specification file's name says (skirt, pants/trousers, dress, jumpsuit,
+    jacket, tee/shirt/top), else "garment"."""
     name = Path(str(source)).stem.lower()
     for key, category in (("jumpsuit", "jumpsuit"), ("dress", "dress"), ("skirt", "skirt"),
                           ("pant", "trousers"), ("trouser", "trousers"), ("jacket", "jacket"),
@@ -500,7 +577,8 @@ def _scale_curve(edges, k, old, new):
     old2 = np.broadcast_to(np.asarray(old, float), (2,)) if np.ndim(old) else np.array([1.0, old])
     new2 = np.broadcast_to(np.asarray(new, float), (2,)) if np.ndim(new) else np.array([1.0, new])
     scale = np.divide(new2, old2, out=np.ones(2), where=old2 != 0)
-    edges[k] = Edge(e.start, e.end, (e.control[0] * scale[0], e.control[1] * scale[1]))
+    second = None if e.control2 is None else (e.control2[0] * scale[0], e.control2[1] * scale[1])
+    edges[k] = Edge(e.start, e.end, (e.control[0] * scale[0], e.control[1] * scale[1]), second)
 
 
 def _equalise(verts, edges, constraint):
@@ -575,6 +653,44 @@ def _finite(values, where, shape=None) -> np.ndarray:
     return a
 
 
+def _curvature(raw, ends, p0, p1, absolute: bool, where: str) -> Edge:
+    """An edge's curvature, as the older format writes it (a control point) or as a
+    GarmentCode object (:data:`CURVES`)."""
+    def point(c, what):
+        c = _finite(c, f"{where} {what}", (2,))
+        return _relative_control(p0, p1, c) if absolute else (float(c[0]), float(c[1]))
+
+    if not isinstance(raw, dict):
+        return Edge(ends[0], ends[1], point(raw, "curvature"))
+    kind = raw.get("type")
+    params = raw.get("params")
+    if kind not in CURVES:
+        raise SpecError(f"{where}: curvature type {kind!r}: expected one of {list(CURVES)}")
+    if not isinstance(params, list):
+        raise SpecError(f"{where}: curvature params {params!r}: expected a list")
+    if kind == "quadratic":
+        if len(params) != 1:
+            raise SpecError(f"{where}: a quadratic curvature has one control point, got "
+                            f"{len(params)}")
+        return Edge(ends[0], ends[1], point(params[0], "curvature control"))
+    if kind == "cubic":
+        if len(params) != 2:
+            raise SpecError(f"{where}: a cubic curvature has two control points, got "
+                            f"{len(params)}")
+        return Edge(ends[0], ends[1], point(params[0], "curvature control"),
+                    point(params[1], "curvature control"))
+    if len(params) != 3:
+        raise SpecError(f"{where}: a circle curvature is [radius, large-arc, sweep], got "
+                        f"{params!r}")
+    radius = _finite(params[0], f"{where} circle radius")
+    if not radius > 0:
+        raise SpecError(f"{where}: circle radius {float(radius)!r}: expected > 0")
+    if float(radius) < 0.5 * float(np.linalg.norm(p1 - p0)) * (1 - 1e-6):
+        raise SpecError(f"{where}: circle radius {float(radius):g} is shorter than half the "
+                        f"edge ({float(np.linalg.norm(p1 - p0)) / 2:g})")
+    return Edge(ends[0], ends[1], arc=(float(radius), bool(params[1]), bool(params[2])))
+
+
 def read_spec(spec, *, source: str | None = None) -> PatternSpec:
     """Read and check a specification: a path to its JSON file, or the parsed dict."""
     if isinstance(spec, (str, Path)):
@@ -599,6 +715,7 @@ def read_spec(spec, *, source: str | None = None) -> PatternSpec:
         raise SpecError(f"{source}: properties.units_in_meter {units!r}: expected > 0")
     absolute = props.get("curvature_coords", "relative") == "absolute"
     panels = {}
+    objects = False
     for name, raw in raw_panels.items():
         where = f"{source}: panel {name!r}"
         verts = _finite(_need(raw, "vertices", where), f"{where} vertices", (None, 2))
@@ -618,13 +735,12 @@ def read_spec(spec, *, source: str | None = None) -> PatternSpec:
                 raise SpecError(f"{ew}: endpoints {ends}: the panel has {len(verts)} vertices")
             if ends[0] == ends[1]:
                 raise SpecError(f"{ew}: zero length (starts and ends at vertex {ends[0]})")
-            control = None
+            edge = Edge(ends[0], ends[1])
             if "curvature" in e:
-                c = _finite(e["curvature"], f"{ew} curvature", (2,))
                 p0, p1 = verts[ends[0]], verts[ends[1]]
-                control = _relative_control(p0, p1, c) if absolute else (float(c[0]),
-                                                                        float(c[1]))
-            edges.append(Edge(ends[0], ends[1], control))
+                edge = _curvature(e["curvature"], ends, p0, p1, absolute, ew)
+                objects = objects or isinstance(e["curvature"], dict)
+            edges.append(edge)
         t = _finite(raw.get("translation", [0.0, 0.0, 0.0]), f"{where} translation", (3,))
         r = _finite(raw.get("rotation", [0.0, 0.0, 0.0]), f"{where} rotation", (3,))
         panels[name] = Panel(name, verts, tuple(edges), t, r)
@@ -670,6 +786,6 @@ def read_spec(spec, *, source: str | None = None) -> PatternSpec:
     out = PatternSpec(panels, tuple(stitches), units, parameters,
                       tuple(spec.get("parameter_order", ())), constraints,
                       tuple(spec.get("constraint_order", ())), props, source, here,
-                      category)
+                      category, objects)
     out.check()
     return out

@@ -39,6 +39,17 @@ its vertices of pattern height minus draped height). Drapes that settle sit up t
 (trousers on a soft waistband); skirts that slid off the hips sat 35-50 cm low."""
 
 
+DESIGNS = ("own", "templates", "all")
+"""Design sources of ``synth --designs``."""
+
+
+def shared_templates() -> list[Path]:
+    """The public templates beside the project (``../shared/patterns``, in a checkout of the
+    workplace; none elsewhere)."""
+    folder = Path(__file__).resolve().parents[3] / "shared" / "patterns"
+    return sorted(folder.glob("*.json")) if folder.is_dir() else []
+
+
 @dataclass(frozen=True)
 class SynthConfig:
     """The settings of a run; the same settings make the same dataset."""
@@ -53,9 +64,24 @@ class SynthConfig:
     """Mesh spacing [m] (about 1,000 vertices per garment)."""
     shape: tuple = ()
     """Fixed body phenotypes as (name, value) pairs, instead of drawn ones (each in its range)."""
+    designs: str = "own"
+    """Where each garment's design comes from (:data:`DESIGNS`): the project's own generator,
+    the category's specification templates (:attr:`templates`), or either, half and half."""
+    templates: tuple = ()
+    """Template files (GarmentCode-format JSON) of the category to draw from; empty: those of
+    :func:`shared_templates`."""
+    holdout: tuple = ()
+    """Template names (file stems) no garment is drawn from (kept for a test set)."""
 
     def __post_init__(self) -> None:
         from ..pattern import CATEGORIES
+
+        if self.designs not in DESIGNS:
+            raise ValueError(f"--designs {self.designs!r}: expected one of {list(DESIGNS)}")
+        if self.designs != "own" and not self.template_files():
+            raise ValueError(f"--designs {self.designs}: no {self.category} template to draw "
+                             f"from (--template FILE.json, or the shared templates; held out: "
+                             f"{list(self.holdout)})")
 
         if self.category not in CATEGORIES:
             raise ValueError(f"--category {self.category!r}: expected one of {list(CATEGORIES)}")
@@ -71,6 +97,15 @@ class SynthConfig:
         if not 0.01 <= self.spacing <= 0.1:
             raise ValueError(f"spacing {self.spacing!r}: expected [0.01, 0.1] m")
         ranges.check_shape(dict(self.shape))
+
+    def template_files(self) -> list[Path]:
+        """The template files garments are drawn from: :attr:`templates` (else the shared
+        ones) whose names say the category, less those held out."""
+        from ..pattern.spec import category_of
+
+        files = [Path(t) for t in self.templates] or shared_templates()
+        return [f for f in files if category_of(f.name) == self.category
+                and f.stem not in set(self.holdout)]
 
 
 def garment_id(config: SynthConfig, index: int) -> str:
@@ -102,7 +137,12 @@ def check_drape(garment, body) -> str:
     r = garment.report
     if r["largest_seam_gap_before_welding"] > MAX_SEAM_GAP:
         return f"seam gap {r['largest_seam_gap_before_welding'] * 1e3:.2f} mm"
-    drop = float(np.median(garment.uv[:, 1] - garment.rest_positions[:, 1]))
+    if garment.pattern.frame == "body":
+        drop = float(np.median(garment.uv[:, 1] - garment.rest_positions[:, 1]))
+    else:  # a specification's panels lie in their own frames: the waist's drop
+        from ..garment import waist_drop
+
+        drop = waist_drop(garment, body) or 0.0
     if drop > MAX_DROP:
         return f"slid {drop * 100:.0f} cm down the body"
     depth = float(-body.collider(query_radius=0.05).signed_distance(garment.rest_positions).max())
@@ -118,26 +158,59 @@ def check_drape(garment, body) -> str:
     return ""
 
 
-def _drape(config: SynthConfig, index: int, canonical):
-    """The rest garment (first attempt whose drape passes :func:`check_drape`), or (None,
-    reasons)."""
-    from ..body.measure import measure
-    from ..garment import drape
-    from ..pattern import make_pattern
+def design_source(config: SynthConfig, index: int) -> str | None:
+    """The template file a garment is drawn from (None: the project's own generator), a fixed
+    function of the run's settings and the garment's index."""
+    if config.designs == "own":
+        return None
+    rng = _rng(config, index, 4)
+    if config.designs == "all" and rng.random() < 0.5:
+        return None
+    files = config.template_files()
+    return str(files[int(rng.integers(len(files)))])
 
+
+def _pattern(config: SynthConfig, canonical, seed: int, template: str | None):
+    from ..body.measure import measure
+    from ..garment import spec_pattern
+    from ..pattern import make_pattern
+    from ..pattern.spec import read_spec
+
+    if template is None:
+        return make_pattern(config.category, measure(canonical), seed=seed)
+    spec = read_spec(template)
+    if spec.parameters:
+        spec = spec.varied(seed)
+    pattern, _ = spec_pattern(spec, canonical)
+    return pattern
+
+
+def _drape(config: SynthConfig, index: int, canonical):
+    """The rest garment (first attempt whose drape passes :func:`check_drape`), cut into the
+    category's canonical panels where its pattern is not already them
+    (:func:`warpgarment.isp.canonical.cut`), or (None, reasons): (garment, seed, reasons,
+    canonical cut or None, template file or None)."""
+    from ..garment import drape
+    from ..isp.canonical import cut, is_canonical
+
+    template = design_source(config, index)
     reasons = []
     for attempt in range(ATTEMPTS):
         seed = garment_seed(config, index, attempt)
         try:
-            pattern = make_pattern(config.category, measure(canonical), seed=seed)
+            pattern = _pattern(config, canonical, seed, template)
             garment = drape(pattern, canonical, spacing=config.spacing)
             why = check_drape(garment, canonical)
-        except ValueError as exc:  # a pattern that cannot be sewn
+            canon = None
+            if not why and not is_canonical(garment.pattern):
+                canon = cut(garment, canonical, config.category)
+                garment = canon.garment
+        except ValueError as exc:  # a pattern that cannot be sewn or cut
             why = str(exc)
         if not why:
-            return garment, seed, reasons
+            return garment, seed, reasons, canon, template
         reasons.append(f"seed {seed}: {why}")
-    return None, None, reasons
+    return None, None, reasons, None, template
 
 
 def _motion_poses(config: SynthConfig, index: int):
@@ -202,7 +275,7 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
     model = body_model("anny")
     canonical = model.body()
     gid = garment_id(config, index)
-    garment, seed, reasons = _drape(config, index, canonical)
+    garment, seed, reasons, canon, template = _drape(config, index, canonical)
     if garment is None:
         return [{"id": gid, "garment": gid, "rejected": "; ".join(reasons), "attempts": ATTEMPTS,
                  "seconds": round(time.perf_counter() - t0, 3), "category": config.category}], {}
@@ -241,6 +314,8 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
                "body_seed": [config.seed, index, 3], "motion": motion,
                "frame": int(ranges.MORPH_FRAMES + k + 1), "yaw": yaw, "pitch": pitch,
                "split": split, "vertices": garment.vertex_count,
+               "design_source": "own" if template is None else "template",
+               "template": None if template is None else Path(template).stem,
                "penetration_m": float(penetrations[k]), "attempts": len(reasons) + 1}
         if sid in skip:
             rows.append({**row, "seconds": 0.0})
@@ -277,6 +352,8 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
             "camera": np.array(json.dumps(camera.to_dict(), sort_keys=True)),
             "frame": np.array(row["frame"], np.int64),
         }
+        if canon is not None:
+            arrays.update(canonical_arrays(canon))
         body_json = {"backend": "anny", "shape": shape_full,
                      "pose": {j: [float(v) for v in pose[j]] for j in joints},
                      "offset": [float(v) for v in offsets[k]], "camera": camera.to_dict()}
@@ -287,6 +364,38 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
                                                                         sim_seconds)
                                              / len(picks), 3)})
     return rows, files
+
+
+def canonical_arrays(canon) -> dict:
+    """The ``canon_*`` arrays of a sample whose garment was cut into canonical panels
+    (:data:`~warpgarment.synth.sample.SAMPLE_KEYS`)."""
+    panels = canon.pattern.panels
+    return {
+        "canon_face_uv": canon.face_uv.astype(np.float32),
+        "canon_panel_ids": canon.panel_ids.astype(np.int32),
+        "canon_panel_names": np.array([p.name for p in panels]),
+        "canon_panel_sides": np.array([p.side for p in panels], np.int32),
+        "canon_outline": np.concatenate([p.outline for p in panels]).astype(np.float64),
+        "canon_outline_panel": np.concatenate([np.full(len(p.outline), k, np.int32)
+                                               for k, p in enumerate(panels)]),
+        "canon_outline_labels": np.array([lab for p in panels for lab in p.labels]),
+    }
+
+
+def canonical_pattern(sample, category: str):
+    """The canonical pattern a sample's ``canon_*`` arrays hold (None without them)."""
+    from ..pattern.pattern import Panel, Pattern
+
+    if "canon_outline" not in sample:
+        return None
+    owner = np.asarray(sample["canon_outline_panel"])
+    labels = np.asarray(sample["canon_outline_labels"]).astype(str)
+    outline = np.asarray(sample["canon_outline"], np.float64)
+    panels = tuple(Panel(str(n), outline[owner == k], tuple(str(x) for x in labels[owner == k]),
+                         int(side))
+                   for k, (n, side) in enumerate(zip(sample["canon_panel_names"],
+                                                     sample["canon_panel_sides"])))
+    return Pattern(category, {}, panels)
 
 
 @dataclass(frozen=True)

@@ -58,8 +58,21 @@ SAMPLE_KEYS: dict[str, str] = {
     "camera": "() str: the camera as JSON (Camera.to_dict)",
     "frame": "() int64: the simulated frame the state was taken at (30 fps, from the morph's "
              "start)",
+    "canon_face_uv": "(F, 3, 2) float32 [m], only for a garment not drawn in its category's "
+                     "canonical panels (a template's, a gored skirt's): each face corner's "
+                     "coordinates in the canonical panels (warpgarment.isp.canonical.cut), what "
+                     "ISP and D learn instead of face_uv",
+    "canon_panel_ids": "(F,) int32: canonical panel of each face, into canon_panel_names",
+    "canon_panel_names": "(C,) str: the canonical panels (front, back; an open jacket's halves)",
+    "canon_panel_sides": "(C,) int32: +1 front, -1 back",
+    "canon_outline": "(K,) x 2 float64 [m]: the canonical panels' outlines, one after another, "
+                     "counter-clockwise in the front view",
+    "canon_outline_panel": "(K,) int32: panel of each outline point",
+    "canon_outline_labels": "(K,) str: label of the segment from each outline point to the next",
 }
-"""Every array in ``sample.npz``, with shape, type and units."""
+"""Every array in ``sample.npz``, with shape, type and units (the ``canon_*`` ones only where
+the garment's pattern is not its category's canonical panels: :data:`CANONICAL_KEYS`)."""
+CANONICAL_KEYS = frozenset(k for k in SAMPLE_KEYS if k.startswith("canon_"))
 
 
 def _npz_bytes(arrays: dict) -> bytes:
@@ -87,7 +100,7 @@ def png_bytes(image: np.ndarray) -> bytes:
 def sample_files(*, arrays: dict, body_json: dict, normal_png: np.ndarray,
                  mask_png: np.ndarray) -> dict[str, bytes]:
     """One sample's files: name -> bytes."""
-    missing = sorted(set(SAMPLE_KEYS) - set(arrays))
+    missing = sorted(set(SAMPLE_KEYS) - CANONICAL_KEYS - set(arrays))
     if missing:
         raise ValueError(f"sample: missing array(s) {missing}")
     return {"normal.png": png_bytes(normal_png), "mask.png": png_bytes(mask_png),

@@ -1,0 +1,143 @@
+"""Any garment cut into its category's canonical ISP panels (warpgarment.isp.canonical)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warpgarment.isp import canonical
+from warpgarment.isp.data import lattice, nearest_label, occupancy
+
+PATTERNS = Path(__file__).resolve().parents[2] / "shared" / "patterns"
+
+
+def _square_grid(n=6, size=0.3):
+    u, v = np.meshgrid(np.linspace(0, size, n), np.linspace(0, size, n))
+    pts = np.stack([u.ravel(), v.ravel()], 1)
+    tri = []
+    for i in range(n - 1):
+        for j in range(n - 1):
+            a, b, c, d = i * n + j, i * n + j + 1, (i + 1) * n + j, (i + 1) * n + j + 1
+            tri += [(a, b, d), (a, d, c)]
+    return pts, np.array(tri)
+
+
+def test_arap_recovers_a_flat_sheet_from_a_distorted_start(rng):
+    pts, tri = _square_grid()
+    start = pts @ np.array([[1.3, 0.2], [0.0, 0.8]]) + rng.normal(scale=0.005, size=pts.shape)
+    flat = canonical.arap(tri, pts[tri], start, iterations=200)
+    d = canonical.distortion(flat[tri], pts[tri])
+    assert d["edge_distortion"] < 1e-4 and d["area_distortion"] < 1e-4
+    r, t, res = canonical.rigid_fit(flat, pts)
+    assert res < 1e-4
+
+
+def test_rigid_fit_and_upright():
+    rng = np.random.default_rng(3)
+    src = rng.normal(size=(20, 2))
+    a = 0.4
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    r, t, res = canonical.rigid_fit(src, src @ rot.T + [0.1, -0.2])
+    assert np.allclose(r, rot) and np.allclose(t, [0.1, -0.2]) and res < 1e-12
+    mirrored = src * [-1, 1]
+    assert canonical.rigid_fit(src, mirrored)[2] > 0.1          # no reflection by default
+    r, _, res = canonical.rigid_fit(src, mirrored, reflect=True)
+    assert np.linalg.det(r) < 0 and res < 1e-12
+    line = np.array([[0.3, 0.0], [0.35, 0.5], [0.4, 1.0]])      # leaning to +u
+    r, t = canonical._upright(line)
+    out = line @ r.T + t
+    assert np.allclose(out[:, 0], 0.0, atol=1e-12) and out[2, 1] > out[0, 1]
+
+
+def _panel_iou(a, b, resolution=240):
+    pts = np.concatenate([a.outline, b.outline])
+    lo, hi = pts.min(0) - 0.02, pts.max(0) + 0.02
+    grid = lattice(np.stack([lo, hi]), resolution)
+    ia, ib = occupancy([a], grid), occupancy([b], grid)
+    return float((ia & ib).sum() / (ia | ib).sum())
+
+
+def _label_agreement(cut_panel, own_panel):
+    """The fraction (by length) of the cut outline whose label is the own outline's nearest."""
+    labels = tuple(sorted(set(own_panel.labels) | set(cut_panel.labels)))
+    o = cut_panel.outline
+    mid = (o + np.roll(o, -1, axis=0)) / 2
+    length = np.linalg.norm(np.roll(o, -1, axis=0) - o, axis=1)
+    own = np.array(labels)[nearest_label(mid, [own_panel], labels)]
+    return float(length[own == np.array(cut_panel.labels)].sum() / length.sum())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("category", ["shirt", "skirt", "trousers", "dress", "jacket"])
+def test_a_factory_garment_cuts_back_into_its_own_panels(category, anny_rest_body):
+    from warpgarment.garment import make_garment
+
+    garment = make_garment(category, anny_rest_body, seed=0, spacing=0.035)
+    assert canonical.is_canonical(garment.pattern)
+    c = canonical.cut(garment, anny_rest_body)
+    assert c.report["split_panels"] == [] and c.report["holes"] == 0
+    assert c.panel_names == tuple(p.name for p in garment.pattern.panels)
+    for mine, own in zip(c.pattern.panels, garment.pattern.panels):
+        assert mine.side == own.side
+        assert _panel_iou(mine, own) >= 0.99, mine.name
+        assert _label_agreement(mine, own) >= 0.97, mine.name
+    assert c.report["edge_distortion"] < 1e-6
+    # the cut garment is the same cloth; each face's canonical coordinates are its own
+    assert len(c.garment.faces) == len(garment.faces)
+    np.testing.assert_allclose(c.face_uv, garment.face_uv, atol=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("gores", [4, 6, 8])
+def test_a_gored_skirt_becomes_two_panels_that_drape_alike(gores, anny_rest_body):
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import drape
+    from warpgarment.isp.train import chamfer_x1e3
+    from warpgarment.pattern import make_pattern
+
+    pattern = make_pattern("skirt", measure(anny_rest_body), seed=3, panels=gores)
+    original = drape(pattern, anny_rest_body, spacing=0.035)
+    c = canonical.cut(original, anny_rest_body)
+    assert c.panel_names == ("front", "back")
+    for p in c.pattern.panels:
+        assert set(p.labels) == {"hem", "waist", "side_l", "side_r"}
+    assert c.report["area_distortion"] < 0.03 and c.report["edge_distortion"] < 0.02
+    assert abs(c.pattern.area / pattern.area - 1) < 0.005
+    # the cut mesh is the original surface; the two panels sew and drape to much the same
+    assert chamfer_x1e3(c.garment.rest_positions, c.garment.faces, original.rest_positions,
+                        original.faces) < 0.05
+    again = drape(c.pattern, anny_rest_body, spacing=0.035)
+    cd = chamfer_x1e3(again.rest_positions, again.faces, original.rest_positions,
+                      original.faces)
+    print(f"{gores} gores: rest CD x 10^3 {cd:.3f}")
+    assert cd < 0.5   # the issue's goal is 0.1: not reached (0.26-0.34, docs/ISP.md)
+
+
+@pytest.mark.slow
+def test_a_tee_templates_sleeves_go_to_their_sides(anny_rest_body):
+    from warpgarment.garment import drape, spec_pattern
+    from warpgarment.pattern.spec import read_spec
+
+    path = PATTERNS / "tee.json"
+    if not path.is_file():
+        pytest.skip("no shared/patterns")
+    garment = drape(spec_pattern(read_spec(path), anny_rest_body)[0], anny_rest_body,
+                    spacing=0.035)
+    c = canonical.cut(garment, anny_rest_body, "shirt")
+    g = c.garment
+    front = {g.panel_names[i] for i in np.unique(g.panel_ids[c.panel_ids == 0])}
+    back = {g.panel_names[i] for i in np.unique(g.panel_ids[c.panel_ids == 1])}
+    assert front == {"front", "lfsleeve", "rfsleeve"} and back == {"back", "lbsleeve",
+                                                                   "rbsleeve"}
+    want = {"hem", "neck", "side_l", "side_r", "top_l", "top_r", "cuff_l", "cuff_r"}
+    for p in c.pattern.panels:
+        assert set(p.labels) == want, p.name
+        # the body's left (+x) carries the _l labels
+        lab = np.array(p.labels)
+        assert p.outline[lab == "cuff_l", 0].min() > 0 > p.outline[lab == "cuff_r", 0].max()
+    assert c.report["edge_distortion"] < 0.01
+    # the canonical pattern sews: every seam label on two panels, of matching runs
+    again = drape(c.pattern, anny_rest_body, spacing=0.035)
+    assert again.report["largest_seam_gap_before_welding"] < 1e-3

@@ -1,0 +1,716 @@
+"""Any sewn garment cut into its category's canonical ISP panels: the ISP data step.
+
+ISP learns one front and one back panel per category (the jacket: two front halves), drawn in
+the pattern space of :mod:`warpgarment.pattern` (metres, the front view, the body's own
+heights). A garment sewn from other panels (a gored skirt, a template's sleeves and yokes, any
+specification) is turned into those panels at rest on the canonical body by :func:`cut`:
+
+1. Sides. The cut surface is the body's coronal mid-surface: z halfway between the canonical
+   body's front and back at each (x, y) of the front view (:class:`SideField`; beyond the body's
+   silhouette, the nearest silhouette cell's), so that it runs along the side plane of the torso
+   and legs and along the middle of the arms. A source panel lying mostly on one side
+   (all but :data:`STRADDLE` of its area) goes whole to that side, so existing side, shoulder and
+   sleeve seams near the cut stay where they are; a panel that straddles (a side gore, a whole
+   sleeve) is split along the surface, its triangles cut where the surface crosses them.
+2. Flattening. Each canonical panel (its source pieces joined by their seams) is laid flat by
+   as-rigid-as-possible parameterisation (:func:`arap`), each triangle's target its own rest
+   triangle (the cloth's sewing coordinates), started from each piece's coordinates placed over
+   the front view. The area and edge-length distortion are reported.
+3. Placement. A canonical panel made of the project's own front-view panels keeps their
+   coordinates exactly; any other is placed by the rigid motion that best lays it over the
+   front view of its rest positions, weighted towards cloth that faces the viewer.
+4. Labels. A boundary between two canonical panels is a seam (``side``, ``top`` above the arm's
+   axis and across the shoulder, ``inseam`` / ``outseam`` for trousers, ``_l`` for +x); a free
+   boundary keeps the source's label where the source has one of :data:`~warpgarment.pattern.
+   pattern.FREE` (the project's own patterns) and otherwise is named by where its loop lies on
+   the body (waist, hem, neck, cuff, armhole, a jacket's opening).
+
+The cut keeps the cloth: the returned garment is the source mesh with the cut triangles split
+(its sewing coordinates, the simulator's rest metric, interpolated exactly on the split edges),
+and :class:`Canonical` holds, beside it, the canonical pattern and each face's canonical panel
+and coordinates: the arrays ISP trains on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..pattern.pattern import FREE, Panel, Pattern
+
+CANONICAL_PANELS: dict[str, tuple[tuple[str, int], ...]] = {
+    "shirt": (("front", 1), ("back", -1)),
+    "skirt": (("front", 1), ("back", -1)),
+    "trousers": (("front", 1), ("back", -1)),
+    "dress": (("front", 1), ("back", -1)),
+    "jacket": (("front_l", 1), ("front_r", 1), ("back", -1)),
+}
+"""The panels ISP learns per category: (name, side), side +1 in front of the body."""
+
+STRADDLE = 0.3
+"""A source panel is split only when each side of the cut surface holds at least this fraction
+of its rest area; otherwise it goes whole to the side holding most of it. (Measured behind the
+surface: 2-10% of the project's own front panels, 23-25% of an open jacket's loose halves; in
+front of it: 37-51% of a gored skirt's side gores.)"""
+
+SNAP = 0.2
+"""Where the cut surface crosses a triangle edge closer than this fraction of the edge to a
+vertex, the cut passes through the vertex instead (no sliver triangles)."""
+
+ARAP_ITERATIONS = 60
+"""Local-global iterations of :func:`arap`."""
+
+CELL = 0.01
+"""Cell size [m] of the side field's front-view grid."""
+
+ARM_REACH = 0.12
+"""A free boundary loop of a top whose centre lies farther than this [m] along the arm from the
+shoulder joint is a cuff; nearer, an armhole."""
+
+
+@dataclass(frozen=True)
+class SideField:
+    """The canonical body's coronal mid-surface over a front-view grid: ``value(points)`` is
+    z - z_mid(x, y) [m] (positive in front)."""
+
+    origin: np.ndarray
+    """(2,) x, y of cell (0, 0)'s corner [m]."""
+    mid: np.ndarray
+    """(X, Y) z halfway between the body's front and back [m]."""
+
+    @classmethod
+    def of(cls, body, cell: float = CELL, smooth: float = 2.0) -> SideField:
+        from scipy.ndimage import distance_transform_edt, gaussian_filter
+
+        v = np.asarray(body.vertices, np.float64)
+        f = np.asarray(body.faces)
+        pts = np.concatenate([v, v[f].mean(1)])
+        lo = pts[:, :2].min(0) - 0.5
+        idx = np.floor((pts[:, :2] - lo) / cell).astype(np.int64)
+        shape = tuple(idx.max(0) + 1 + int(np.ceil(0.5 / cell)))
+        zmin = np.full(shape, np.inf)
+        zmax = np.full(shape, -np.inf)
+        np.minimum.at(zmin, (idx[:, 0], idx[:, 1]), pts[:, 2])
+        np.maximum.at(zmax, (idx[:, 0], idx[:, 1]), pts[:, 2])
+        empty = ~np.isfinite(zmin)
+        mid = np.zeros(shape)
+        mid[~empty] = (zmin[~empty] + zmax[~empty]) / 2
+        _, (ii, jj) = distance_transform_edt(empty, return_indices=True)
+        mid = mid[ii, jj]
+        if smooth > 0:
+            mid = gaussian_filter(mid, smooth, mode="nearest")
+        return cls(lo, mid)
+
+    def value(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, np.float64)
+        g = (p[:, :2] - self.origin) / CELL - 0.5
+        i0 = np.clip(np.floor(g).astype(np.int64), 0, np.array(self.mid.shape) - 2)
+        t = np.clip(g - i0, 0.0, 1.0)
+        m = self.mid
+        a = m[i0[:, 0], i0[:, 1]] * (1 - t[:, 1]) + m[i0[:, 0], i0[:, 1] + 1] * t[:, 1]
+        b = m[i0[:, 0] + 1, i0[:, 1]] * (1 - t[:, 1]) + m[i0[:, 0] + 1, i0[:, 1] + 1] * t[:, 1]
+        return p[:, 2] - (a * (1 - t[:, 0]) + b * t[:, 0])
+
+
+@dataclass(frozen=True, eq=False)
+class Canonical:
+    """A garment in its category's canonical panels."""
+
+    garment: object
+    """The source garment with the cut triangles split (:class:`~warpgarment.garment.Garment`):
+    the same cloth, its own sewing coordinates and panels."""
+    pattern: Pattern
+    """The canonical panels (:data:`CANONICAL_PANELS`): outlines [m] in the category's UV frame,
+    counter-clockwise in the front view, a seam or free label per segment."""
+    face_uv: np.ndarray
+    """Canonical coordinates of each face corner of ``garment`` [m], (F, 3, 2)."""
+    panel_ids: np.ndarray
+    """Canonical panel of each face, (F,) into ``pattern.panels``."""
+    report: dict = field(default_factory=dict)
+    """``split_panels`` (source panels cut), ``area_distortion`` (sum |A_flat - A_rest| /
+    sum A_rest), ``edge_distortion`` (mean |l_flat / l_rest - 1|), ``edge_distortion_p95``,
+    ``holes`` (inner boundary loops left out of an outline), ``placement`` per panel."""
+
+    @property
+    def panel_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.pattern.panels)
+
+
+def is_canonical(pattern: Pattern) -> bool:
+    """Whether a pattern already is its category's canonical panels (the project's own
+    two-panel patterns, an open jacket's three)."""
+    want = CANONICAL_PANELS.get(pattern.category)
+    return (want is not None and pattern.frame == "body" and pattern.stitches is None
+            and tuple((p.name, p.side) for p in pattern.panels) == want)
+
+
+# --- geometry helpers -------------------------------------------------------------------------
+
+def signed_areas(tri2d: np.ndarray) -> np.ndarray:
+    """Signed areas of 2D triangles (F, 3, 2), positive counter-clockwise, (F,)."""
+    a, b, c = tri2d[:, 0], tri2d[:, 1], tri2d[:, 2]
+    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+                  - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
+
+
+def _polygon_area(p: np.ndarray) -> float:
+    x, y = p[:, 0], p[:, 1]
+    return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def rigid_fit(src: np.ndarray, dst: np.ndarray, weights=None, reflect: bool = False):
+    """The rotation R (2, 2) and translation t (2,) minimising sum w |R src + t - dst|^2
+    (``reflect``: R may be a reflection too): (R, t, weighted RMS residual)."""
+    w = np.ones(len(src)) if weights is None else np.asarray(weights, np.float64)
+    w = w / max(w.sum(), 1e-300)
+    ms, md = w @ src, w @ dst
+    h = ((src - ms) * w[:, None]).T @ (dst - md)
+    u, _, vt = np.linalg.svd(h)
+    d = np.eye(2)
+    if not reflect and np.linalg.det(vt.T @ u.T) < 0:
+        d[1, 1] = -1
+    r = vt.T @ d @ u.T
+    t = md - r @ ms
+    res = float(np.sqrt(w @ ((src @ r.T + t - dst) ** 2).sum(1)))
+    return r, t, res
+
+
+def arap(tri: np.ndarray, target: np.ndarray, start: np.ndarray,
+         iterations: int = ARAP_ITERATIONS) -> np.ndarray:
+    """As-rigid-as-possible flattening: 2D coordinates (n, 2) for the vertices of triangles
+    ``tri`` (F, 3) whose triangles are as near rotations of ``target`` (F, 3, 2, each triangle's
+    wanted shape, oriented as ``start``'s) as a flat sheet allows; cotangent-weighted
+    local-global iterations from ``start`` (n, 2), which weakly holds the sheet in place."""
+    from scipy.sparse import coo_matrix, identity
+    from scipy.sparse.linalg import splu
+
+    n = len(start)
+    q = np.asarray(target, np.float64)
+    cot = np.zeros((len(tri), 3))
+    for k in range(3):
+        a, b = q[:, (k + 1) % 3] - q[:, k], q[:, (k + 2) % 3] - q[:, k]
+        cross = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        cot[:, k] = np.clip(np.einsum("fi,fi->f", a, b) / np.maximum(cross, 1e-15), 1e-3, 1e3)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i, j, w = tri[:, (k + 1) % 3], tri[:, (k + 2) % 3], 0.5 * cot[:, k]
+        rows += [i, j, i, j]
+        cols += [j, i, i, j]
+        vals += [-w, -w, w, w]
+    lap = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                     shape=(n, n)).tocsc()
+    weak = 1e-6 * float(lap.diagonal().mean())
+    solve = splu((lap + weak * identity(n, format="csc")).tocsc())
+    u = np.asarray(start, np.float64).copy()
+    pin = weak * u
+    dq = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)
+    dq_inv = np.linalg.inv(dq + 1e-15 * np.eye(2))
+    for _ in range(iterations):
+        du = np.stack([u[tri[:, 1]] - u[tri[:, 0]], u[tri[:, 2]] - u[tri[:, 0]]], axis=2)
+        w_, _, vt = np.linalg.svd(du @ dq_inv)
+        flip = np.linalg.det(w_ @ vt) < 0
+        w_[flip, :, 1] *= -1
+        r = w_ @ vt
+        rhs = pin.copy()
+        for k in range(3):
+            i, j, w = tri[:, (k + 1) % 3], tri[:, (k + 2) % 3], 0.5 * cot[:, k]
+            e = np.einsum("fab,fb->fa", r, q[:, (k + 1) % 3] - q[:, (k + 2) % 3])
+            np.add.at(rhs, i, w[:, None] * e)
+            np.add.at(rhs, j, -w[:, None] * e)
+        u = np.stack([solve.solve(rhs[:, 0]), solve.solve(rhs[:, 1])], axis=1)
+    return u
+
+
+def distortion(flat: np.ndarray, target: np.ndarray) -> dict:
+    """Area and edge-length distortion of flattened triangles (F, 3, 2) against their targets
+    (F, 3, 2)."""
+    a_f, a_t = np.abs(signed_areas(flat)), np.abs(signed_areas(target))
+    lf = np.linalg.norm(flat - np.roll(flat, -1, axis=1), axis=2).reshape(-1)
+    lt = np.linalg.norm(target - np.roll(target, -1, axis=1), axis=2).reshape(-1)
+    e = np.abs(lf / np.maximum(lt, 1e-12) - 1)
+    return {"area_distortion": float(np.abs(a_f - a_t).sum() / max(a_t.sum(), 1e-300)),
+            "edge_distortion": float(e.mean()),
+            "edge_distortion_p95": float(np.percentile(e, 95))}
+
+
+# --- the cut ---------------------------------------------------------------------------------
+
+def _source_edge_labels(garment, faces, face_uv, panel_ids, edges) -> list[str]:
+    """The source pattern's label of each boundary edge (face index, corner k: the edge from
+    corner k to k + 1), by the nearest outline segment of its panel at its midpoint."""
+    pattern = garment.pattern
+    index = {p.name: i for i, p in enumerate(pattern.panels)}
+    out = []
+    for f, k in edges:
+        name = garment.panel_names[panel_ids[f]]
+        panel = pattern.panels[index[name]] if name in index else None
+        if panel is None:
+            out.append("open")
+            continue
+        m = (face_uv[f, k] + face_uv[f, (k + 1) % 3]) / 2
+        a, b = panel.outline, np.roll(panel.outline, -1, axis=0)
+        d = b - a
+        t = np.clip(((m - a) * d).sum(1) / np.maximum((d * d).sum(1), 1e-300), 0, 1)
+        dist = np.linalg.norm(m - (a + t[:, None] * d), axis=1)
+        out.append(panel.labels[int(dist.argmin())])
+    return out
+
+
+def _split(garment, value: np.ndarray, cut_faces: np.ndarray, face_side: np.ndarray):
+    """The garment's mesh with every triangle of ``cut_faces`` (F,) bool split where ``value``
+    (V,) changes sign (and any triangle sharing a split edge split at the same point): (faces,
+    face_uv, source panel ids, face side, rest positions, positions, uv, face map, seam edges)."""
+    faces = np.asarray(garment.faces, np.int64)
+    face_uv = np.asarray(garment.face_uv, np.float64)
+    rest = np.asarray(garment.rest_positions, np.float64)
+    pos = np.asarray(garment.positions, np.float64)
+    uv = np.asarray(garment.uv, np.float64)
+    f = value.copy()
+    # snap: a crossing near a vertex moves onto the vertex
+    cut_v = np.zeros(len(rest), bool)
+    cut_v[faces[cut_faces].reshape(-1)] = True
+    for k in range(3):
+        a, b = faces[cut_faces, k], faces[cut_faces, (k + 1) % 3]
+        fa, fb = f[a], f[b]
+        cross = fa * fb < 0
+        t = np.where(cross, fa / np.where(cross, fa - fb, 1.0), 0.5)
+        f[a[cross & (t < SNAP)]] = 0.0
+        f[b[cross & (t > 1 - SNAP)]] = 0.0
+    sign = np.where(cut_v, np.sign(f), 0).astype(np.int64)
+    new_index: dict = {}
+    extra_rest, extra_pos, extra_uv = [], [], []
+    for fi in np.flatnonzero(cut_faces):
+        for k in range(3):
+            a, b = faces[fi, k], faces[fi, (k + 1) % 3]
+            if sign[a] * sign[b] < 0:
+                key = (min(a, b), max(a, b))
+                if key not in new_index:
+                    t = f[a] / (f[a] - f[b])
+                    new_index[key] = (len(rest) + len(extra_rest), a, b, t)
+                    extra_rest.append(rest[a] + t * (rest[b] - rest[a]))
+                    extra_pos.append(pos[a] + t * (pos[b] - pos[a]))
+                    extra_uv.append(uv[a] + t * (uv[b] - uv[a]))
+    out_faces, out_uv, out_src, out_side = [], [], [], []
+    for fi in range(len(faces)):
+        poly, poly_uv, poly_sign = [], [], []
+        for k in range(3):
+            a, b = faces[fi, k], faces[fi, (k + 1) % 3]
+            poly.append(a)
+            poly_uv.append(face_uv[fi, k])
+            poly_sign.append(sign[a] if cut_faces[fi] else 0)
+            key = (min(a, b), max(a, b))
+            if key in new_index:
+                nid, a0, _, t = new_index[key]
+                tt = t if a0 == a else 1 - t
+                poly.append(nid)
+                poly_uv.append(face_uv[fi, k] + tt * (face_uv[fi, (k + 1) % 3] - face_uv[fi, k]))
+                poly_sign.append(0)
+        poly_uv = np.asarray(poly_uv)
+        if len(poly) == 3:
+            parts = [(list(range(3)), face_side[fi])]
+        elif cut_faces[fi] and 1 in poly_sign and -1 in poly_sign:
+            zeros = [i for i, s in enumerate(poly_sign) if s == 0]
+            i0, i1 = zeros[0], zeros[-1]
+            n = len(poly)
+            chain_a = [(i0 + j) % n for j in range((i1 - i0) % n + 1)]
+            chain_b = [(i1 + j) % n for j in range((i0 - i1) % n + 1)]
+            sa = 1 if any(poly_sign[i] > 0 for i in chain_a) else -1
+            parts = [(chain_a, sa), (chain_b, -sa)]
+        else:
+            parts = [(list(range(len(poly))), face_side[fi] if not cut_faces[fi] else
+                      (1 if max(poly_sign) > 0 else -1))]
+        for chain, side in parts:
+            for tri in _fan(chain, poly_uv):
+                out_faces.append([poly[i] for i in tri])
+                out_uv.append(poly_uv[list(tri)])
+                out_src.append(fi)
+                out_side.append(side)
+    faces2 = np.asarray(out_faces, np.int64)
+    src = np.asarray(out_src, np.int64)
+    seams = []
+    for a, b in np.asarray(garment.seam_edges, np.int64):
+        key = (min(a, b), max(a, b))
+        if key in new_index:
+            nid = new_index[key][0]
+            seams += [(a, nid), (nid, b)]
+        else:
+            seams.append((a, b))
+    def cat(x, extra):
+        return np.concatenate([x, np.asarray(extra).reshape(-1, x.shape[1])]) if extra else x
+
+    return (faces2, np.asarray(out_uv), np.asarray(garment.panel_ids)[src],
+            np.asarray(out_side, np.int64), cat(rest, extra_rest), cat(pos, extra_pos),
+            cat(uv, extra_uv), src, np.asarray(seams, np.int64).reshape(-1, 2))
+
+
+def _fan(chain: list, poly_uv: np.ndarray) -> list:
+    """Triangles of a convex polygon given as indices (3 or 4 of them; a quad split along its
+    shorter diagonal), in order."""
+    if len(chain) == 3:
+        return [tuple(chain)]
+    if len(chain) == 4:
+        a, b, c, d = chain
+        if np.linalg.norm(poly_uv[a] - poly_uv[c]) <= np.linalg.norm(poly_uv[b] - poly_uv[d]):
+            return [(a, b, c), (a, c, d)]
+        return [(b, c, d), (b, d, a)]
+    return [(chain[0], chain[i], chain[i + 1]) for i in range(1, len(chain) - 1)]
+
+
+def _boundary(faces: np.ndarray, sel: np.ndarray):
+    """Boundary loops of the faces ``sel``: lists of (face, corner k) whose edge k -> k + 1 has
+    no opposite within them, chained head to tail."""
+    directed = {}
+    for fi in sel:
+        for k in range(3):
+            directed[(faces[fi, k], faces[fi, (k + 1) % 3])] = (fi, k)
+    nxt = {}
+    for (a, b), fk in directed.items():
+        if (b, a) not in directed:
+            nxt.setdefault(a, []).append((b, fk))
+    loops, used = [], set()
+    for start in list(nxt):
+        for b0, fk0 in nxt[start]:
+            if fk0 in used:
+                continue
+            loop, a, b, fk = [], start, b0, fk0
+            while fk not in used:
+                used.add(fk)
+                loop.append(fk)
+                a = b
+                options = [o for o in nxt.get(a, []) if o[1] not in used]
+                if not options:
+                    break
+                b, fk = options[0]
+            loops.append(loop)
+    return loops
+
+
+def cut(garment, body, category: str | None = None, *, straddle: float = STRADDLE,
+        iterations: int = ARAP_ITERATIONS) -> Canonical:
+    """A garment draped at rest on the canonical ``body`` cut into its category's canonical
+    panels (the module's steps 1-4). ``garment``: a :class:`~warpgarment.garment.Garment` (its
+    sewing coordinates give the cloth's rest shape; the project's patterns or a
+    specification's); ``category`` defaults to its pattern's."""
+    from ..body.measure import measure
+
+    category = category or garment.pattern.category
+    if category not in CANONICAL_PANELS:
+        raise ValueError(f"category {category!r}: expected one of {sorted(CANONICAL_PANELS)}")
+    m = measure(body)
+    arm = _arm_axis(body)
+    field_ = SideField.of(body)
+    rest = np.asarray(garment.rest_positions, np.float64)
+    faces = np.asarray(garment.faces, np.int64)
+    pid = np.asarray(garment.panel_ids, np.int64)
+    value = field_.value(rest)
+    centroid_side = field_.value(rest[faces].mean(1))
+    area3 = 0.5 * np.linalg.norm(np.cross(rest[faces[:, 1]] - rest[faces[:, 0]],
+                                          rest[faces[:, 2]] - rest[faces[:, 0]]), axis=1)
+    face_side = np.where(centroid_side >= 0, 1, -1)
+    cut_faces = np.zeros(len(faces), bool)
+    split_panels = []
+    for p in np.unique(pid):
+        sel = pid == p
+        front = float(area3[sel & (face_side > 0)].sum() / max(area3[sel].sum(), 1e-300))
+        if min(front, 1 - front) >= straddle:
+            cut_faces |= sel
+            split_panels.append(garment.panel_names[p])
+        else:
+            face_side[sel] = 1 if front >= 0.5 else -1
+    (faces2, face_uv2, pid2, side2, rest2, pos2, uv2, src,
+     seams2) = _split(garment, value, cut_faces, face_side)
+    stiff = None if garment.face_stiffness is None else np.asarray(garment.face_stiffness)[src]
+    cut_garment = replace(garment, faces=faces2, uv=uv2, face_uv=face_uv2, panel_ids=pid2,
+                          seam_edges=seams2, rest_positions=rest2, positions=pos2,
+                          face_stiffness=stiff,
+                          report={**garment.report, "canonical_split": split_panels})
+
+    # canonical panel of each face
+    wanted = CANONICAL_PANELS[category]
+    canon = np.full(len(faces2), -1, np.int64)
+    for ci, (name, side) in enumerate(wanted):
+        sel = side2 == side
+        if name.endswith("_l") or name.endswith("_r"):
+            x = rest2[faces2].mean(1)[:, 0]
+            sel &= (x >= 0) if name.endswith("_l") else (x < 0)
+        canon[sel & (canon < 0)] = ci
+    # labels of the source's free boundary (the whole garment's boundary)
+    boundary_loops = _boundary(faces2, np.arange(len(faces2)))
+    free_edges = [fk for loop in boundary_loops for fk in loop]
+    src_labels = dict(zip(free_edges, _source_edge_labels(
+        garment, faces2, face_uv2, pid2, free_edges)))
+    free_label = _free_labels(category, boundary_loops, src_labels, faces2, rest2, field_, m)
+    kinds = _seam_kinds(category, faces2, canon, free_label, rest2, m, arm)
+
+    panels, out_uv, placements, holes = [], np.zeros_like(face_uv2), {}, 0
+    flats, targets = [], []
+    own_frame = {p.name for p in garment.pattern.panels
+                 if garment.pattern.frame == "body" and p.rotation is None}
+    for ci, (name, side) in enumerate(wanted):
+        sel = np.flatnonzero(canon == ci)
+        if not len(sel):
+            raise ValueError(f"{category} garment: no cloth for its canonical panel {name!r}")
+        verts, local = np.unique(faces2[sel], return_inverse=True)
+        tri = local.reshape(-1, 3)
+        start, target = _start(tri, face_uv2[sel], pid2[sel], rest2[verts], len(verts))
+        flat = arap(tri, target, start, iterations)
+        names_here = {garment.panel_names[p] for p in np.unique(pid2[sel])}
+        if names_here <= own_frame:  # the project's front-view panels: their own coordinates
+            sewing = np.zeros((len(verts), 2))
+            sewing[tri.reshape(-1)] = face_uv2[sel].reshape(-1, 2)
+            r, t, res = rigid_fit(flat, sewing)
+            how = "own coordinates"
+        else:
+            normals = _vertex_normals(rest2, faces2[sel], len(rest2))[verts]
+            facing = np.clip(normals[:, 2] * side, 0.0, None) ** 2
+            r, t, res = rigid_fit(flat, rest2[verts, :2], facing + 1e-6)
+            how = "front view"
+        outline, labels, inner = _outline(faces2, sel, flat, verts, free_label, kinds, rest2,
+                                          category, m, arm)
+        flat, outline = flat @ r.T + t, outline @ r.T + t
+        opening = np.array([lab.startswith("opening") for lab in labels])
+        if how == "front view" and opening.sum() >= 2:
+            # an open front's half: its opening edge upright at u = 0, as the project's own
+            r2, t2 = _upright(outline[opening])
+            flat, outline = flat @ r2.T + t2, outline @ r2.T + t2
+            how = "front view, opening at u = 0"
+        placements[name] = {"by": how, "residual_m": round(res, 5)}
+        out_uv[sel] = flat[tri]
+        flats.append(flat[tri])
+        targets.append(target)
+        holes += inner
+        panels.append(Panel(name, outline, labels, side))
+    report = {"split_panels": split_panels, **distortion(np.concatenate(flats),
+                                                         np.concatenate(targets)),
+              "holes": holes, "placement": placements}
+    design = dict(garment.pattern.design)
+    pattern = Pattern(category, design, tuple(panels), garment.pattern.seed,
+                      dict(garment.pattern.measurements))
+    return Canonical(cut_garment, pattern, out_uv, canon, report)
+
+
+def _vertex_normals(x, faces, count):
+    n = np.cross(x[faces[:, 1]] - x[faces[:, 0]], x[faces[:, 2]] - x[faces[:, 0]])
+    out = np.zeros((count, 3))
+    for k in range(3):
+        np.add.at(out, faces[:, k], n)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+
+
+def _start(tri, face_uv, pid, rest, n):
+    """ARAP's start and targets for one canonical panel: each source piece's sewing coordinates
+    laid over the front view of its rest positions by a rigid motion (a reflection where the
+    piece faces the other way), averaged where pieces meet; each triangle's target its sewing
+    triangle, mirrored with its piece."""
+    start = np.zeros((n, 2))
+    count = np.zeros(n)
+    target = np.asarray(face_uv, np.float64).copy()
+    for p in np.unique(pid):
+        fs = np.flatnonzero(pid == p)
+        vs, loc = np.unique(tri[fs], return_inverse=True)
+        s = np.zeros((len(vs), 2))
+        s[loc.reshape(-1)] = face_uv[fs].reshape(-1, 2)
+        r, t, _ = rigid_fit(s, rest[vs, :2], reflect=True)
+        if np.linalg.det(r) < 0:
+            target[fs, :, 0] *= -1
+        start[vs] += s @ r.T + t
+        count[vs] += 1
+    return start / count[:, None], target
+
+
+def _arm_axis(body) -> np.ndarray:
+    """The left arm's bones in the front view, shoulder -> elbow -> wrist, (3, 2) (the
+    canonical body is symmetric: the right arm is its mirror)."""
+    from ..body.measure import joint_position
+
+    return np.array([joint_position(body, f"{j}_l")[:2] for j in ("shoulder", "elbow",
+                                                                    "wrist")])
+
+
+def _above_arm(point2: np.ndarray, axis: np.ndarray) -> float:
+    """How far [m] a front-view point lies above the arm's bones (negative below), measured
+    across the nearest bone."""
+    best, out = np.inf, 0.0
+    for a, b in zip(axis[:-1], axis[1:]):
+        d = b - a
+        t = float(np.clip((point2 - a) @ d / (d @ d), 0.0, 1.0))
+        dist = float(np.linalg.norm(point2 - (a + t * d)))
+        if dist < best:
+            up = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+            up = up if up[1] > 0 else -up
+            best, out = dist, float((point2 - a) @ up)
+    return out
+
+
+def _seam_label(category, mid3, m, arm) -> str:
+    """The canonical seam label of a boundary between the front and the back at ``mid3`` (3,)."""
+    x, y = float(mid3[0]), float(mid3[1])
+    hand = "_l" if x >= 0 else "_r"
+    ax = abs(x)
+    if category == "trousers":
+        d = np.asarray(m.leg_direction, float)
+        hip_x = m.hip_girth / (2 * np.pi) * 0.5
+        axis_x = hip_x + (y - m.hip_y) * d[0] / min(d[1], -1e-3)
+        inner = y < m.crotch_y + 0.03 and ax < axis_x
+        return ("inseam" if inner else "outseam") + hand
+    if category in ("shirt", "jacket", "dress") and y > m.chest_y - 0.02:
+        if ax < m.shoulder_x:
+            if y > m.shoulder_y - 0.03:
+                return "top" + hand
+        elif _above_arm(np.array([ax, y]), arm) > 0:
+            return "top" + hand
+    return "side" + hand
+
+
+def _seam_kinds(category, faces, canon, free_label, rest, m, arm) -> dict:
+    """The seam kind (``top``, ``side``, ``inseam``, ``outseam``) of every mesh edge between two
+    canonical panels, (a, b) with a < b -> kind: the edges form chains from one free boundary to
+    another, and a chain is named by the free boundaries it joins (a top's chain from the neck
+    is its shoulder and sleeve top, one from the hem its side and underarm; a trouser chain
+    from the waist is the outseam, one between the two hems the inseam). A chain that says
+    neither is named by where its edges lie (:func:`_seam_label`)."""
+    owner = {}
+    for f in range(len(faces)):
+        for k in range(3):
+            owner[(faces[f, k], faces[f, (k + 1) % 3])] = canon[f]
+    cut = {(min(a, b), max(a, b)) for (a, b), c in owner.items()
+           if (b, a) in owner and owner[(b, a)] != c}
+    at = {}
+    for (f, k), lab in free_label.items():
+        for v in (faces[f, k], faces[f, (k + 1) % 3]):
+            at.setdefault(v, set()).add(lab.split("_")[0])
+    nbr = {}
+    for a, b in cut:
+        nbr.setdefault(a, []).append(b)
+        nbr.setdefault(b, []).append(a)
+    ends = [v for v, n in nbr.items() if len(n) != 2 or v in at]
+    kinds, seen = {}, set()
+
+    def name(chain_ends, edges):
+        labs = set().union(*(at.get(v, set()) for v in chain_ends))
+        if category == "trousers":
+            if "waist" in labs:
+                return "outseam"
+            if "hem" in labs:
+                return "inseam"
+        elif category in ("shirt", "jacket", "dress"):
+            if "neck" in labs:
+                return "top"
+            if "hem" in labs:
+                return "side"
+        else:
+            return "side"
+        mid = np.mean([(rest[a] + rest[b]) / 2 for a, b in edges], axis=0)
+        return _seam_label(category, mid, m, arm).rsplit("_", 1)[0]
+
+    for start in ends + [v for v in nbr if v not in ends]:  # then closed chains
+        for nxt in nbr[start]:
+            e = (min(start, nxt), max(start, nxt))
+            if e in seen:
+                continue
+            chain, prev, cur = [e], start, nxt
+            seen.add(e)
+            while cur not in ends and cur != start:
+                step = [w for w in nbr[cur] if w != prev and (min(cur, w), max(cur, w))
+                        not in seen]
+                if not step:
+                    break
+                prev, cur = cur, step[0]
+                chain.append((min(prev, cur), max(prev, cur)))
+                seen.add(chain[-1])
+            kind = name({start, cur}, chain)
+            for edge in chain:
+                kinds[edge] = kind
+    return kinds
+
+
+def _free_labels(category, loops, src_labels, faces, rest, field_, m) -> dict:
+    """The label of every free boundary edge (face, corner) -> label: the source's where it is
+    one of FREE (not "open"), else by the loop's place on the body."""
+    out = {}
+    for loop in loops:
+        pts = np.array([rest[faces[f, k]] for f, k in loop])
+        centre = pts.mean(0)
+        inherited = [src_labels[fk] for fk in loop]
+        guess = _loop_label(category, loop, loops, rest, faces, centre, m)
+        for fk, lab in zip(loop, inherited):
+            a, b = rest[faces[fk[0], fk[1]]], rest[faces[fk[0], (fk[1] + 1) % 3]]
+            mid = (a + b) / 2
+            if lab in FREE and lab != "open":
+                out[fk] = lab
+            elif guess in ("hem", "neck") and category in ("shirt", "jacket", "dress"):
+                # a top's body loop: the neck above the chest, the hem below; an open front's
+                # one loop holds both and the opening between them
+                d = b - a
+                front = field_.value(mid[None])[0] > 0
+                vertical = abs(d[1]) > 0.6 * np.linalg.norm(d)
+                if category == "jacket" and front and vertical and mid[1] < m.neck_y - 0.06:
+                    out[fk] = "opening_l" if mid[0] >= 0 else "opening_r"
+                else:
+                    out[fk] = "neck" if mid[1] > m.chest_y else "hem"
+            else:
+                out[fk] = guess
+    return out
+
+
+def _loop_label(category, loop, loops, rest, faces, centre, m) -> str:
+    ys = [np.mean([rest[faces[f, k], 1] for f, k in lp]) for lp in loops]
+    y = float(centre[1])
+    hand = "_l" if centre[0] >= 0 else "_r"
+    if category == "skirt":
+        return "waist" if y >= max(ys) - 1e-9 else "hem"
+    if category == "trousers":
+        return "waist" if y >= max(ys) - 1e-9 else "hem" + hand
+    if abs(centre[0]) < m.shoulder_x * 0.6:
+        return "neck" if y > m.chest_y else "hem"
+    d = np.asarray(m.arm_direction, float)
+    reach = float((np.array([abs(centre[0]), y]) - [m.shoulder_x, m.shoulder_y]) @ d)
+    return ("cuff" if reach > ARM_REACH else "armhole") + hand
+
+
+def _upright(points: np.ndarray):
+    """The rotation (2, 2) and translation (2,) that turn the line through ``points`` (K, 2)
+    upright and move it to u = 0 (about the points' centre)."""
+    c = points.mean(0)
+    _, _, vt = np.linalg.svd(points - c)
+    d = vt[0] if vt[0, 1] > 0 else -vt[0]
+    a = np.arctan2(d[0], d[1])  # the angle from +v to d, counter-clockwise positive
+    r = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    rc = r @ c
+    return r, np.array([-rc[0], c[1] - rc[1]])
+
+
+def _outline(faces, sel, flat, verts, free_label, kinds, rest, category, m, arm):
+    """The outer boundary loop of the faces ``sel`` in flattened coordinates ``flat`` (indexed
+    like ``verts``), counter-clockwise, and its labels; and how many inner loops were left."""
+    loops = _boundary(faces, sel)
+    where = {v: i for i, v in enumerate(verts)}
+    best, best_area = None, 0.0
+    for loop in loops:
+        pts = np.array([flat[where[faces[f, k]]] for f, k in loop])
+        a = abs(_polygon_area(pts))
+        if a > best_area:
+            best, best_area = loop, a
+    pts = np.array([flat[where[faces[f, k]]] for f, k in best])
+    labels = []
+    for f, k in best:
+        a, b = faces[f, k], faces[f, (k + 1) % 3]
+        if (f, k) in free_label:
+            labels.append(free_label[(f, k)])
+        elif (min(a, b), max(a, b)) in kinds:
+            labels.append(kinds[(min(a, b), max(a, b))]
+                          + ("_l" if rest[a, 0] + rest[b, 0] >= 0 else "_r"))
+        else:
+            labels.append(_seam_label(category, (rest[a] + rest[b]) / 2, m, arm))
+    if _polygon_area(pts) < 0:
+        pts = pts[::-1]
+        labels = labels[::-1]
+        # after reversing, segment i runs from pts[i] to pts[i + 1]: shift the labels by one
+        labels = labels[1:] + labels[:1]
+    # start at the start of a run (the hem's, where there is one), so that no label's run
+    # wraps past the first point: the sewing pairs a seam's segments in outline order
+    starts = [i for i in range(len(labels)) if labels[i] != labels[i - 1]] or [0]
+    first = next((i for i in starts if labels[i].startswith("hem")), starts[0])
+    return (np.roll(pts, -first, axis=0), tuple(labels[first:] + labels[:first]),
+            len(loops) - 1)
