@@ -235,8 +235,13 @@ def test_builtin_motions_resample(name):
         assert np.abs(rot30).max() == 0.0  # the rest pose, held
     else:
         assert np.abs(rot30).max() > 0.03  # it moves
-    step = np.linalg.norm(np.diff(rot60, axis=0), axis=-1).max()
-    assert step < 0.2  # smooth at 60 fps
+    # smooth at 60 fps: the angle between consecutive frames' rotations (a turning body's
+    # rotation vector wraps at pi)
+    from scipy.spatial.transform import Rotation
+
+    r = rot60.reshape(-1, 3)
+    turn = Rotation.from_rotvec(r[len(m.joints):]) * Rotation.from_rotvec(r[:-len(m.joints)]).inv()
+    assert turn.magnitude().max() < 0.2
     if m.loop:
         long, _ = m.sample(30, frames=3 * len(rot30))
         np.testing.assert_allclose(long[len(rot30) - 1], long[2 * len(rot30) - 2], atol=1e-9)

@@ -12,8 +12,9 @@ from typing import Literal
 
 import numpy as np
 
-MotionName = Literal["still", "idle", "walk", "arm_raise", "twist", "sit"]
-MOTIONS: tuple[str, ...] = ("still", "idle", "walk", "arm_raise", "twist", "sit")
+MotionName = Literal["still", "idle", "walk", "arm_raise", "twist", "sit", "twirl", "step_stop"]
+MOTIONS: tuple[str, ...] = ("still", "idle", "walk", "arm_raise", "twist", "sit", "twirl",
+                            "step_stop")
 
 
 @dataclass(frozen=True)
@@ -121,10 +122,18 @@ def _keyed(name, times, keys: list[dict], offsets=None, loop=False) -> Motion:
     return Motion(name, joints, np.asarray(times, float), rot, off, loop)
 
 
+TWIRL_PERIOD = 1.4
+"""Seconds per turn of the ``twirl`` (4.5 rad/s: at a 0.4 m hem radius the hem's centripetal
+acceleration is 8 m/s^2, close to gravity's, so it rises towards 40 degrees)."""
+
+
 def builtin_motion(name: str) -> Motion:
     """One of :data:`MOTIONS`: ``still`` (the rest pose, held), ``idle`` (a slow sway, 4 s loop), ``walk`` (in place, 1 s gait
     cycle), ``arm_raise`` (both arms up sideways and down, 3 s), ``twist`` (the torso turns left
-    and right, 3 s loop) or ``sit`` (down to a seat and hold, 2.5 s)."""
+    and right, 3 s loop), ``sit`` (down to a seat and hold, 2.5 s), ``twirl`` (the whole body
+    turns about its up axis, a turn in :data:`TWIRL_PERIOD`, looping: a flared skirt's hem rises)
+    or ``step_stop`` (two strides forward, 0.6 m in 1.2 s, then a stop held for 1 s: the skirt
+    swings on)."""
     x, y, z = np.eye(3)
     if name == "still":
         return _keyed(name, [0, 1], [{"pelvis": 0 * x}, {"pelvis": 0 * x}], loop=True)
@@ -158,6 +167,26 @@ def builtin_motion(name: str) -> Motion:
                  "spine_lower": -a * 0.15 * x} for a in (0.0, 0.5, 1.0, 1.0)]
         return _keyed(name, [0, 0.8, 1.6, 2.5], keys,
                       offsets=[[0, -a * 0.42, -a * 0.12] for a in (0.0, 0.5, 1.0, 1.0)])
+    if name == "twirl":
+        # keyframes a quarter turn apart (slerp takes the short way between them), the arms a
+        # little out as a turning body holds them
+        quarter = np.arange(5)
+        keys = [{"pelvis": (q * np.pi / 2) * y, "shoulder_l": 0.35 * z, "shoulder_r": -0.35 * z}
+                for q in quarter]
+        return _keyed(name, quarter * TWIRL_PERIOD / 4, keys, loop=True)
+    if name == "step_stop":
+        def stride(p, a):
+            s = np.sin(2 * np.pi * p)
+            return {"hip_l": -0.4 * a * s * x, "hip_r": 0.4 * a * s * x,
+                    "knee_l": 0.45 * a * max(0.0, np.cos(2 * np.pi * p)) * x,
+                    "knee_r": 0.45 * a * max(0.0, -np.cos(2 * np.pi * p)) * x,
+                    "shoulder_l": 0.25 * a * s * x, "shoulder_r": -0.25 * a * s * x}
+        phases = np.linspace(0, 1, 9)
+        times = list(phases * 1.2) + [1.45, 2.2]
+        keys = [stride(p, 1.0) for p in phases] + [stride(0, 0.0), stride(0, 0.0)]
+        ahead = [0.6 * (t / 1.2 - np.sin(2 * np.pi * t / 1.2) / (2 * np.pi)) for t in
+                 phases * 1.2] + [0.6, 0.6]  # forward fastest mid-stride, at rest at the stop
+        return _keyed(name, times, keys, offsets=[[0, 0, d] for d in ahead])
     raise ValueError(f"motion {name!r}: expected one of {list(MOTIONS)}")
 
 
