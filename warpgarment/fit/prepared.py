@@ -116,7 +116,9 @@ def write_inputs(normals: np.ndarray, mask: np.ndarray, source, reg, out, *, siz
 
     camera = Camera.framing(reg.body.vertices, size=size)
     n = reframe(np.asarray(normals, np.float32), source, camera, nearest=False)
-    m = reframe(np.asarray(mask, np.uint8), source, camera, nearest=True).astype(bool)
+    # the mask's coverage, not its nearest pixel: a pixel is the garment's where most of the
+    # source pixels around its centre are (nearest sampling of a finer label aliases its edge)
+    m = reframe(np.asarray(mask, np.float32), source, camera, nearest=False) >= 0.5
     norm = np.linalg.norm(n, axis=-1, keepdims=True)
     m &= norm[..., 0] > 0.5
     n = np.where(m[..., None], n / np.maximum(norm, 1e-6), 0.0)
