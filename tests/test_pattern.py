@@ -179,3 +179,47 @@ def test_seam_sides_of_slightly_different_lengths_are_cut_alike(measurements):
     # every seam pair joins one front and one back vertex; the longer count on both sides
     assert len(sewing.seams) == len(sew(pattern, spacing).seams) + 1
     assert np.all(sewing.sides[sewing.seams[:, 0]] != sewing.sides[sewing.seams[:, 1]])
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_widened_designs_sew(category, measurements):
+    from warpgarment.pattern.pattern import WIDE_RANGES
+
+    for seed in range(6):
+        pattern = make_pattern(category, measurements, seed=seed, wide=True)
+        assert set(pattern.design) == set(WIDE_RANGES[category])
+        check_pattern(pattern)
+        check_sewn_mesh(pattern, 0.035)
+    # the standard ranges draw what they always drew: no widened parameter appears
+    assert set(make_pattern(category, measurements, seed=3).design) == set(
+        DESIGN_RANGES[category])
+
+
+def test_high_low_and_slanted_hems(measurements):
+    plain = make_pattern("skirt", measurements, length=0.6)
+    hilo = make_pattern("skirt", measurements, length=0.6, hilo=0.2)
+    slant = make_pattern("skirt", measurements, length=0.6, slant=0.16)
+    hem_y = plain.panels[0].outline[:, 1].min()
+
+    def hem_at(panel, x):
+        """The hem's height at x: its segments' ends, in order of x."""
+        k = np.flatnonzero(np.array(panel.labels) == "hem")
+        pts = panel.outline[np.unique(np.concatenate([k, (k + 1) % len(panel.outline)]))]
+        pts = pts[np.argsort(pts[:, 0])]
+        return float(np.interp(x, pts[:, 0], pts[:, 1]))
+
+    front, back = hilo.panels
+    assert hem_at(front, 0.0) == pytest.approx(hem_y + 0.1)
+    assert hem_at(back, 0.0) == pytest.approx(hem_y - 0.1)
+    edge = front.outline[:, 0].max()   # the hem's +x end: the widest point
+    assert hem_at(front, edge) == pytest.approx(hem_at(back, edge))   # the side seams meet
+    f = slant.panels[0]
+    assert hem_at(f, edge) - hem_at(f, -edge) == pytest.approx(0.16)
+    # a short skirt's shaping is scaled down to keep its hem 5 cm below the hips
+    short = make_pattern("skirt", measurements, length=0.3, hilo=0.25, slant=0.2)
+    for p in short.panels:
+        k = np.flatnonzero(np.array(p.labels) == "hem")
+        hem = p.outline[np.concatenate([k, (k + 1) % len(p.outline)])]
+        assert hem[:, 1].max() <= measurements.hip_y - 0.09 + 1e-9
+    with pytest.raises(ValueError, match="outside its range"):
+        make_pattern("skirt", measurements, hilo=0.5)

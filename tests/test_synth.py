@@ -179,6 +179,13 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "patterns"
 def test_design_sources_are_checked_and_drawn_by_index(tmp_path):
     with pytest.raises(ValueError, match="--designs 'mine'"):
         SynthConfig(category="skirt", count=1, designs="mine")
+    with pytest.raises(ValueError, match="--motions \\['dance'\\]"):
+        SynthConfig(category="skirt", count=1, motions=("walk", "dance"))
+    from warpgarment.synth.factory import _motion_poses
+
+    wide = SynthConfig(category="skirt", count=1, motions=("twirl", "step_stop"))
+    assert {_motion_poses(wide, i)[0] for i in range(12)} == {"twirl", "step_stop"}
+    assert SynthConfig(category="skirt", count=1, designs="wide").template_files() is not None
     with pytest.raises(ValueError, match="no trousers template"):
         SynthConfig(category="trousers", count=1, designs="templates",
                     templates=(str(tmp_path / "skirt_x.json"),))

@@ -104,7 +104,8 @@ def _synth(args) -> int:
                          shape=tuple(sorted(_key_values(args.shape, "--shape").items())),
                          designs=args.designs,
                          templates=tuple(str(t) for t in args.template or ()),
-                         holdout=tuple(args.holdout or ()))
+                         holdout=tuple(args.holdout or ()),
+                         motions=tuple(args.motions or ()))
     report = synthesize(config, Path(args.out), workers=args.workers, executor=args.executor,
                         ray_address=args.ray_address, quiet=args.quiet)
     print(f"{report['category']}: {report['samples_made']} samples made from "
@@ -349,6 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .io import GARMENT_STATES
     from .pattern import CATEGORIES
     from .synth.factory import DESIGNS
+    from .synth.ranges import MOTION_CHOICES, WIDE_MOTIONS
 
     g = sub.add_parser("garment", help="design, sew and drape a garment on the Anny body")
     g.add_argument("--category", choices=CATEGORIES, help="one of the project's own patterns")
@@ -410,13 +412,18 @@ def build_parser() -> argparse.ArgumentParser:
     y.add_argument("--shape", nargs="*", metavar="NAME=VALUE",
                    help="fixed Anny phenotypes instead of drawn ones (within their ranges)")
     y.add_argument("--designs", default="own", choices=list(DESIGNS),
-                   help="the project's own generator (default), the category's GarmentCode-"
-                        "format templates, or all: half and half; every garment not drawn in "
-                        "the category's two panels is cut into them")
+                   help="own: the project's generator in its standard ranges (default); "
+                        "wide: in its widened ranges; templates: the category's GarmentCode-"
+                        "format templates; all: wide and templates, half and half. Every "
+                        "garment not drawn in the category's canonical panels is cut into them")
     y.add_argument("--template", nargs="*", metavar="FILE.json",
                    help="templates to draw from (default: the shared templates)")
     y.add_argument("--holdout", nargs="*", metavar="NAME",
                    help="template names no garment is drawn from (a test set's)")
+    extra = ", ".join(m for m in WIDE_MOTIONS if m not in MOTION_CHOICES)
+    y.add_argument("--motions", nargs="*", choices=MOTIONS, metavar="MOTION",
+                   help=f"built-in motions to draw from (default: {' '.join(MOTION_CHOICES)}; "
+                        f"also {extra})")
     y.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
     y.add_argument("--executor", default="local", choices=["local", "ray"])
     y.add_argument("--ray-address", default=None,

@@ -128,8 +128,8 @@ acceleration is 8 m/s^2, close to gravity's, so it rises towards 40 degrees)."""
 
 
 def builtin_motion(name: str) -> Motion:
-    """One of :data:`MOTIONS`: ``still`` (the rest pose, held), ``idle`` (a slow sway, 4 s loop), ``walk`` (in place, 1 s gait
-    cycle), ``arm_raise`` (both arms up sideways and down, 3 s), ``twist`` (the torso turns left
+    """One of :data:`MOTIONS`: ``still`` (the rest pose, held), ``idle`` (a slow sway, 4 s
+    loop), ``walk`` (in place, 1 s gait cycle), ``arm_raise`` (both arms up sideways and down, 3 s), ``twist`` (the torso turns left
     and right, 3 s loop), ``sit`` (down to a seat and hold, 2.5 s), ``twirl`` (the whole body
     turns about its up axis, a turn in :data:`TWIRL_PERIOD`, looping: a flared skirt's hem rises)
     or ``step_stop`` (two strides forward, 0.6 m in 1.2 s, then a stop held for 1 s: the skirt

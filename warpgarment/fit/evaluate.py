@@ -30,7 +30,7 @@ ROWS = ("raw", "finetune_only", "vertex_only", "both", "settled", "truth_settled
 
 def true_garment(sample: dict):
     """The garment of a factory sample as the factory made it: its pattern (made again from
-    ``garment_seed``), the sample's mesh and pattern coordinates, rest and deformed positions,
+    its design and ``garment_seed``), the sample's mesh and pattern coordinates, rest and deformed positions,
     and the waistband it was draped with (:func:`warpgarment.garment.waistband_faces`)."""
     from ..body import body_model
     from ..body.measure import measure
@@ -41,8 +41,10 @@ def true_garment(sample: dict):
     if "canon_face_uv" in sample:
         raise ValueError("sample: a garment drawn from a template (or cut into canonical "
                          "panels); evaluating the fit of such samples is not supported yet")
+    design = sample["design"]
+    design = json.loads(str(design)) if isinstance(design, (str, np.ndarray)) else dict(design)
     pattern = make_pattern(category, measure(body_model("anny").body()),
-                           seed=int(sample["garment_seed"]))
+                           seed=int(sample["garment_seed"]), **design)
     band = waistband_faces(pattern, sample["face_uv"], sample["panel_ids"])
     return Garment(category=category, faces=sample["faces"], uv=sample["uv"],
                    face_uv=sample["face_uv"], panel_ids=sample["panel_ids"],

@@ -50,6 +50,29 @@ to hold it, and slides down the legs when draped); leg: fraction of the leg cove
 extra leg girth."""
 
 
+WIDE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    "shirt": {"sleeve": (0.0, 1.0), "length": (-0.08, 0.55), "ease": (0.04, 0.3),
+              "neckline": (0.02, 0.2), "neck_width": (0.0, 0.07)},
+    "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.5), "ease": (0.12, 0.3),
+               "neckline": (0.06, 0.22), "neck_width": (0.0, 0.05)},
+    "skirt": {"length": (0.15, 0.92), "flare": (0.0, 2.0), "ease": (0.01, 0.08),
+              "waistline": (0.0, 0.035), "hilo": (0.0, 0.25), "slant": (-0.2, 0.2)},
+    "trousers": {"leg": (0.1, 1.0), "width": (0.0, 0.3), "ease": (0.01, 0.08),
+                 "waistline": (0.0, 0.035)},
+    "dress": {"sleeve": (0.0, 0.8), "length": (0.15, 0.92), "flare": (0.0, 2.0),
+              "ease": (0.06, 0.2), "neckline": (0.04, 0.18), "neck_width": (0.0, 0.07)},
+}
+"""The widened design space (:func:`make_pattern` with ``wide=True``; every design is checked
+against it): skirts and dresses from mini to maxi and from straight to very full, with high-low
+(``hilo``: the back's hem longer than the front's at the centre [m]) and asymmetric hems
+(``slant``: the hem's +x end higher than its -x end [m]); tops from crop (a hem above the waist)
+to tunic length, with wider necklines (``neck_width`` [m] added to the neck's half width);
+trousers from shorts to full length, skinny to wide; jackets down to mid-thigh. Parameters that
+:data:`DESIGN_RANGES` does not draw take :data:`NEUTRAL` there."""
+NEUTRAL: dict[str, float] = {"hilo": 0.0, "slant": 0.0, "neck_width": 0.0}
+"""The value of a widened design's extra parameter that gives the :data:`DESIGN_RANGES` shape."""
+
+
 @dataclass(frozen=True)
 class Panel:
     """One pattern piece."""
@@ -152,7 +175,7 @@ def _top_half(m: Measurements, d: dict, neck_depth: float, hem_half: float, hem_
     ease = d["ease"]
     side_x = m.chest_girth / 4 + ease / 4
     armpit = np.array([side_x, m.chest_y + 0.02])
-    neck_x = m.neck_girth / (2 * np.pi) + 0.025
+    neck_x = m.neck_girth / (2 * np.pi) + 0.025 + d.get("neck_width", 0.0)
     neck = np.array([neck_x, m.neck_y + 0.01])
     direction = np.asarray(m.arm_direction)
     up = np.array([-direction[1], direction[0]])
@@ -264,10 +287,29 @@ def _panels_skirt(m, d):
     hip_half = m.hip_girth / 4 + d["ease"] / 4 + 0.01
     hem_y = top - d["length"]
     hem_half = hip_half * (1.0 + 1.5 * d["flare"])
-    half = [[0.0, hem_y], [hem_half, hem_y], [hip_half, m.hip_y - 0.04], [waist_half, top],
-            [0.0, top]]
-    outline, labs = _mirror(half, ["hem", "side_l", "side_l", "waist"])
-    return [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
+    hilo, slant = d.get("hilo", 0.0), d.get("slant", 0.0)
+    if hilo == 0.0 and slant == 0.0:
+        half = [[0.0, hem_y], [hem_half, hem_y], [hip_half, m.hip_y - 0.04], [waist_half, top],
+                [0.0, top]]
+        outline, labs = _mirror(half, ["hem", "side_l", "side_l", "waist"])
+        return [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
+    # a shaped hem: both panels meet at the side seams' ends; the front's centre is hilo / 2
+    # higher, the back's as much lower; the +x end slant higher than the -x end. A short skirt's
+    # shaping is scaled down so that its hem stays 5 cm below the hips.
+    room = max(0.0, m.hip_y - 0.09 - hem_y)
+    rise = hilo / 2 + abs(slant) / 2
+    if rise > room:
+        hilo, slant = hilo * room / rise, slant * room / rise
+    xs = np.linspace(-hem_half, hem_half, 9)
+    panels = []
+    for name, side in (("front", 1), ("back", -1)):
+        hem = [[x, hem_y + slant * x / (2 * hem_half) + side * hilo / 2 * (1 - (x / hem_half) ** 2)]
+               for x in xs]
+        pts = hem + [[hip_half, m.hip_y - 0.04], [waist_half, top], [0.0, top],
+                     [-waist_half, top], [-hip_half, m.hip_y - 0.04]]
+        labs = ("hem",) * 8 + ("side_l", "side_l", "waist", "waist", "side_r", "side_r")
+        panels.append(Panel(name, np.asarray(pts, float), labs, side))
+    return panels
 
 
 def _panels_trousers(m, d):
@@ -427,38 +469,44 @@ def _panels_gored_dress(m, d, count: int) -> tuple[list, tuple]:
 
 
 def make_pattern(category: str, measurements: Measurements, seed: int | None = None,
-                 panels: int = 2, **design) -> Pattern:
+                 panels: int = 2, wide: bool = False, **design) -> Pattern:
     """A sewing pattern for a body.
 
     Args:
         category: one of :data:`CATEGORIES`.
         measurements: of the rest-pose body the garment is for (:func:`warpgarment.body.measure`).
         seed: draws every design parameter not given from its range in :data:`DESIGN_RANGES`
-            (the range's middle when seed is None).
+            (:data:`WIDE_RANGES` when ``wide``; the range's middle when seed is None).
         panels: a skirt's or a dress's panel count (:data:`GORES`): 2 (front and back, what
             the priors are trained on) or 4, 6, 8 gores around the body, placed by their own 3D
             rotation and sewn by stitches (:func:`_panels_gored`; a dress's gores are sewn to a
             bodice at the waist, :func:`_panels_gored_dress`).
-        **design: design parameters by name.
+        wide: draw from the widened design space (:data:`WIDE_RANGES`).
+        **design: design parameters by name, each within :data:`WIDE_RANGES`.
     """
     if panels != 2 and (category not in ("skirt", "dress") or panels not in GORES):
         raise ValueError(f"panels={panels!r}: only a skirt or a dress is cut in more than two "
                          f"panels (one of {list(GORES)})")
     if category not in DESIGN_RANGES:
         raise ValueError(f"category {category!r}: expected one of {list(CATEGORIES)}")
-    ranges = DESIGN_RANGES[category]
-    unknown = sorted(set(design) - set(ranges))
+    allowed = WIDE_RANGES[category]
+    ranges = allowed if wide else DESIGN_RANGES[category]
+    unknown = sorted(set(design) - set(allowed))
     if unknown:
         raise ValueError(f"design: unknown parameter(s) {unknown} for {category}; expected "
-                         f"{sorted(ranges)}")
+                         f"{sorted(allowed)}")
     rng = np.random.default_rng(seed)
     values = {}
     for name, (lo, hi) in ranges.items():  # fixed order: the same seed gives the same design
         drawn = float(rng.uniform(lo, hi)) if seed is not None else (lo + hi) / 2
-        value = float(design.get(name, drawn))
+        values[name] = float(design.get(name, drawn))
+    for name in allowed:  # the extra parameters given to a design of the standard ranges
+        if name not in values and name in design:
+            values[name] = float(design[name])
+    for name, value in values.items():
+        lo, hi = allowed[name]
         if not lo <= value <= hi:
             raise ValueError(f"design: {name}={value} is outside its range [{lo}, {hi}]")
-        values[name] = value
     if panels != 2:
         gored = _panels_gored_dress if category == "dress" else _panels_gored
         gores, stitches = gored(measurements, values, panels)

@@ -39,8 +39,12 @@ its vertices of pattern height minus draped height). Drapes that settle sit up t
 (trousers on a soft waistband); skirts that slid off the hips sat 35-50 cm low."""
 
 
-DESIGNS = ("own", "templates", "all")
-"""Design sources of ``synth --designs``."""
+DESIGNS = ("own", "wide", "templates", "all")
+"""Design sources of ``synth --designs``: the project's own generator in its standard ranges
+(:data:`~warpgarment.pattern.DESIGN_RANGES`, what the shipped priors were trained on), the own
+generator in its widened ranges (:data:`~warpgarment.pattern.pattern.WIDE_RANGES`; skirts and
+dresses also in 2 to 8 gores), the category's templates, or all: the widened generator and the
+templates, half and half."""
 
 
 def shared_templates() -> list[Path]:
@@ -65,20 +69,25 @@ class SynthConfig:
     shape: tuple = ()
     """Fixed body phenotypes as (name, value) pairs, instead of drawn ones (each in its range)."""
     designs: str = "own"
-    """Where each garment's design comes from (:data:`DESIGNS`): the project's own generator,
-    the category's specification templates (:attr:`templates`), or either, half and half."""
+    """Where each garment's design comes from (:data:`DESIGNS`)."""
     templates: tuple = ()
     """Template files (GarmentCode-format JSON) of the category to draw from; empty: those of
     :func:`shared_templates`."""
     holdout: tuple = ()
     """Template names (file stems) no garment is drawn from (kept for a test set)."""
+    motions: tuple = ()
+    """Built-in motions drawn from (equally likely); empty: :data:`ranges.MOTION_CHOICES`."""
 
     def __post_init__(self) -> None:
+        from ..body.motion import MOTIONS
         from ..pattern import CATEGORIES
 
+        bad = sorted(set(self.motions) - set(MOTIONS))
+        if bad:
+            raise ValueError(f"--motions {bad}: expected built-in motions, of {list(MOTIONS)}")
         if self.designs not in DESIGNS:
             raise ValueError(f"--designs {self.designs!r}: expected one of {list(DESIGNS)}")
-        if self.designs != "own" and not self.template_files():
+        if self.designs in ("templates", "all") and not self.template_files():
             raise ValueError(f"--designs {self.designs}: no {self.category} template to draw "
                              f"from (--template FILE.json, or the shared templates; held out: "
                              f"{list(self.holdout)})")
@@ -161,7 +170,7 @@ def check_drape(garment, body) -> str:
 def design_source(config: SynthConfig, index: int) -> str | None:
     """The template file a garment is drawn from (None: the project's own generator), a fixed
     function of the run's settings and the garment's index."""
-    if config.designs == "own":
+    if config.designs in ("own", "wide"):
         return None
     rng = _rng(config, index, 4)
     if config.designs == "all" and rng.random() < 0.5:
@@ -170,14 +179,23 @@ def design_source(config: SynthConfig, index: int) -> str | None:
     return str(files[int(rng.integers(len(files)))])
 
 
+WIDE_GORES = {"skirt": (2, 2, 4, 6, 8), "dress": (2, 2, 2, 4, 6, 8)}
+"""Panel counts a widened design of a skirt or a dress is drawn from (equally likely entries)."""
+
+
 def _pattern(config: SynthConfig, canonical, seed: int, template: str | None):
     from ..body.measure import measure
     from ..garment import spec_pattern
     from ..pattern import make_pattern
     from ..pattern.spec import read_spec
 
-    if template is None:
+    if template is None and config.designs == "own":
         return make_pattern(config.category, measure(canonical), seed=seed)
+    if template is None:
+        gores = WIDE_GORES.get(config.category, (2,))
+        panels = gores[int(np.random.default_rng([seed, 1]).integers(len(gores)))]
+        return make_pattern(config.category, measure(canonical), seed=seed, panels=panels,
+                            wide=True)
     spec = read_spec(template)
     if spec.parameters:
         spec = spec.varied(seed)
@@ -219,7 +237,8 @@ def _motion_poses(config: SynthConfig, index: int):
     from ..body.motion import blend_pose
 
     rng = _rng(config, index, 2)
-    name = ranges.MOTION_CHOICES[int(rng.integers(len(ranges.MOTION_CHOICES)))]
+    choices = tuple(config.motions) or ranges.MOTION_CHOICES
+    name = choices[int(rng.integers(len(choices)))]
     jitter = ranges.draw_jitter(rng)
     motion = builtin_motion(name)
     phase = float(rng.uniform(0.0, motion.duration))
@@ -314,7 +333,8 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
                "body_seed": [config.seed, index, 3], "motion": motion,
                "frame": int(ranges.MORPH_FRAMES + k + 1), "yaw": yaw, "pitch": pitch,
                "split": split, "vertices": garment.vertex_count,
-               "design_source": "own" if template is None else "template",
+               "design_source": ("template" if template is not None else
+                                 "wide" if config.designs in ("wide", "all") else "own"),
                "template": None if template is None else Path(template).stem,
                "penetration_m": float(penetrations[k]), "attempts": len(reasons) + 1}
         if sid in skip:

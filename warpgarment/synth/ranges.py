@@ -21,10 +21,12 @@ PHENOTYPE_RANGES: dict[str, tuple[float, float]] = {
 body the rest states are draped on): adults of either sex, moderately varied in build and
 height."""
 
-MOTION_CHOICES: tuple[str, ...] = ("walk", "idle", "arm_raise", "twist", "twirl", "step_stop")
-"""Built-in motions the factory drives the body through (equally likely): besides a walk, a sway,
-raised arms and a twisting torso, a twirl that lifts a flared hem and two strides that stop,
-the cloth swinging on, as photographs show them."""
+MOTION_CHOICES: tuple[str, ...] = ("walk", "idle", "arm_raise", "twist")
+"""Built-in motions the factory drives the body through by default (equally likely): the data
+the shipped priors were trained and measured on."""
+WIDE_MOTIONS: tuple[str, ...] = MOTION_CHOICES + ("twirl", "step_stop")
+"""The default motions and those that show what photographs show: a twirl that lifts a flared
+hem, two strides that stop, the cloth swinging on (``synth --motions``)."""
 
 POSE_JITTER: dict[str, float] = {
     "spine_lower": 0.08, "spine_middle": 0.08, "spine_upper": 0.06, "neck": 0.1,
