@@ -83,6 +83,7 @@ def draw(axes, canon, title):
 
 
 def main(argv=None):
+    from warpgarment.io import atomic_path
     from warpgarment.isp.canonical import cut
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -98,9 +99,8 @@ def main(argv=None):
         draw(ax, canon, title)
         print(title, {k: v for k, v in canon.report.items() if k != "placement"})
     fig.tight_layout()
-    tmp = args.out.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(args.out)
+    with atomic_path(args.out) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
     print(args.out)
 
 

@@ -29,6 +29,7 @@ def main(argv=None) -> None:
     from warpgarment.body import body_model
     from warpgarment.body.measure import measure
     from warpgarment.garment import drape
+    from warpgarment.io import atomic_path
     from warpgarment.pattern import CATEGORIES, make_pattern
     from warpgarment.synth.factory import WIDE_GORES
 
@@ -62,9 +63,8 @@ def main(argv=None) -> None:
             ax.axis("off")
         print(category, flush=True)
     fig.tight_layout()
-    tmp = args.out.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=100)
-    tmp.replace(args.out)
+    with atomic_path(args.out) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
     print(args.out)
 
 
