@@ -42,14 +42,14 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     import common  # noqa: F401  (kernel cache)
+
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body, sample_rows
     from warpgarment.deform.predict import _to_world, vertex_positions
     from warpgarment.isp.data import SIDES
     from warpgarment.isp.prior import push_out
-    from warpgarment.render import Camera, render
+    from warpgarment.render import GARMENT_DEPTH_OFFSET, Camera, render
     from warpgarment.synth.corrupt import corrupt_normals
-    from warpgarment.synth.factory import GARMENT_DEPTH_OFFSET
     from warpgarment.synth.sample import read_sample
 
     model = DeformationModel.load(args.category)

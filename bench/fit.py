@@ -21,7 +21,6 @@ import hashlib
 import pstats
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import common  # noqa: F401  (kernel cache)
@@ -58,8 +57,7 @@ def main() -> None:
 
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body, sample_rows
-    from warpgarment.fit import STAGE_A, STAGE_B, Observation, fit
-    from warpgarment.fit.fitter import resolve_category, with_weights
+    from warpgarment.fit import CATEGORY_OVERRIDES, FitSettings, Observation, fit
     from warpgarment.fit.losses import ImageTarget, image_losses
     from warpgarment.render import Camera, visible_faces
     from warpgarment.synth import SynthConfig, synthesize
@@ -79,20 +77,25 @@ def main() -> None:
     model = DeformationModel.load(args.category)
     load = time.perf_counter() - t0
     # warm-up: kernel compilation, the ISP code cache, the skinning binding
-    fit(obs, model, stage_a=replace(STAGE_A, iterations=2), stage_b=replace(STAGE_B, iterations=2),
-        progress=False)
+    quick = {"stage_a.iterations": 2, "stage_b.iterations": 2}
+    fit(obs, model, FitSettings.for_category(args.category, quick), progress=False)
     t0 = time.perf_counter()
     r = fit(obs, model, progress=False)
     total = time.perf_counter() - t0
-    start = resolve_category(STAGE_B, args.category).start
+    start = FitSettings.for_category(args.category).stage_b.start
     if start != "finetune":  # what the category's stage-B start costs, against the published
         t0 = time.perf_counter()
-        fit(obs, model, stage_b=replace(STAGE_B, start="finetune"), progress=False)
+        fit(obs, model, FitSettings.for_category(args.category, {"stage_b.start": "finetune"}),
+            progress=False)
         published = time.perf_counter() - t0
-    extra = dict(dict(STAGE_B.weights_by_category).get(args.category, ()))
+    prefix = "stage_b.weights."
+    extra = {k[len(prefix):]: v for k, v in CATEGORY_OVERRIDES.get(args.category, {}).items()
+             if k.startswith(prefix)}
     if extra:  # what the category's extra stage-B terms cost, against the fit without them
         t0 = time.perf_counter()
-        fit(obs, model, stage_b=with_weights(STAGE_B, {k: 0.0 for k in extra}), progress=False)
+        fit(obs, model, FitSettings.for_category(args.category,
+                                                 {prefix + k: 0.0 for k in extra}),
+            progress=False)
         plain = time.perf_counter() - t0
     prof = cProfile.Profile()              # a second fit under the profiler, for the shares
     t0 = time.perf_counter()

@@ -1,15 +1,16 @@
 """Variants of the fitter's stages, measured on unseen samples (docs/FIT.md): the collision
 stiffness per stage (``published``, ``B_simulator``, ``AB_simulator``: the default), what the
 image terms see (``front``: the garment's front surface instead of the published front two
-layers; ``front3cm``: seen up to 3 cm inside the body, not 1; ``front_mask``: also right behind
-the body's surface where the mask says garment) and the schedule (``A600``: stage A for 600
+layers; ``front3cm``: seen up to 3 cm inside the body, not 1; ``two_layers``: the published
+rule for every category) and the schedule (``A600``: stage A for 600
 iterations; ``A_lr2e-4``: stage A at twice the learning rate; ``B_lr3e-5``: stage B at 0.3 times
 it, ``B_lr2e-4`` twice it, ``B_lr1e-4`` at 1e-4 for every category (the jackets' default is 2e-4,
-``fit.fitter.CATEGORY_STAGE_B_LR``); ``B800``: stage B for 800 iterations; ``B_physics3``: stage
-B's strain, bending and gravity weights tripled). For each variant, CD x 10^3 / IoU / deepest
-vertex inside the body after D's prediction, stage A, stage B and settling, how far settling
-moved the garment, and how far 10 frames of the simulator with the body held still then move it
-(``--settle-frames 0``: no settling, the stages only).
+``fit.settings.CATEGORY_OVERRIDES``); ``B800``: stage B for 800 iterations; ``B_physics3``: stage
+B's strain, bending and gravity weights tripled). Each variant is set over the category's
+settings (:meth:`warpgarment.fit.FitSettings.for_category`). For each variant, CD x 10^3 /
+IoU / deepest vertex inside the body after D's prediction, stage A, stage B and settling, how
+far settling moved the garment, and how far 10 frames of the simulator with the body held still
+then move it (``--settle-frames 0``: no settling, the stages only).
 
     python bench/fit_variants.py --data DIR ID [ID ...] [--threads 2] [--settle-damping D]
         [--settle-frames N] [--variants published,B_simulator,AB_simulator] [--category C]
@@ -26,7 +27,6 @@ import argparse
 import hashlib
 import json
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import common  # noqa: F401  (kernel cache)
@@ -51,39 +51,34 @@ def main() -> None:
     import sim
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body
-    from warpgarment.fit import STAGE_A, STAGE_B, Observation, fit
-    from warpgarment.fit import fitter
-    from warpgarment.fit.fitter import with_lr
+    from warpgarment.fit import STAGE_B, FitSettings, Observation, fit
     from warpgarment.fit.run import metrics
     from warpgarment.render import Camera
     from warpgarment.synth.corrupt import corrupt_normals
     from warpgarment.synth.sample import read_sample
 
-    damping = fitter.SETTLE_DAMPING if args.settle_damping is None else args.settle_damping
-    frames = fitter.SETTLE_FRAMES if args.settle_frames is None else args.settle_frames
+    settle = {k: v for k, v in (("settle.damping", args.settle_damping),
+                                ("settle.frames", args.settle_frames)) if v is not None}
     model = DeformationModel.load(args.category)
     published = 2500.0
+    front = {"stage_a.visibility": "front", "stage_b.visibility": "front"}
     variants = {
-        "published": (replace(STAGE_A, collision_stiffness=published),
-                      replace(STAGE_B, collision_stiffness=published)),
-        "B_simulator": (replace(STAGE_A, collision_stiffness=published), STAGE_B),
-        "AB_simulator": (STAGE_A, STAGE_B),
-        "A600": (replace(STAGE_A, iterations=600), STAGE_B),
-        "A_lr2e-4": (replace(STAGE_A, lr=2e-4), STAGE_B),
-        "B_lr3e-5": (STAGE_A, with_lr(STAGE_B, 3e-5)),
-        "B_lr1e-4": (STAGE_A, with_lr(STAGE_B, 1e-4)),
-        "B_lr2e-4": (STAGE_A, with_lr(STAGE_B, 2e-4)),
-        "B800": (STAGE_A, replace(STAGE_B, iterations=800)),
-        "B_physics3": (STAGE_A, replace(STAGE_B, weights={
-            **STAGE_B.weights, **{k: 3 * STAGE_B.weights[k] for k in ("strain", "bend",
-                                                                       "gravity")}})),
-        "front": (replace(STAGE_A, visibility="front"), replace(STAGE_B, visibility="front")),
-        "front3cm": (replace(STAGE_A, visibility="front", visibility_tolerance=0.03),
-                     replace(STAGE_B, visibility="front", visibility_tolerance=0.03)),
-        "front_mask": (replace(STAGE_A, visibility="front_mask"),
-                       replace(STAGE_B, visibility="front_mask")),
-        "two_layers": (replace(STAGE_A, visibility="two_layers"),
-                       replace(STAGE_B, visibility="two_layers")),
+        "published": {"stage_a.collision_stiffness": published,
+                      "stage_b.collision_stiffness": published},
+        "B_simulator": {"stage_a.collision_stiffness": published},
+        "AB_simulator": {},
+        "A600": {"stage_a.iterations": 600},
+        "A_lr2e-4": {"stage_a.lr": 2e-4},
+        "B_lr3e-5": {"stage_b.lr": 3e-5},
+        "B_lr1e-4": {"stage_b.lr": 1e-4},
+        "B_lr2e-4": {"stage_b.lr": 2e-4},
+        "B800": {"stage_b.iterations": 800},
+        "B_physics3": {f"stage_b.weights.{k}": 3 * STAGE_B.weights[k]
+                       for k in ("strain", "bend", "gravity")},
+        "front": front,
+        "front3cm": {**front, "stage_a.visibility_tolerance": 0.03,
+                     "stage_b.visibility_tolerance": 0.03},
+        "two_layers": {"stage_a.visibility": "two_layers", "stage_b.visibility": "two_layers"},
     }
     unknown = set(args.variants.split(",")) - set(variants)
     if unknown:
@@ -95,10 +90,10 @@ def main() -> None:
         n, m = corrupt_normals(s["normals"], s["mask"], rng, boundary=False)
         obs = Observation(n, m, sample_body(s), Camera.from_dict(s["camera"]))
         truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
-        for name, (a, b) in variants.items():
+        for name, overrides in variants.items():
             t = time.perf_counter()
-            r = fit(obs, model, stage_a=a, stage_b=b, settle_damping=damping,
-                    settle_frames=frames, progress=False)
+            r = fit(obs, model, FitSettings.for_category(args.category, {**overrides, **settle}),
+                    progress=False)
             row = {"id": sid, "variant": name, "seconds": round(time.perf_counter() - t, 1)}
             for st in ("raw", "finetune", "vertex", "settle"):
                 if st not in r.stages:

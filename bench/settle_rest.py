@@ -2,15 +2,15 @@
 each sample is fitted once (both stages), then settled from the same state on ISP's pattern as
 it is (``pattern``), on it shortened to the fit's median stretch (``rescale``), on it
 re-flattened from the fit (``flatten``) and re-flattened with up to two strain corrections
-(``corrected``, the fitter's default: :func:`warpgarment.fit.fitter.settle_fitted`, each
+(``corrected``, the fitter's default: :func:`warpgarment.fit.settle.settle_fitted`, each
 correction kept while it raises the IoU with the input mask; ``correctedN``: up to N); for each:
 CD x 10^3 / IoU / deepest vertex inside the body [mm] after settling, its frames, how far 10
 frames of the simulator with the body held still then move it [mm], seconds, corrections kept.
 Mode ``hemA`` is ``corrected`` on a pattern flattened with
-:func:`warpgarment.fit.fitter.hem_prestress` of amount ``A`` (more cloth along the hem); the
-summary adds ``corrected|hemA``, what ``settle_fitted(hem_cloth=(0, A))`` keeps of the two (one
-at rest over one not, else the lower mask score) and how many took the hem. Mode ``curved``
-is ``corrected`` with the bending's rest angles taken from the fitted state instead of 0 (the
+:func:`rest_modes.hem_prestress` of amount ``A`` (more cloth along the hem); the
+summary adds ``corrected|hemA``, what ``rest_modes.settle_with(hem_cloth=(0, A))`` keeps of
+the two (one at rest over one not, else the lower mask score) and how many took the hem. Mode
+``curved`` is ``corrected`` with the bending's rest angles taken from the fitted state instead of 0 (the
 fit's folds as the simulator's rest; not the fitter's: a stage would have to carry them for
 ``simulate``). Mode ``criteria`` settles with 0, 1 and 2 corrections and reports which each
 way of choosing among them would keep (the mean distance from the fit, the image loss, the IoU
@@ -19,8 +19,7 @@ whether it came to rest and the faces its settling kept at their pattern shapes 
 crushed triangles; 0: none), and how many faces the fit crushed (``collapsed_faces``).
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
-        [--stage-b-weight crush=10] [--stage-a-weight crush=10] [--crush-stretch 0.5]
-        [--cache DIR] [--diagnose]
+        [--set stage_b.weights.crush=10] [--crush-stretch 0.5] [--cache DIR] [--diagnose]
 
 ``--diagnose`` adds to every settled mode where the settling moved the garment (docs/FIT.md,
 "Why a settled skirt's flare falls", "Cloth drawn onto the body"): per fifth of the fit's
@@ -30,9 +29,9 @@ the cloth's stretch along the horizontal tangent from the fit to the settled sta
 and the fraction of vertices within 5 mm of the body of the true garment, the fit and the
 settled garment (``near_body``).
 
-``--stage-b-weight TERM=W`` sets one of stage B's loss weights for the fit (every category;
-``warpgarment eval`` has the same option), ``--stage-a-weight`` one of stage A's;
-``--crush-stretch`` where the ``crush`` term starts (``fitter.CRUSH_STRETCH``).
+``--set NAME=VALUE`` sets one of the fitter's settings over the category's (as ``warpgarment
+eval --set`` does); ``--crush-stretch`` where the ``crush`` term starts
+(``fit.energies.CRUSH_STRETCH``).
 
 ``DIR`` holds the factory's samples (``warpgarment synth --category shirt --count 10 --seed 1
 --samples-per-garment 1 --out DIR`` makes the ones of ``warpgarment eval``). Estimated normals on
@@ -63,35 +62,35 @@ def main() -> None:
     p.add_argument("--cache", default=None,
                    help="folder for each sample's fitted state (ID.npz): a later run with the "
                         "same folder settles them again without fitting")
-    p.add_argument("--stage-b-weight", action="append", default=[], metavar="TERM=W",
-                   help="set one of stage B's loss weights (e.g. crush=10); repeatable")
-    p.add_argument("--stage-a-weight", action="append", default=[], metavar="TERM=W",
-                   help="set one of stage A's loss weights (e.g. crush=10); repeatable")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="set one of the fitter's settings (e.g. stage_b.weights.crush=10)")
     p.add_argument("--crush-stretch", type=float, default=None,
-                   help="where the crush term starts (default: fitter.CRUSH_STRETCH, 0.5)")
+                   help="where the crush term starts (default: energies.CRUSH_STRETCH, 0.5)")
     p.add_argument("--diagnose", action="store_true",
                    help="add where settling moved each garment (drift_mm, hoop, near_body)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     if args.crush_stretch is not None:
-        import warpgarment.fit.fitter as fitter
+        import warpgarment.fit.energies as energies
 
-        fitter.CRUSH_STRETCH = args.crush_stretch
+        energies.CRUSH_STRETCH = args.crush_stretch
+
+    from rest_modes import settle_with
 
     import sim
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body
-    from warpgarment.fit import Observation, fit
-    from warpgarment.fit.evaluate import parse_weights
-    from warpgarment.fit.fitter import (STAGE_A, STAGE_B, STRAIN_CORRECTIONS, collapsed_faces,
-                                        mask_score, settle_fitted, with_weights)
+    from warpgarment.fit import FitSettings, Observation, fit, parse_overrides
+    from warpgarment.fit.flatten import collapsed_faces
     from warpgarment.fit.run import metrics
+    from warpgarment.fit.settings import STRAIN_CORRECTIONS
+    from warpgarment.fit.settle import mask_score
     from warpgarment.render import Camera
     from warpgarment.synth.corrupt import corrupt_normals
     from warpgarment.synth.sample import read_sample
 
-    stage_b = with_weights(STAGE_B, parse_weights(args.stage_b_weight))
-    stage_a = with_weights(STAGE_A, parse_weights(args.stage_a_weight, "--stage-a-weight"))
+    settings = FitSettings.for_category(args.category, {**parse_overrides(args.set),
+                                                        "settle.frames": 0})
     model = DeformationModel.load(args.category)
     modes = args.modes.split(",")
     rows = []
@@ -107,8 +106,7 @@ def main() -> None:
             garment = model.predict(n, m, obs.body, obs.camera).garment
             x = np.load(cached)["x"]
         else:
-            r = fit(obs, model, stage_a=stage_a, stage_b=stage_b, settle_frames=0,
-                    progress=False)
+            r = fit(obs, model, settings, progress=False)
             garment, x = r.garment, r.stages["vertex"].positions
             if cached is not None:
                 cached.parent.mkdir(parents=True, exist_ok=True)
@@ -131,9 +129,9 @@ def main() -> None:
             elif mode.startswith("corrected"):  # correctedN: up to N corrections
                 rest, corrections = "flatten", int(mode[len("corrected"):])
             with curved_rest(x if mode == "curved" else None):
-                g, settled, st = settle_fitted(garment, x, obs.body, rest=rest,
-                                               corrections=corrections,
-                                               score=mask_score(obs, faces), hem_cloth=hem)
+                g, settled, st = settle_with(garment, x, obs.body, rest=rest,
+                                             corrections=corrections,
+                                             score=mask_score(obs, faces), hem_cloth=hem)
                 cloth = g.cloth()
             mt = metrics(obs, settled, faces, truth)
             still = sim.Simulator(cloth, settled, obs.body.collider(query_radius=0.05),
@@ -163,7 +161,7 @@ def main() -> None:
                               for k in (3, 4)]
     for mode in modes:
         if mode.startswith("hem") and "corrected" in modes:
-            # what settle_fitted(hem_cloth=(0, A)) keeps: one at rest over one not, else the
+            # what settle_with(hem_cloth=(0, A)) keeps: one at rest over one not, else the
             # lower score
             picked = [r[mode] if (r[mode][8] and not r["corrected"][8]) or (
                 r[mode][8] == r["corrected"][8] and r[mode][7] < r["corrected"][7])
@@ -248,9 +246,11 @@ def criteria(garment, x, obs, truth) -> dict:
     """Settle with 0, 1 and 2 strain corrections (none skipped) and say which each criterion of
     keeping a correction would keep: name -> (corrections, CD x 10^3, IoU). A correction is kept
     while the criterion falls and the settling comes to rest where the one before did."""
-    from warpgarment.fit.fitter import (carried_strain, flatten_pattern, image_score,
-                                        mask_score, settle)
+    from rest_modes import image_score
+
+    from warpgarment.fit.flatten import carried_strain, flatten_pattern
     from warpgarment.fit.run import metrics
+    from warpgarment.fit.settle import mask_score, settle
 
     scores = {"mean_distance": lambda s: float(np.linalg.norm(s - x, axis=1).mean()),
               "image_loss": image_score(obs, garment.faces),

@@ -38,8 +38,7 @@ def main() -> None:
     from warpgarment.deform.data import sample_body
     from warpgarment.fit import STAGE_B
     from warpgarment.fit.losses import ImageTarget, image_losses
-    from warpgarment.render import Camera, visible_faces
-    from warpgarment.synth.factory import GARMENT_DEPTH_OFFSET
+    from warpgarment.render import GARMENT_DEPTH_OFFSET, Camera, visible_faces
     from warpgarment.synth.sample import read_sample
 
     for sid in args.ids:

@@ -31,16 +31,14 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(2)
+    from warpgarment.body.measure import measure
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body, sample_rows
-    from warpgarment.render import Camera, encode_normals, render
-    from warpgarment.synth.corrupt import corrupt_normals
-    from warpgarment.synth.factory import GARMENT_DEPTH_OFFSET
-    from warpgarment.synth.sample import read_sample
-
-    from warpgarment.body.measure import measure
     from warpgarment.isp.data import _canonical, pattern_in_layout
     from warpgarment.pattern import make_pattern
+    from warpgarment.render import GARMENT_DEPTH_OFFSET, Camera, encode_normals, render
+    from warpgarment.synth.corrupt import corrupt_normals
+    from warpgarment.synth.sample import read_sample
 
     measures = measure(_canonical())
     model = DeformationModel.load(args.category, args.weights)

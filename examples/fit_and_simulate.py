@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +28,7 @@ from warpgarment.body.motion import blend_between, builtin_motion
 from warpgarment.deform import DeformationModel
 from warpgarment.demo import DEMO_CATEGORY, make_scene
 from warpgarment.export import write_garment_stage
-from warpgarment.fit import STAGE_A, STAGE_B, fit
+from warpgarment.fit import FitSettings, fit
 from warpgarment.fit.observation import read_observation
 from warpgarment.render import PreviewMesh, contact_sheet, preview, save_png
 
@@ -58,11 +57,10 @@ def main(argv=None) -> dict:
     spec = json.loads(Path(files["body"]).read_text())
 
     # 2. the fit
-    stages = {}
-    if args.iterations is not None:
-        stages = {"stage_a": replace(STAGE_A, iterations=args.iterations),
-                  "stage_b": replace(STAGE_B, iterations=args.iterations)}
-    result = fit(obs, DeformationModel.load(args.category), **stages)
+    caps = {} if args.iterations is None else {"stage_a.iterations": args.iterations,
+                                                "stage_b.iterations": args.iterations}
+    result = fit(obs, DeformationModel.load(args.category),
+                 FitSettings.for_category(args.category, caps))
     garment = result.settled  # at rest on the still body: the walk starts without a jump
     pose = {j: np.asarray(r, float) for j, r in spec["pose"].items()}
     offset = np.asarray(spec.get("offset", (0.0, 0.0, 0.0)), float)

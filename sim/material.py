@@ -102,8 +102,11 @@ class Material:
 
     @classmethod
     def preset(cls, name: str) -> Material:
-        """A preset by name: ``"snug"``, ``"cotton"``, ``"denim"`` or ``"silk"``."""
-        makers = {"snug": cls.snug, "cotton": cls.cotton, "denim": cls.denim, "silk": cls.silk}
-        if name not in makers:
-            raise ValueError(f"material preset {name!r}: expected one of {sorted(makers)}")
-        return makers[name]()
+        """A preset by name (:data:`PRESETS`)."""
+        if name not in PRESETS:
+            raise ValueError(f"material preset {name!r}: expected one of {sorted(PRESETS)}")
+        return getattr(cls, name)()
+
+
+PRESETS = ("snug", "cotton", "denim", "silk")
+"""The names of :meth:`Material.preset`'s materials."""

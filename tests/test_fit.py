@@ -10,10 +10,22 @@ import pytest
 import torch
 
 from warpgarment.cli import main
-from warpgarment.fit import STAGE_A, STAGE_B, ImageTarget, Observation, fit, image_losses
-from warpgarment.fit.losses import (CD_SCALE, face_centres_normals, subdivision_weights,
-                                   vertex_normals)
+from warpgarment.fit import FitSettings, ImageTarget, Observation, fit, image_losses
+from warpgarment.fit.losses import (
+    CD_SCALE,
+    face_centres_normals,
+    subdivision_weights,
+    vertex_normals,
+)
 from warpgarment.render import Camera
+
+
+def _quick(iterations: int, settle: int = 0, category: str = "shirt", **more) -> FitSettings:
+    """The category's settings with both stages capped at ``iterations`` and ``settle`` frames
+    of settling."""
+    return FitSettings.for_category(category, {"stage_a.iterations": iterations,
+                                               "stage_b.iterations": iterations,
+                                               "settle.frames": settle, **more})
 
 
 def _square_target(size=32, lo=8, hi=20):
@@ -103,7 +115,7 @@ def _strain(garment, x):
 
 
 def test_flatten_pattern_keeps_the_fitted_lengths(shirt_prior):
-    from warpgarment.fit.fitter import flatten_pattern
+    from warpgarment.fit.flatten import flatten_pattern
 
     g = shirt_prior.mesh(shirt_prior.latents[0], spacing=0.05)
     x = g.rest_positions
@@ -128,7 +140,7 @@ def test_flatten_pattern_keeps_the_fitted_lengths(shirt_prior):
         faces_area = 0.5 * np.abs(signed(flat.face_uv[flat.panel_ids == k])).sum()
         assert abs(panel.area) == pytest.approx(faces_area, rel=0.03)
     # a skirt's waistband faces are shrunk by the grip, the other faces not
-    from warpgarment.fit.fitter import WAISTBAND_GRIP
+    from warpgarment.fit.flatten import WAISTBAND_GRIP
     from warpgarment.isp import ShapePrior
 
     prior = ShapePrior.load("skirt")
@@ -149,8 +161,7 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     before = [p.detach().clone() for p in model.net.head.parameters()]
     s = read_sample(shirts / tiny_table.ids[0])
     obs = Observation(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
-    r = fit(obs, model, stage_a=replace(STAGE_A, iterations=25),
-            stage_b=replace(STAGE_B, iterations=25), settle_frames=30, progress=False)
+    r = fit(obs, model, _quick(25, settle=30), progress=False)
     a, b = r.stages["finetune"], r.stages["vertex"]
     assert 1 <= len(a.losses) <= 25 and 1 <= len(b.losses) <= 25
     assert min(h["total"] for h in a.losses) < a.losses[0]["total"]
@@ -186,20 +197,17 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     assert all(torch.equal(p, q) for p, q in zip(before, model.net.head.parameters()))
 
 
-def test_stage_b_starts_where_its_loss_is_lower(tiny_model, shirts, tiny_table):
+def test_stage_b_starts_from_both_and_keeps_the_lower_end(tiny_model, shirts, tiny_table):
     """``both``: stage B runs from stage A's result and from D's raw prediction and keeps the
     run that ends at the lower loss; the run from raw is stage B alone (eval's vertex_only row);
-    ``lower`` starts from the start with the lower stage-B loss; ``finetune`` (the default) is
-    the published schedule."""
+    ``finetune`` (the default) is the published schedule."""
     from warpgarment.deform.data import sample_body
     from warpgarment.synth.sample import read_sample
 
     model, _ = tiny_model
     s = read_sample(shirts / tiny_table.ids[0])
     obs = Observation(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
-    a, b = replace(STAGE_A, iterations=15), replace(STAGE_B, iterations=15)
-    r = fit(obs, model, stage_a=a, stage_b=replace(b, start="both"), settle_frames=0,
-            progress=False)
+    r = fit(obs, model, _quick(15, **{"stage_b.start": "both"}), progress=False)
     runs = {k: r.stages[f"vertex_from_{k}"] for k in ("raw", "finetune")}
     chosen = r.stages["vertex"].settings
     ends = {k: run.losses[run.best_iteration]["total"] for k, run in runs.items()}
@@ -210,22 +218,16 @@ def test_stage_b_starts_where_its_loss_is_lower(tiny_model, shirts, tiny_table):
     for k in runs:
         assert runs[k].losses[0]["total"] == pytest.approx(chosen["start_loss"][k], rel=1e-9)
     assert chosen["start_loss"]["raw"] != chosen["start_loss"]["finetune"]
-    alone = fit(obs, model, stage_a=replace(a, iterations=0), stage_b=b, settle_frames=0,
-                progress=False)
+    alone = fit(obs, model, _quick(15, **{"stage_a.iterations": 0}), progress=False)
     np.testing.assert_allclose(alone.stages["vertex"].positions, runs["raw"].positions,
                                atol=1e-12)
-    lower = fit(obs, model, stage_a=a, stage_b=replace(b, start="lower"), settle_frames=0,
-                progress=False)
-    starts = lower.stages["vertex"].settings["start_loss"]
-    assert starts == pytest.approx(chosen["start_loss"])
-    assert lower.stages["vertex"].settings["start"] == min(starts, key=starts.get)
-    published = fit(obs, model, stage_a=a, stage_b=b, settle_frames=0, progress=False)
+    published = fit(obs, model, _quick(15), progress=False)
     np.testing.assert_allclose(published.stages["vertex"].positions,
                                runs["finetune"].positions, atol=1e-12)
     assert "vertex_from_raw" not in published.stages
     assert published.stages["vertex"].settings["start"] == "finetune"  # a shirt's default
-    with pytest.raises(ValueError, match="stage B start 'middle'"):
-        fit(obs, model, stage_a=a, stage_b=replace(b, start="middle"), settle_frames=0,
+    with pytest.raises(ValueError, match="stage_b.start 'middle'"):
+        fit(obs, model, replace(_quick(15), stage_b=replace(_quick(15).stage_b, start="middle")),
             progress=False)
 
 
@@ -240,8 +242,7 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
 
     report = fit_command(folder / "normal.png", folder / "mask.png", folder / "body.json",
                          "shirt", out, truth=folder / "sample.npz", weights=weights, quiet=True,
-                         stage_a=replace(STAGE_A, iterations=5),
-                         stage_b=replace(STAGE_B, iterations=5))
+                         settings=_quick(5, settle=250))
     report_positions = {}
     for name in ("garment.ply", "settled.ply", "rest.ply", "pattern.png", "pattern.svg",
                  "overlay_raw.png", "overlay_finetune.png", "overlay_vertex.png",
@@ -359,57 +360,40 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path,
 
 
 def test_eval_command(tiny_model, tmp_path, capsys):
+    """One short run: every row, its files, the settings it ran by; bad input refused before any
+    work (the settings themselves: ``test_the_settings_of_each_category_and_a_users_overrides``;
+    the stage-B starts: ``test_stage_b_starts_from_both_and_keeps_the_lower_end``)."""
     _, weights = tiny_model
     out = tmp_path / "eval"
     args = ["eval", "--category", "shirt", "--count", "1", "--seed", "3", "--normals",
-            "estimated", "--out", str(out), "--weights", str(weights), "--stage-a-iterations",
-            "3", "--stage-b-iterations", "3", "--size", "64", "--quiet"]
-    assert main(args) == 0
+            "estimated", "--out", str(out), "--weights", str(weights), "--set",
+            "stage_a.iterations=3", "--set", "stage_b.iterations=3", "--size", "64", "--quiet"]
+    assert main(args + ["--set", "stage_b.weights.crush=1e4"]) == 0
     line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert line["count"] == 1 and line["normals"] == "estimated"
     for row in ("raw", "finetune_only", "vertex_only", "both", "settled", "truth_settled"):
         assert set(line[row]) == {"cd_x1e3", "iou"} and 0 <= line[row]["iou"] <= 1
     for name in ("eval.md", "eval.json", "samples.jsonl", "best_worst.png"):
         assert (out / name).is_file(), name
-    assert line["visibility"] == "two_layers"
-    # the same sample fitted again with the image terms seeing the garment's front surface only,
-    # and not settled (the paper's four rows)
-    quick = args + ["--settle-frames", "0"]
-    assert main(quick + ["--visibility", "front"]) == 0
-    again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert again["visibility"] == "front" and again["count"] == 1
-    assert "settled" not in again and "truth_settled" not in again and "both" in again
-    assert "settled" not in (out / "eval.md").read_text()
-    assert again["raw"] == line["raw"]  # the same prediction; only the stages see otherwise
+    assert "| settled |" in (out / "eval.md").read_text()
+    assert line["visibility"] == "two_layers" and line["stage_b_start"] == "finetune"  # a shirt
     assert line["stage_a_lr"] == line["stage_b_lr"] == 1e-4
-    # stage B from both starts: its run from raw is the vertex_only row, not fitted again
-    assert main(quick + ["--stage-b-start", "both"]) == 0
-    both = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert both["stage_b_start"] == "both" and line["stage_b_start"] == "finetune"  # a shirt
-    assert both["vertex_only"] == line["vertex_only"] and both["raw"] == line["raw"]
+    assert line["stage_b_weights"]["crush"] == 1e4  # what was set is recorded
     rec = json.loads((out / "samples.jsonl").read_text().splitlines()[0])
-    assert rec["stage_b"]["start"] in ("raw", "finetune")
-    assert rec["stage_b"]["from_finetune"] == line["both"]  # the published start's result
-    assert main(args[:-1] + ["--count", "0"]) == 2
-    assert main(args + ["--settle-frames", "-1"]) == 2
-    assert "--settle-frames -1" in capsys.readouterr().err
-    assert main(args + ["--stage-a-lr", "0"]) == 2
-    assert "--stage-a-lr" in capsys.readouterr().err
-    # a stage-B weight given outright: recorded in eval.json; the stages before B are the same
-    assert main(quick + ["--stage-b-weight", "crush=1e4"]) == 0
-    crushed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert crushed["stage_b_weights"]["crush"] == 1e4 and "crush" not in line["stage_b_weights"]
-    assert crushed["raw"] == line["raw"] and crushed["finetune_only"] == line["finetune_only"]
-    for bad in ("crush", "crush=-1", "shine=1"):
-        assert main(args + ["--stage-b-weight", bad]) == 2
-        assert "--stage-b-weight" in capsys.readouterr().err
+    assert rec["settle"]["frames"] >= 1 and "stage_b" not in rec  # one start: nothing to record
+    for bad, says in ((["--count", "0"], "--count 0"), (["--set", "settle.frames=-1"],
+                                                         "settle.frames"),
+                      (["--set", "stage_a.lr=0"], "stage_a.lr"), (["--set", "crush"], "--set")):
+        assert main(args + bad) == 2
+        assert says in capsys.readouterr().err
+    assert not (tmp_path / "eval2").exists()
 
 
 def test_a_samples_true_garment_is_the_one_the_factory_draped(shirts, anny_rest_body):
     """``eval``'s truth_settled row settles the sample's own garment: made again from the
     sample, its rest drape is at rest on the canonical body as the factory left it."""
     from warpgarment.fit.evaluate import true_garment
-    from warpgarment.fit.fitter import settle
+    from warpgarment.fit.settle import settle
     from warpgarment.synth.sample import read_sample
 
     s = read_sample(next(p for p in sorted(shirts.iterdir()) if (p / "sample.npz").is_file()))
@@ -435,8 +419,7 @@ def test_fit_batch_fits_each_folder_records_failures_and_resumes(tiny_model, shi
     (broken / "mask.png").write_text("not a png")
     (batch / "notes").mkdir()  # no image: not part of the batch
     out = tmp_path / "out"
-    quick = dict(stage_a=replace(STAGE_A, iterations=3), stage_b=replace(STAGE_B, iterations=3),
-                 settle_frames=2, weights=weights, quiet=True)
+    quick = dict(settings=_quick(3, settle=2), weights=weights, quiet=True)
     summary = fit_batch(batch, "shirt", out, **quick)
     assert summary["images"] == 3 and summary["fitted"] == 2 and summary["failed"] == 1
     rows = {r["id"]: r for r in map(json.loads, (out / "batch.jsonl").read_text().splitlines())}
@@ -452,7 +435,7 @@ def test_fit_batch_fits_each_folder_records_failures_and_resumes(tiny_model, shi
     assert again["skipped"] == 2 and again["failed"] == 1 and again["fitted"] == 0
     # the command line: the summary line, status 1 while an image failed; bad use is status 2
     args = ["fit", "--batch", str(batch), "--category", "shirt", "--out", str(out),
-            "--weights", str(weights), "--settle-frames", "0", "--quiet"]
+            "--weights", str(weights), "--set", "settle.frames=0", "--quiet"]
     assert main(args) == 1
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["failed"] == 1
     assert main(args + ["--mask", str(batch / "x.png")]) == 2
@@ -473,8 +456,7 @@ def test_fit_batch_on_ray_matches_local_workers(tiny_model, shirts, tiny_table, 
     batch = tmp_path / "batch"
     for sid in tiny_table.ids[:2]:
         shutil.copytree(shirts / sid, batch / sid)
-    quick = dict(stage_a=replace(STAGE_A, iterations=3), stage_b=replace(STAGE_B, iterations=3),
-                 settle_frames=2, weights=weights, quiet=True, workers=2)
+    quick = dict(settings=_quick(3, settle=2), weights=weights, quiet=True, workers=2)
     local = fit_batch(batch, "shirt", tmp_path / "local", **quick)
     remote = fit_batch(batch, "shirt", tmp_path / "ray", executor="ray", **quick)
     assert local["fitted"] == remote["fitted"] == 2
@@ -486,7 +468,7 @@ def test_fit_batch_on_ray_matches_local_workers(tiny_model, shirts, tiny_table, 
 
 
 def test_carried_strain_and_a_prestressed_flattening(shirt_prior):
-    from warpgarment.fit.fitter import carried_strain, flatten_pattern
+    from warpgarment.fit.flatten import carried_strain, flatten_pattern
 
     g = shirt_prior.mesh(shirt_prior.latents[0], spacing=0.05)
     x = g.rest_positions
@@ -513,7 +495,7 @@ def test_carried_strain_and_a_prestressed_flattening(shirt_prior):
 
 
 def test_a_crushed_triangle_can_keep_its_pattern_shape_when_flattened():
-    from warpgarment.fit.fitter import collapsed_faces, flatten_pattern
+    from warpgarment.fit.flatten import collapsed_faces, flatten_pattern
     from warpgarment.isp import ShapePrior
 
     prior = ShapePrior.load("skirt")
@@ -545,7 +527,7 @@ def test_a_crushed_triangle_can_keep_its_pattern_shape_when_flattened():
     x[f[k, 0]] = 0.5 * (x[f[k, 1]] + x[f[k, 2]])  # all the way: a line, always kept
     line, _ = flatten_pattern(g, x)
     assert np.isfinite(line.face_uv).all() and area(line.face_uv)[k] > 0.1 * area(g.face_uv)[k]
-    from warpgarment.fit.fitter import carried_strain
+    from warpgarment.fit.flatten import carried_strain
 
     strain = carried_strain(g, x, 1.1 * x, power=-1.0)
     np.testing.assert_allclose(strain[k], np.eye(2))
@@ -554,7 +536,7 @@ def test_a_crushed_triangle_can_keep_its_pattern_shape_when_flattened():
 
 
 def test_the_crush_barrier_costs_only_crushed_faces_and_pushes_them_open():
-    from warpgarment.fit.fitter import CRUSH_STRETCH, crush_energy
+    from warpgarment.fit.energies import CRUSH_STRETCH, crush_energy
 
     # one right triangle in the pattern (edges 0.1 m), laid out in 3D
     rest = torch.tensor([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]], dtype=torch.float64)
@@ -591,9 +573,10 @@ def test_the_crush_barrier_costs_only_crushed_faces_and_pushes_them_open():
 
 
 def test_the_contact_term_draws_only_near_cloth_onto_the_body():
-    import sim
     import trimesh
-    from warpgarment.fit.fitter import CONTACT_BAND, CONTACT_GAP, contact_energy
+
+    import sim
+    from warpgarment.fit.energies import CONTACT_BAND, CONTACT_GAP, contact_energy
 
     box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))  # flat faces: exact distances
     collider = sim.Collider(box.vertices, box.faces, query_radius=0.05)
@@ -625,50 +608,18 @@ def test_the_contact_term_draws_only_near_cloth_onto_the_body():
 
 
 def test_a_settling_at_rest_is_kept_over_one_that_is_not():
-    from warpgarment.fit.fitter import _better
+    from warpgarment.fit.settle import better
 
     rest, moving = {"at_rest": True}, {"at_rest": False}
-    assert _better(rest, 0.5, moving, 0.1) and not _better(moving, 0.1, rest, 0.5)
-    assert _better(rest, 0.1, rest, 0.5) and not _better(rest, 0.5, rest, 0.5)
-    assert _better(moving, 0.1, moving, 0.5)
-
-
-def test_hem_prestress_adds_cloth_along_the_hem():
-    from warpgarment.fit.fitter import flatten_pattern, hem_prestress, triangle_frames
-    from warpgarment.isp import ShapePrior
-
-    prior = ShapePrior.load("skirt")
-    g = prior.mesh(prior.latents[7], spacing=0.05)
-    x = g.rest_positions
-    eye = np.broadcast_to(np.eye(2), (len(g.faces), 2, 2))
-    np.testing.assert_allclose(hem_prestress(g, x, 0.0), eye)
-    pre = hem_prestress(g, x, 0.5)
-    # world up, in each face's flat frame, is kept; the way across it is stretched
-    frames = triangle_frames(g, x)
-    p = x[g.faces]
-    edges3d = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # (F, 3, 2)
-    up = np.einsum("fab,b->fa", frames @ np.linalg.pinv(edges3d), np.array([0.0, 1.0, 0.0]))
-    np.testing.assert_allclose(np.einsum("fab,fb->fa", pre, up), up, atol=1e-9)
-    height = p[:, :, 1].mean(axis=1)
-    top, bottom = height >= np.percentile(height, 90), height <= np.percentile(height, 10)
-    gain = np.linalg.det(pre)  # the area a face gains
-    assert np.all(np.abs(gain[top] - 1.0) < 0.1) and np.median(gain[bottom]) > 1.35
-    # flattened with it, the pattern has more cloth at the hem than at the waist
-    flat, _ = flatten_pattern(g, x)
-    more, _ = flatten_pattern(g, x, prestress=pre)
-
-    def area(fuv):
-        a, b = fuv[:, 1] - fuv[:, 0], fuv[:, 2] - fuv[:, 0]
-        return 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-
-    ratio = area(more.face_uv) / area(flat.face_uv)
-    assert np.median(ratio[bottom]) > 1.25 and np.median(ratio[top]) < 1.1
+    assert better(rest, 0.5, moving, 0.1) and not better(moving, 0.1, rest, 0.5)
+    assert better(rest, 0.1, rest, 0.5) and not better(rest, 0.5, rest, 0.5)
+    assert better(moving, 0.1, moving, 0.5)
 
 
 def test_pattern_stretch_of_a_stretched_sheet():
     from types import SimpleNamespace
 
-    from warpgarment.fit.fitter import pattern_stretch
+    from warpgarment.fit.flatten import pattern_stretch
 
     n = 6
     u, v = np.meshgrid(np.linspace(0, 0.5, n), np.linspace(0, 0.3, n), indexing="ij")
@@ -688,26 +639,21 @@ def test_fit_processed_folder(tiny_model, tmp_path, monkeypatch, capsys):
     from test_processed import anny_as_smpl, published_scene
 
     import warpgarment.fit.processed as processed
-    import warpgarment.fit.run as run
 
     _, weights = tiny_model
     smpl = anny_as_smpl(tmp_path / "ANNY_AS_SMPL.npz")
     published_scene(tmp_path / "photo", smpl, label=60)
-    real_fit, real_convert = run.fit_command, processed.convert_processed
-
-    def short_fit(*args, **kwargs):
-        return real_fit(*args, **kwargs, stage_a=replace(STAGE_A, iterations=3),
-                        stage_b=replace(STAGE_B, iterations=3))
+    real_convert = processed.convert_processed
 
     def short_convert(*args, **kwargs):
         return real_convert(*args, **kwargs, registration={"joint_iterations": 20,
                                                            "surface_iterations": 20})
 
-    monkeypatch.setattr(run, "fit_command", short_fit)
     monkeypatch.setattr(processed, "convert_processed", short_convert)
     out = tmp_path / "fit"
     base = ["fit", "--processed", str(tmp_path / "photo"), "--category", "shirt", "--weights",
-            str(weights), "--out", str(out), "--quiet", "--settle-frames", "2"]
+            str(weights), "--out", str(out), "--quiet", "--set", "settle.frames=2", "--set",
+            "stage_a.iterations=3", "--set", "stage_b.iterations=3"]
     assert main(base) == 2
     assert "needs --smpl-model" in capsys.readouterr().err and not out.exists()
     assert main(base + ["--smpl-model", str(smpl), "--normal", "n.png"]) == 2
@@ -721,65 +667,56 @@ def test_fit_processed_folder(tiny_model, tmp_path, monkeypatch, capsys):
     assert (out / "garment.usdc").is_file()
 
 
-def test_correction_scores_rank_the_truth_first(shirts, tiny_table):
-    """``mask_score`` (the rule that keeps strain corrections) and ``image_score``: the true
-    deformed garment scores best against its own image, a copy moved 2 cm aside worse."""
+def test_the_correction_score_ranks_the_truth_first(shirts, tiny_table):
+    """``mask_score`` (the rule that keeps strain corrections): the true deformed garment scores
+    best against its own image, a copy moved 2 cm aside worse."""
     from warpgarment.deform.data import sample_body
-    from warpgarment.fit.fitter import image_score, mask_score
+    from warpgarment.fit.settle import mask_score
     from warpgarment.synth.sample import read_sample
 
     s = read_sample(shirts / tiny_table.ids[0])
     obs = Observation(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
     x = s["positions"].astype(np.float64)
-    moved = x + [0.02, 0.0, 0.0]
-    m, i = mask_score(obs, s["faces"]), image_score(obs, s["faces"])
-    assert m(x) < 0.05 < m(moved)
-    assert i(x) < i(moved)
+    m = mask_score(obs, s["faces"])
+    assert m(x) < 0.05 < m(x + [0.02, 0.0, 0.0])
 
 
-def test_the_default_visibility_and_stage_b_rate_are_chosen_by_category():
-    """The stages' default sees the garment's front surface on jackets (measured better there
-    on two unseen sets) and the published front two layers elsewhere, and stage B runs at twice
-    the rate on jackets (measured better on two unseen sets); a rule or a rate given outright is
-    kept for every category."""
-    from dataclasses import replace
+def test_the_settings_of_each_category_and_a_users_overrides():
+    """The category table sets the jackets' visibility (the front surface, both stages), stage
+    B's rate, start and contact term, and the skirts' crush barrier; the others run the defaults.
+    A user's override is applied after the category's, so it holds for every category; a bad
+    name or value is refused naming it."""
+    from warpgarment.fit import STAGE_A, STAGE_B, parse_overrides
 
-    from warpgarment.fit import STAGE_A, STAGE_B
-    from warpgarment.fit.fitter import resolve_category, with_lr
-
-    for stage in (STAGE_A, STAGE_B):
-        assert stage.visibility == "by_category"
-        assert resolve_category(stage, "jacket").visibility == "front"
-        assert resolve_category(stage, "shirt").visibility == "two_layers"
-        forced = replace(stage, visibility="two_layers")
-        assert resolve_category(forced, "jacket").visibility == "two_layers"
-    assert resolve_category(STAGE_A, "jacket").lr == resolve_category(STAGE_A, "shirt").lr == 1e-4
-    assert resolve_category(STAGE_B, "jacket").lr == 2e-4
-    for category in ("shirt", "skirt", "trousers", "dress"):
-        assert resolve_category(STAGE_B, category).lr == 1e-4
-    by_hand = with_lr(STAGE_B, 5e-5)
-    assert resolve_category(by_hand, "jacket").lr == resolve_category(by_hand, "dress").lr == 5e-5
-    # stage B from both starts on jackets, from stage A's result elsewhere
-    assert STAGE_B.start == "by_category"
-    assert resolve_category(STAGE_B, "jacket").start == "both"
-    for category in ("shirt", "skirt", "trousers", "dress"):
-        assert resolve_category(STAGE_B, category).start == "finetune"
-    assert resolve_category(replace(STAGE_B, start="lower"), "jacket").start == "lower"
-    resolved = resolve_category(STAGE_B, "jacket")
-    assert resolve_category(resolved, "shirt") is resolved  # resolved once, for one category
-    # skirts' stage B has the barrier against crushed triangles; a weight given outright is kept
-    # for every category, skirts included
-    from warpgarment.fit.fitter import with_weights
-
-    assert resolve_category(STAGE_B, "skirt").weights["crush"] > 0
-    for category in ("shirt", "trousers", "dress", "jacket"):
-        assert resolve_category(STAGE_B, category).weights.get("crush", 0.0) == 0.0
-    # jackets' stage B draws the cloth near the body onto it; the others' does not
-    assert resolve_category(STAGE_B, "jacket").weights["contact"] > 0
-    for category in ("shirt", "skirt", "trousers", "dress"):
-        assert resolve_category(STAGE_B, category).weights.get("contact", 0.0) == 0.0
-    assert "contact" not in resolve_category(STAGE_A, "jacket").weights
-    off = with_weights(STAGE_B, {"crush": 0.0})
-    assert resolve_category(off, "skirt").weights["crush"] == 0.0
-    assert resolve_category(with_weights(STAGE_B, {"crush": 3.0}), "shirt").weights["crush"] == 3.0
-    assert resolve_category(off, "skirt").weights["cd"] == STAGE_B.weights["cd"]
+    jacket = FitSettings.for_category("jacket")
+    assert jacket.stage_a.visibility == jacket.stage_b.visibility == "front"
+    assert jacket.stage_b.lr == 2e-4 and jacket.stage_a.lr == 1e-4
+    assert jacket.stage_b.start == "both"
+    assert jacket.stage_b.weights["contact"] > 0 and "contact" not in jacket.stage_a.weights
+    assert FitSettings.for_category("skirt").stage_b.weights["crush"] > 0
+    for category in ("shirt", "trousers", "dress"):
+        plain = FitSettings.for_category(category)
+        assert plain == FitSettings() and plain.stage_a is STAGE_A and plain.stage_b is STAGE_B
+    assert STAGE_B.visibility == "two_layers" and STAGE_B.start == "finetune"
+    # the category's weights come after the defaults' (the order the loss sums them in)
+    assert list(FitSettings.for_category("skirt").stage_b.weights) == list(STAGE_B.weights) + [
+        "crush"]
+    # a user's values hold for every category, jackets and skirts included
+    mine = parse_overrides(["stage_b.lr=5e-5", "stage_b.weights.crush=0",
+                            "stage_a.visibility=two_layers", "settle.frames=0",
+                            "stage_a.iterations=7", "clearance=0"])
+    for category in ("jacket", "skirt", "shirt"):
+        s = FitSettings.for_category(category, mine)
+        assert s.stage_b.lr == 5e-5 and s.stage_b.weights["crush"] == 0.0
+        assert s.stage_a.visibility == "two_layers" and s.settle.frames == 0
+        assert s.stage_a.iterations == 7 and isinstance(s.stage_a.iterations, int)
+        assert s.clearance == 0.0 and s.stage_b.weights["cd"] == STAGE_B.weights["cd"]
+    assert FitSettings.for_category("jacket", mine).stage_b.visibility == "front"
+    for bad, says in (("stage_b.lr=0", "stage_b.lr"), ("stage_c.lr=1", "stage_c"),
+                      ("stage_b.weights.shine=1", "shine"), ("stage_b.weights.cd=-1", "cd"),
+                      ("stage_a.iterations=2.5", "stage_a.iterations"),
+                      ("stage_b.start=lower", "lower"), ("stage_a.visibility=mask", "mask"),
+                      ("settle=3", "settle"), ("clearance=0.2", "clearance"),
+                      ("settle.frames=-1", "settle.frames"), ("lr", "NAME=VALUE")):
+        with pytest.raises(ValueError, match=says):
+            parse_overrides([bad])

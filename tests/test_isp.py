@@ -25,12 +25,12 @@ from warpgarment.isp.train import TrainSettings, _step, chamfer_x1e3
 def _record(body, seed, spacing=0.05):
     """A skirt's record with quick rest positions (sewn, placed, welded; not draped)."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import _merge, place, sew
+    from warpgarment.garment import place, sew, weld
     from warpgarment.pattern import make_pattern
 
     pattern = make_pattern("skirt", measure(body), seed=seed)
     sewing = sew(pattern, spacing)
-    pos, faces, face_uv, _, _ = _merge(sewing, place(sewing, body))
+    pos, faces, face_uv, _, _ = weld(sewing, place(sewing, body))
     return GarmentRecord(f"skirt_{seed}", "train", pattern, pos, faces, face_uv,
                          sewing.panel_ids)
 
@@ -372,13 +372,13 @@ def _open_jacket(body, seed, spacing=0.05, apart=0.05):
     """A jacket's record in the prior's layout, its rest positions placed (not draped) with the
     two front halves moved ``apart`` [m] each away from the centre, as an open jacket hangs."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import _merge, place, sew
+    from warpgarment.garment import place, sew, weld
     from warpgarment.isp.data import pattern_in_layout, to_layout
     from warpgarment.pattern import make_pattern
 
     pattern = make_pattern("jacket", measure(body), seed=seed)
     sewing = sew(pattern, spacing)
-    pos, faces, face_uv, _, _ = _merge(sewing, place(sewing, body))
+    pos, faces, face_uv, _, _ = weld(sewing, place(sewing, body))
     names = [p.name for p in pattern.panels]
     assert names == ["front_l", "front_r", "back"]
     for k, sign in ((0, 1.0), (1, -1.0)):
@@ -475,7 +475,7 @@ def test_a_seam_ending_at_a_corner_found_on_one_side_only_sews_consistently_orie
     corner on both sides: neither outline turns back on itself, and the sewn mesh is consistently
     oriented (such dresses failed Garment.cloth() before)."""
     from sim.cloth import _hinges
-    from warpgarment.garment import _merge, sew
+    from warpgarment.garment import sew, weld
     from warpgarment.isp.mesh import outlines, pattern_from_outlines
 
     labels = ("hem", "side_l", "top_l", "neck", "top_r", "armhole_r", "cuff_r", "side_r")
@@ -501,5 +501,5 @@ def test_a_seam_ending_at_a_corner_found_on_one_side_only_sews_consistently_orie
     assert np.allclose(ends[0], ends[1]) and ends[0][0] == pytest.approx(-0.175, abs=0.01)
     pattern = pattern_from_outlines("dress", panels)
     sewing = sew(pattern, 0.035)
-    _, faces, _, _, _ = _merge(sewing, np.zeros((len(sewing.points), 3)))
+    _, faces, _, _, _ = weld(sewing, np.zeros((len(sewing.points), 3)))
     _hinges(faces, int(faces.max()) + 1)   # raises when two faces of an edge disagree

@@ -7,10 +7,16 @@ from hypothesis import strategies as st
 
 import sim
 from warpgarment.body.measure import measure
-from warpgarment.garment import COARSE_SPACING, _merge, _transfer, drape, sew
+from warpgarment.garment import COARSE_SPACING, _transfer, drape, sew, weld
 from warpgarment.io import write_ply
-from warpgarment.pattern import (CATEGORIES, DESIGN_RANGES, FREE, make_pattern, mesh_panel,
-                                 triangle_angles)
+from warpgarment.pattern import (
+    CATEGORIES,
+    DESIGN_RANGES,
+    FREE,
+    make_pattern,
+    mesh_panel,
+    triangle_angles,
+)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +54,7 @@ def check_sewn_mesh(pattern, spacing):
     assert angles.max() < 130.0 and angles.min() > 1.0
     x = np.zeros((len(sewing.points), 3))
     x[:, :2] = sewing.points
-    pos, faces, face_uv, uv, seam_edges = _merge(sewing, x)
+    pos, faces, face_uv, uv, seam_edges = weld(sewing, x)
     # the sewn mesh is manifold and consistently oriented (Cloth checks both), with no sliver
     cloth = sim.Cloth.from_pattern(uv, faces, face_uv=face_uv)
     assert cloth.face_count == len(faces) and len(seam_edges) > 0
@@ -108,7 +114,7 @@ def test_fine_drape_starts_from_the_coarse_one(anny_rest_body, measurements):
     fine = drape(pattern, anny_rest_body, spacing=0.03)
     r = fine.report
     coarse_sewing = sew(pattern, COARSE_SPACING)
-    assert r["coarse_vertices"] == len(_merge(coarse_sewing, np.zeros((len(coarse_sewing.points),
+    assert r["coarse_vertices"] == len(weld(coarse_sewing, np.zeros((len(coarse_sewing.points),
                                                                        3)))[3])
     assert r["coarse_vertices"] < fine.vertex_count
     assert r["largest_penetration"] < 1e-3 and abs(r["area_ratio"] - 1.0) < 0.05
@@ -124,7 +130,7 @@ def test_transfer_reproduces_the_coarse_surface(anny_rest_body, measurements):
     same = _transfer(coarse, coarse.faces, coarse.face_uv, coarse.panel_ids)
     assert float(np.abs(same - coarse.rest_positions).max()) < 1e-9
     sewing = sew(pattern, 0.02)
-    _, faces, face_uv, _, _ = _merge(sewing, np.zeros((len(sewing.points), 3)))
+    _, faces, face_uv, _, _ = weld(sewing, np.zeros((len(sewing.points), 3)))
     pos = _transfer(coarse, faces, face_uv, sewing.panel_ids)
     surface = sim.Collider(coarse.rest_positions, coarse.faces, query_radius=0.05)
     dist = np.abs(surface.signed_distance(pos).numpy())

@@ -7,18 +7,26 @@ and optionally a 4DHumans-style torch file whose vertices are a similarity of th
 
 import json
 import pickle
-from dataclasses import replace
 
 import cv2
 import numpy as np
 import pytest
 import torch
 
-from warpgarment.body.anny_model import _JOINTS
-from warpgarment.body.smpl_model import _SEMANTIC
-from warpgarment.fit.prepared import (BODY_SCALE, LABELS, MAX_SURFACE_MEAN_M,
-                                      check_mask_near_body, convert_body_mesh, convert_prepared,
-                                      read_4dhumans, read_body_mesh, register_body, similarity)
+from warpgarment.body.anny_model import SEMANTIC_BONES
+from warpgarment.body.smpl_model import SEMANTIC_JOINTS
+from warpgarment.fit.prepared import (
+    BODY_SCALE,
+    LABELS,
+    MAX_SURFACE_MEAN_M,
+    check_mask_near_body,
+    convert_body_mesh,
+    convert_prepared,
+    read_4dhumans,
+    read_body_mesh,
+    register_body,
+    similarity,
+)
 from warpgarment.io import write_ply
 from warpgarment.render import Camera, render
 
@@ -38,7 +46,7 @@ def _sample(shirts, index=0):
 
 
 def _root(body):
-    return body.joints[body.joint_names.index(_JOINTS["pelvis"])]
+    return body.joints[body.joint_names.index(SEMANTIC_BONES["pelvis"])]
 
 
 def prepared_scene(folder, s, body, *, category="shirt", name="img", torch_file=False,
@@ -76,8 +84,8 @@ def prepared_scene(folder, s, body, *, category="shirt", name="img", torch_file=
 def _smpl_joints(body):
     """Anny's semantic joints at SMPL's 24 joint indices (the others at their parents')."""
     out = np.zeros((24, 3))
-    for sem, index in _SEMANTIC.items():
-        out[index] = body.joints[body.joint_names.index(_JOINTS[sem])]
+    for sem, index in SEMANTIC_JOINTS.items():
+        out[index] = body.joints[body.joint_names.index(SEMANTIC_BONES[sem])]
     for index, parent in ((10, 7), (11, 8), (22, 20), (23, 21)):
         out[index] = out[parent]
     return out
@@ -94,10 +102,10 @@ def _smpl_rotations(pose: dict) -> np.ndarray:
     arm = rest_arm_angle(body_model("anny"))
     theta = np.zeros((24, 3))
     for name, r in pose.items():
-        theta[_SEMANTIC[name]] = r
+        theta[SEMANTIC_JOINTS[name]] = r
     for name, sign in (("shoulder_l", 1.0), ("shoulder_r", -1.0)):
         lift = Rotation.from_rotvec([0.0, 0.0, sign * arm])
-        theta[_SEMANTIC[name]] = (Rotation.from_rotvec(theta[_SEMANTIC[name]]) *
+        theta[SEMANTIC_JOINTS[name]] = (Rotation.from_rotvec(theta[SEMANTIC_JOINTS[name]]) *
                                   lift.inv()).as_rotvec()
     return Rotation.from_rotvec(theta).as_matrix()
 
@@ -157,21 +165,16 @@ def test_prepared_layout_gives_the_fit_inputs(shirts, tmp_path):
 @pytest.mark.slow
 def test_fit_prepared_writes_both_states_and_the_photo_overlay(shirts, tiny_model, tmp_path,
                                                                monkeypatch, capsys):
-    import warpgarment.fit.run as run
     from warpgarment.cli import main
-    from warpgarment.fit import STAGE_A, STAGE_B
 
-    quick = {"stage_a": replace(STAGE_A, iterations=3), "stage_b": replace(STAGE_B, iterations=3),
-             "settle_frames": 5}
-    real = run.fit
-    monkeypatch.setattr(run, "fit", lambda obs, model, **kw: real(obs, model, **{**kw, **quick}))
     s, body = _sample(shirts, 1)
     truth = prepared_scene(tmp_path / "photos", s, body, name="a", torch_file=True)
     prepared_scene(tmp_path / "photos", s, body, name="b", photo=False)
     out = tmp_path / "fit"
     _, weights = tiny_model
     args = ["fit", "--prepared", str(tmp_path / "photos"), "--category", "shirt", "--weights",
-            str(weights), "--out", str(out), "--quiet"]
+            str(weights), "--out", str(out), "--quiet", "--set", "stage_a.iterations=3",
+            "--set", "stage_b.iterations=3", "--set", "settle.frames=5"]
     assert main(args) == 2  # two photos: which one?
     assert "name one with --name" in capsys.readouterr().err
     assert main(args + ["--name", "a"]) == 0

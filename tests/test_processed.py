@@ -10,12 +10,18 @@ import numpy as np
 import pytest
 
 from warpgarment.body import body_model
-from warpgarment.body.anny_model import _JOINTS
+from warpgarment.body.anny_model import SEMANTIC_BONES
 from warpgarment.body.register import register_anny
-from warpgarment.body.smpl_model import _SEMANTIC, SMPLModel
+from warpgarment.body.smpl_model import SEMANTIC_JOINTS, SMPLModel
 from warpgarment.fit.prepared import LABELS
-from warpgarment.fit.processed import (ALIGNED_PX_PER_M, LABEL_PX_PER_M, LABEL_SIZE,
-                                       aligned_camera, convert_processed, published_alignment)
+from warpgarment.fit.processed import (
+    ALIGNED_PX_PER_M,
+    LABEL_PX_PER_M,
+    LABEL_SIZE,
+    aligned_camera,
+    convert_processed,
+    published_alignment,
+)
 from warpgarment.render import Camera, decode_normals, render
 
 SMPL_PARENTS = np.array([-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18,
@@ -27,8 +33,8 @@ def anny_as_smpl(path):
     rest = body_model("anny").body()
     v, names = rest.vertices, rest.joint_names
     pos = {}
-    for sem, bone in _JOINTS.items():
-        pos[_SEMANTIC[sem]] = rest.joints[names.index(bone)]
+    for sem, bone in SEMANTIC_BONES.items():
+        pos[SEMANTIC_JOINTS[sem]] = rest.joints[names.index(bone)]
     for j, (parent, step) in {10: (7, (0.0, -0.04, 0.1)), 11: (8, (0.0, -0.04, 0.1)),
                               22: (20, (0.08, -0.02, 0.0)), 23: (21, (-0.08, -0.02, 0.0))}.items():
         pos[j] = pos[parent] + np.asarray(step)
@@ -37,7 +43,7 @@ def anny_as_smpl(path):
         near = np.argsort(((v - pos[j]) ** 2).sum(1))[:8]
         a = np.vstack([v[near].T, np.ones(8)])
         reg[j, near] = np.linalg.lstsq(a, np.append(pos[j], 1.0), rcond=None)[0]
-    sem_of_bone = {b: _SEMANTIC[s] for s, b in _JOINTS.items()}
+    sem_of_bone = {b: SEMANTIC_JOINTS[s] for s, b in SEMANTIC_BONES.items()}
     bone_joint = []
     for b in range(len(names)):
         k = b
@@ -113,7 +119,7 @@ def test_register_anny_recovers_a_posed_anny_body():
             "pelvis": (0.0, 0.4, 0.0)}
     target = am.body(shape={"weight": 0.75, "height": 0.35}, pose=pose)
     shift = np.array([0.1, 0.9, -0.05])
-    joints = {n: target.joints[target.joint_names.index(b)] + shift for n, b in _JOINTS.items()}
+    joints = {n: target.joints[target.joint_names.index(b)] + shift for n, b in SEMANTIC_BONES.items()}
     reg = register_anny(target.vertices + shift, joints, joint_iterations=50,
                         surface_iterations=70)
     assert reg.joint_rms_m < 0.01

@@ -171,27 +171,24 @@ def run_demo(out: Path, *, category: str = DEMO_CATEGORY, seed: int | None = Non
     map, the true one and the fit's overlay side by side) and ``demo.json``. Written into a
     temporary folder and moved into place at the end. ``stage_iterations`` caps both fitting
     stages (tests). Returns ``demo.json``'s content."""
-    from dataclasses import replace
-
     from .commands import simulate_command
     from .deform.predict import WEIGHTS_DIR
-    from .fit.fitter import STAGE_A, STAGE_B
     from .fit.run import fit_command
+    from .fit.settings import FitSettings
 
     if not (WEIGHTS_DIR / f"{category}.safetensors").is_file():
         raise ValueError(f"--category {category!r}: no shipped deformation model (D) for it yet")
     if int(frames) != frames or frames < 1:
         raise ValueError(f"--frames {frames!r}: expected at least 1")
     seed = DEMO_SEEDS.get(category, 7) if seed is None else seed
-    stages = {} if stage_iterations is None else {
-        "stage_a": replace(STAGE_A, iterations=stage_iterations),
-        "stage_b": replace(STAGE_B, iterations=stage_iterations)}
+    settings = FitSettings.for_category(category, None if stage_iterations is None else {
+        "stage_a.iterations": stage_iterations, "stage_b.iterations": stage_iterations})
     t0 = time.perf_counter()
     with atomic_folder(out) as tmp:
         scene = make_scene(tmp, category=category, seed=seed, quiet=quiet)
         t_scene = time.perf_counter()
         report = fit_command(scene["normal"], scene["mask"], scene["body"], category,
-                             tmp / "fit", truth=scene["truth"], quiet=quiet, **stages)
+                             tmp / "fit", truth=scene["truth"], quiet=quiet, settings=settings)
         t_fit = time.perf_counter()
         walk = simulate_command(tmp / "fit" / "garment.usdc", tmp / "walk.usdc", motion="walk",
                                 frames=frames, quiet=quiet)

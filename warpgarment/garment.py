@@ -87,7 +87,7 @@ def _sew_once(pattern: Pattern, spacing: float):
         sewing = _sew_stitched(pattern, spacing)
     else:
         sewing = _sew_labels(pattern, spacing)
-    _, faces, _, _, _ = _merge(sewing, np.zeros((len(sewing.points), 3)))
+    _, faces, _, _, _ = weld(sewing, np.zeros((len(sewing.points), 3)))
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
     if (counts > 2).any():
@@ -282,7 +282,7 @@ def place_stitched(sewing: _Sewing, pattern: Pattern, body: Body,
     return x
 
 
-def _merge(sewing: _Sewing, x: np.ndarray):
+def weld(sewing: _Sewing, x: np.ndarray):
     """Weld each seam pair into one vertex: (positions, faces, face corner uv, uv, seam edges)."""
     n = len(sewing.points)
     parent = np.arange(n)
@@ -781,7 +781,7 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
                        settle_dt=settle_dt, still=still, waistband=waistband,
                        progress=None if progress is None else
                        (lambda stage, *args: progress(f"{stage} (coarse)", *args)))
-        pos, faces, face_uv, uv, seam_edges = _merge(sewing, np.zeros((len(sewing.points), 3)))
+        pos, faces, face_uv, uv, seam_edges = weld(sewing, np.zeros((len(sewing.points), 3)))
         pos = _transfer(coarse, faces, face_uv, sewing.panel_ids)
         it, gap = 0, coarse.report["largest_seam_gap_before_welding"]
     else:
@@ -808,7 +808,7 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
                 s = sim.Simulator(cloth, s.x.numpy(), collider, seams=sewing.seams,
                                   gravity=0.0, seam_stiffness=seam_k, friction=0.0)
                 stalled, best = 0, gap
-        pos, faces, face_uv, uv, seam_edges = _merge(sewing, s.x.numpy())
+        pos, faces, face_uv, uv, seam_edges = weld(sewing, s.x.numpy())
     stiffness = None
     if waistband is not None:
         band = waistband_faces(pattern, face_uv, sewing.panel_ids)

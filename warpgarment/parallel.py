@@ -14,11 +14,15 @@ from typing import Callable, Iterable, Iterator, Literal
 Executor = Literal["local", "ray"]
 
 
+EXECUTORS = ("local", "ray")
+"""Where a command's tasks run: local processes, or a Ray cluster."""
+
+
 def check_executor(workers: int, executor: str) -> None:
     if int(workers) != workers or workers < 1:
         raise ValueError(f"--workers {workers!r}: expected at least 1")
-    if executor not in ("local", "ray"):
-        raise ValueError(f"--executor {executor!r}: expected 'local' or 'ray'")
+    if executor not in EXECUTORS:
+        raise ValueError(f"--executor {executor!r}: expected one of {', '.join(EXECUTORS)}")
 
 
 def run_tasks(fn: Callable, calls: Iterable[tuple], *, workers: int = 1,

@@ -20,7 +20,7 @@ from .types import JOINT_NAMES, PART_NAMES, Body, lbs, parts_from_joints, rotvec
 Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 """Maps Anny's (x, y, z) with Z up, facing -Y, to (x, z, -y): Y up, facing +Z."""
 
-_JOINTS = {
+SEMANTIC_BONES = {
     "pelvis": "root", "spine_lower": "spine04", "spine_middle": "spine03",
     "spine_upper": "spine01", "neck": "neck01", "head": "head",
     "hip_l": "upperleg01.L", "knee_l": "lowerleg01.L", "ankle_l": "foot.L",
@@ -29,6 +29,7 @@ _JOINTS = {
     "wrist_l": "wrist.L", "collar_r": "clavicle.R", "shoulder_r": "upperarm01.R",
     "elbow_r": "lowerarm01.R", "wrist_r": "wrist.R",
 }
+"""The project's semantic joint names -> Anny bone names."""
 
 _PART_RULES = (  # first match wins, on Anny bone names
     (r"^(neck|head|eye|jaw|tongue|teeth|levator|oris|orbicularis|temporalis|special)", "head"),
@@ -143,7 +144,7 @@ class AnnyModel:
                                                                 1, 1)
         for t, pose in enumerate(poses):
             for joint, rotvec in pose.items():
-                if joint not in _JOINTS:
+                if joint not in SEMANTIC_BONES:
                     raise ValueError(f"pose: unknown joint {joint!r}; expected one of "
                                      f"{list(JOINT_NAMES)}")
                 r = np.asarray(rotvec, dtype=np.float64)
@@ -152,7 +153,8 @@ class AnnyModel:
                                      "values")
                 # Anny's 'local-ref' deltas rotate about world-aligned axes of its own Z-up frame
                 rot = rotvec_to_matrix(Z_UP_TO_Y_UP.T @ r)
-                delta[t, self.bone_names.index(_JOINTS[joint]), :3, :3] = torch.from_numpy(rot)
+                bone = self.bone_names.index(SEMANTIC_BONES[joint])
+                delta[t, bone, :3, :3] = torch.from_numpy(rot)
         return delta
 
     def posed_vertices(self, *, shapes: list[dict], poses: list[dict],

@@ -63,10 +63,10 @@ def _rodrigues(r):
 
 def rest_arm_angle(model) -> float:
     """How far below horizontal Anny's rest pose holds its left upper arm [rad]."""
-    from .anny_model import _JOINTS
+    from .anny_model import SEMANTIC_BONES
 
     rest = model.body()
-    j = {n: rest.joints[rest.joint_names.index(b)] for n, b in _JOINTS.items()}
+    j = {n: rest.joints[rest.joint_names.index(b)] for n, b in SEMANTIC_BONES.items()}
     d = j["elbow_l"] - j["shoulder_l"]
     return float(np.arctan2(-d[1], d[0]))
 
@@ -77,10 +77,10 @@ def smpl_initial_pose(theta: np.ndarray, arm_angle: float) -> dict:
     hang ``arm_angle`` [rad] below horizontal (:func:`rest_arm_angle`)."""
     from scipy.spatial.transform import Rotation
 
-    from .smpl_model import _SEMANTIC
+    from .smpl_model import SEMANTIC_JOINTS
 
     theta = np.asarray(theta, np.float64).reshape(24, 3)
-    pose = {name: theta[_SEMANTIC[name]].copy() for name in JOINT_NAMES}
+    pose = {name: theta[SEMANTIC_JOINTS[name]].copy() for name in JOINT_NAMES}
     for name, sign in (("shoulder_l", 1.0), ("shoulder_r", -1.0)):
         # the A-pose arm, turned up by the rest angle, lies where SMPL's rest arm does
         lift = Rotation.from_rotvec([0.0, 0.0, sign * arm_angle])
@@ -111,7 +111,7 @@ def register_anny(vertices, joints: dict | None = None, *, init_pose: dict | Non
     import torch
     from tqdm import tqdm
 
-    from .anny_model import _JOINTS, Z_UP_TO_Y_UP, AnnyModel
+    from .anny_model import SEMANTIC_BONES, Z_UP_TO_Y_UP, AnnyModel
 
     target = np.asarray(vertices, np.float64)
     if target.ndim != 2 or target.shape[1] != 3 or len(target) < 10 or \
@@ -135,7 +135,7 @@ def register_anny(vertices, joints: dict | None = None, *, init_pose: dict | Non
     model = AnnyModel()
     m = model._model
     dt = m.dtype
-    bones = torch.tensor([model.bone_names.index(_JOINTS[j]) for j in JOINT_NAMES])
+    bones = torch.tensor([model.bone_names.index(SEMANTIC_BONES[j]) for j in JOINT_NAMES])
     picked = torch.tensor([JOINT_NAMES.index(j) for j in names], dtype=torch.long)
     weight = torch.tensor([1.0 if j in limbs else TRUNK_WEIGHT for j in names], dtype=dt)
     conv = torch.from_numpy(Z_UP_TO_Y_UP).to(dt)
@@ -206,7 +206,7 @@ def register_anny(vertices, joints: dict | None = None, *, init_pose: dict | Non
     pose = {name: rot[i].detach().numpy().tolist() for i, name in enumerate(JOINT_NAMES)}
     off = offset.detach().numpy().copy()
     body = translated(model.body(shape=shape, pose=pose), off)
-    got = np.array([body.joints[body.joint_names.index(_JOINTS[n])] for n in names])
+    got = np.array([body.joints[body.joint_names.index(SEMANTIC_BONES[n])] for n in names])
     from scipy.spatial import cKDTree
 
     dist = cKDTree(body.vertices).query(target)[0]

@@ -21,12 +21,13 @@ SMPL_JOINTS = (
     "right_collar", "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
     "left_wrist", "right_wrist", "left_hand", "right_hand",
 )
-_SEMANTIC = {
+SEMANTIC_JOINTS = {
     "pelvis": 0, "spine_lower": 3, "spine_middle": 6, "spine_upper": 9, "neck": 12, "head": 15,
     "hip_l": 1, "knee_l": 4, "ankle_l": 7, "hip_r": 2, "knee_r": 5, "ankle_r": 8,
     "collar_l": 13, "shoulder_l": 16, "elbow_l": 18, "wrist_l": 20,
     "collar_r": 14, "shoulder_r": 17, "elbow_r": 19, "wrist_r": 21,
 }
+"""The project's semantic joint names -> SMPL joint indices."""
 _JOINT_PART = [PART_NAMES.index(p) for p in (
     "hips", "upperleg_l", "upperleg_r", "torso_front", "lowerleg_l", "lowerleg_r",
     "torso_front", "foot_l", "foot_r", "torso_front", "foot_l", "foot_r", "head", "torso_front",
@@ -196,7 +197,7 @@ class SMPLModel:
         theta = np.zeros((24, 3))
         if isinstance(pose, dict):
             for joint, r in pose.items():
-                index = _SEMANTIC.get(joint, SMPL_JOINTS.index(joint) if joint in SMPL_JOINTS
+                index = SEMANTIC_JOINTS.get(joint, SMPL_JOINTS.index(joint) if joint in SMPL_JOINTS
                                       else None)
                 if index is None:
                     raise ValueError(f"pose: unknown joint {joint!r}; expected one of "

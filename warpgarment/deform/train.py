@@ -407,9 +407,8 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
     from tqdm import tqdm
 
     from ..isp.train import chamfer_x1e3
-    from ..render import Camera, render
+    from ..render import GARMENT_DEPTH_OFFSET, Camera, render
     from ..synth.corrupt import corrupt_normals
-    from ..synth.factory import GARMENT_DEPTH_OFFSET
     from ..synth.sample import read_sample
     from .data import sample_body, sample_rows
 

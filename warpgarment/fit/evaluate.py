@@ -9,29 +9,33 @@ whose masks are rendered from the ground truth) unless ``mask="estimated"``, whi
 dilates it by a pixel or two as well (by an estimate, not a measurement, that alone caps the IoU
 against the true mask near 0.92 for a shirt at 256 px). One JSON line; also ``eval.md`` (a
 Markdown table), ``samples.jsonl`` (per sample) and ``best_worst.png`` (the best and the worst
-fit by CD) in ``--out``. With ``settle_frames=0`` nothing is settled and the rows are the
-paper's four (``--settle-frames 0``: its Table 2 in about two thirds of the time)."""
+fit by CD) in ``--out``. With ``settle.frames=0`` nothing is settled and the rows are the
+paper's four (``--set settle.frames=0``: its Table 2 in about two thirds of the time)."""
 
 from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from ..deform.predict import CLEARANCE
+from .settings import FitSettings
 
 ROWS = ("raw", "finetune_only", "vertex_only", "both", "settled", "truth_settled")
+NORMALS = ("gt", "estimated")
+"""The normal maps ``eval`` fits: the renderer's, or those with :func:`corrupt_normals`."""
+MASKS = ("true", "estimated")
+"""The masks ``eval`` fits: the rendered one, or that eroded or dilated by a pixel or two."""
 
 
 def true_garment(sample: dict):
     """The garment of a factory sample as the factory made it: its pattern (made again from
-    its design and ``garment_seed``), the sample's mesh and pattern coordinates, rest and deformed positions,
-    and the waistband it was draped with (:func:`warpgarment.garment.waistband_faces`)."""
+    its design and ``garment_seed``), the sample's mesh and pattern coordinates, rest and
+    deformed positions, and the waistband it was draped with
+    (:func:`warpgarment.garment.waistband_faces`)."""
     from ..body import body_model
     from ..body.measure import measure
     from ..garment import WAISTBAND_STIFFNESS, Garment, waistband_faces
@@ -57,20 +61,21 @@ def true_garment(sample: dict):
 
 
 def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
-                 stage_a, stage_b, clearance=CLEARANCE, settle_frames: int | None = None
-                 ) -> tuple[dict, np.ndarray, np.ndarray | None]:
+                 settings: FitSettings) -> tuple[dict, np.ndarray, np.ndarray | None]:
     """Fit one sample both ways; its row of metrics and the overlays of its fit (both stages)
-    and of its settled result. ``settle_frames``: the most frames settling the fit and the
-    truth take (None: the fitter's default; 0: nothing settled, no settled rows, no overlay)."""
+    and of its settled result. ``settings.settle.frames``: the most frames settling the fit and
+    the truth take (0: nothing settled, no settled rows, no overlay)."""
     from ..deform.data import sample_body
     from ..render import Camera
     from ..synth.corrupt import corrupt_normals
     from ..synth.sample import read_sample
-    from .fitter import SETTLE_FRAMES, Observation, fit, settle
-    from .run import _model, metrics, overlay
+    from .fitter import fit
+    from .observation import Observation
+    from .run import load_model, metrics, overlay
+    from .settle import settle
 
-    frames = SETTLE_FRAMES if settle_frames is None else settle_frames
-    model = _model(category, None if weights is None else str(weights))
+    frames = settings.settle.frames
+    model = load_model(category, None if weights is None else str(weights))
     sid = Path(folder).name
     s = read_sample(folder)
     body, camera = sample_body(s), Camera.from_dict(s["camera"])
@@ -81,14 +86,14 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     obs = Observation(n, m, body, camera)
     truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
     ts = time.perf_counter()
-    both = fit(obs, model, stage_a=stage_a, stage_b=stage_b, clearance=clearance,
-               settle_frames=frames, progress=False)
+    both = fit(obs, model, settings, progress=False)
     seconds = time.perf_counter() - ts
     if "vertex_from_raw" in both.stages:  # stage B from both starts: one of them is the row
         from_raw = both.stages["vertex_from_raw"]
     else:
-        from_raw = fit(obs, model, stage_a=replace(stage_a, iterations=0), stage_b=stage_b,
-                       settle_frames=0, clearance=clearance, progress=False).stages["vertex"]
+        alone = replace(settings, stage_a=replace(settings.stage_a, iterations=0),
+                        settle=replace(settings.settle, frames=0))
+        from_raw = fit(obs, model, alone, progress=False).stages["vertex"]
     faces = both.garment.faces
     positions = {"raw": both.stages["raw"].positions,
                  "finetune_only": both.stages["finetune"].positions,
@@ -121,33 +126,13 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
             overlay(obs, positions["settled"], faces, f"{sid} settled") if frames > 0 else None)
 
 
-def parse_weights(items, option: str = "--stage-b-weight") -> dict:
-    """``["term=w", ...]`` (``option``, named in the error) -> {term: w}: a known loss term, a
-    finite weight >= 0."""
-    from .fitter import WEIGHT_TERMS
-
-    out = {}
-    for item in items or ():
-        term, eq, value = str(item).partition("=")
-        try:
-            w = float(value)
-        except ValueError:
-            w = float("nan")
-        if not eq or term not in WEIGHT_TERMS or not (math.isfinite(w) and w >= 0):
-            raise ValueError(f"{option} {item!r}: expected TERM=W with TERM one of "
-                             f"{', '.join(WEIGHT_TERMS)} and W a number >= 0")
-        out[term] = w
-    return out
-
-
 def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estimated",
-             mask: str = "true", weights=None, stage_a_iterations: int | None = None,
-             stage_b_iterations: int | None = None, size: int = 256, workers: int = 1,
-             executor: str = "local", ray_address: str | None = None,
-             visibility: str | None = None, stage_a_lr: float | None = None,
-             stage_b_lr: float | None = None, clearance: float = CLEARANCE,
-             stage_b_start: str | None = None, stage_b_weights: dict | None = None,
-             settle_frames: int | None = None, progress: bool = True) -> dict:
+             mask: str = "true", weights=None, overrides: dict | None = None, size: int = 256,
+             workers: int = 1, executor: str = "local", ray_address: str | None = None,
+             progress: bool = True) -> dict:
+    """``warpgarment eval``: the rows of the module's docstring for ``count`` samples of the
+    factory's ``seed``, fitted by the category's settings with ``overrides`` (dotted path ->
+    value, :func:`~warpgarment.fit.settings.parse_overrides`) over them."""
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -155,55 +140,26 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     from ..parallel import check_executor, run_tasks
     from ..render import save_png
     from ..synth import SynthConfig, synthesize
-    from .fitter import (STAGE_A, STAGE_B, STAGE_B_STARTS, VISIBILITY, resolve_category,
-                         with_lr, with_weights)
-    from .run import _model
+    from .run import load_model
 
-    if normals not in ("gt", "estimated"):
-        raise ValueError(f"--normals {normals!r}: expected gt or estimated")
-    if mask not in ("true", "estimated"):
-        raise ValueError(f"--mask {mask!r}: expected true or estimated")
+    if normals not in NORMALS:
+        raise ValueError(f"--normals {normals!r}: expected one of {', '.join(NORMALS)}")
+    if mask not in MASKS:
+        raise ValueError(f"--mask {mask!r}: expected one of {', '.join(MASKS)}")
     if count < 1:
         raise ValueError(f"--count {count}: expected at least 1")
     check_executor(workers, executor)
-    if settle_frames is not None and settle_frames < 0:
-        raise ValueError(f"--settle-frames {settle_frames}: expected 0 (no settling) or more")
-    rows_kept = ROWS if settle_frames != 0 else ROWS[:4]
-    if not (math.isfinite(clearance) and 0 <= clearance <= 0.05):
-        raise ValueError(f"--clearance {clearance!r}: expected 0 to 0.05 m")
+    settings = FitSettings.for_category(category, overrides)
+    rows_kept = ROWS if settings.settle.frames != 0 else ROWS[:4]
     out = Path(out)
-    _model(category, None if weights is None else str(weights))  # a missing model fails here
-    stage_a = STAGE_A if stage_a_iterations is None else replace(STAGE_A,
-                                                                 iterations=stage_a_iterations)
-    stage_b = STAGE_B if stage_b_iterations is None else replace(STAGE_B,
-                                                                 iterations=stage_b_iterations)
-    for name, lr in (("--stage-a-lr", stage_a_lr), ("--stage-b-lr", stage_b_lr)):
-        if lr is not None and not (math.isfinite(lr) and lr > 0):
-            raise ValueError(f"{name} {lr!r}: expected a learning rate > 0")
-    if stage_a_lr is not None:
-        stage_a = with_lr(stage_a, stage_a_lr)
-    if stage_b_lr is not None:
-        stage_b = with_lr(stage_b, stage_b_lr)
-    if stage_b_weights:
-        stage_b = with_weights(stage_b, stage_b_weights)
-    if stage_b_start is not None:
-        if stage_b_start not in STAGE_B_STARTS:
-            raise ValueError(f"--stage-b-start {stage_b_start!r}: expected one of "
-                             f"{', '.join(STAGE_B_STARTS)}")
-        stage_b = replace(stage_b, start=stage_b_start)
-    if visibility is not None:
-        if visibility not in VISIBILITY:
-            raise ValueError(f"--visibility {visibility!r}: expected one of "
-                             f"{', '.join(VISIBILITY)}")
-        stage_a = replace(stage_a, visibility=visibility)
-        stage_b = replace(stage_b, visibility=visibility)
+    load_model(category, None if weights is None else str(weights))  # a missing model fails here
     data = out / "data"
     synthesize(SynthConfig(category=category, count=count, seed=seed, samples_per_garment=1,
                            size=size), data, workers=workers, executor=executor,
                ray_address=ray_address, quiet=not progress)
     rows = sample_rows(data, category)
-    calls = [(str(data / row["id"]), category, weights, normals, mask, stage_a, stage_b,
-              clearance if clearance > 0 else None, settle_frames) for row in rows]
+    calls = [(str(data / row["id"]), category, weights, normals, mask, settings)
+             for row in rows]
     per_sample, pictures = [], []
     t0 = time.perf_counter()
     bar = tqdm(total=len(calls), desc=f"eval {category}", unit="image", disable=not progress)
@@ -215,12 +171,7 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     bar.close()
     per_sample.sort(key=lambda r: r["id"])
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
-              "mask": mask, "visibility": resolve_category(stage_a, category).visibility,
-              "stage_a_lr": resolve_category(stage_a, category).lr,
-              "stage_b_lr": resolve_category(stage_b, category).lr,
-              "stage_b_start": resolve_category(stage_b, category).start,
-              "stage_b_weights": resolve_category(stage_b, category).weights,
-              "clearance": clearance}
+              "mask": mask, **settings.summary()}
     for name in rows_kept:
         result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
                         for k in ("cd_x1e3", "iou")}

@@ -5,11 +5,22 @@ naming the file and what is wrong with it."""
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .fitter import Observation
+
+@dataclass(frozen=True)
+class Observation:
+    """One image: the garment's normal map (camera frame) and mask, the body and the camera."""
+
+    normal_map: np.ndarray
+    """(H, W, 3) float32, unit inside the mask."""
+    mask: np.ndarray
+    """(H, W) bool."""
+    body: object
+    camera: object
 
 
 def _image(path: Path, what: str) -> np.ndarray:

@@ -345,7 +345,7 @@ def convert_prepared(folder, category: str, out, *, name: str | None = None, siz
 
     from ..body import body_model
     from ..body.register import rest_arm_angle, smpl_initial_pose
-    from ..body.smpl_model import _SEMANTIC
+    from ..body.smpl_model import SEMANTIC_JOINTS
     from ..render import Camera, decode_normals
 
     folder = Path(folder)
@@ -397,7 +397,7 @@ def convert_prepared(folder, category: str, out, *, name: str | None = None, siz
             raise ValueError(f"4DHumans file {pt}: its vertices are no similarity of "
                              f"{files['body.ply'].name} (residual {residual:.3f} aligned units)")
         smpl_joints = (k * hm["joints"] @ rot.T + shift) / scale
-        joints = {n: smpl_joints[i] for n, i in _SEMANTIC.items()}
+        joints = {n: smpl_joints[i] for n, i in SEMANTIC_JOINTS.items()}
         from scipy.spatial.transform import Rotation
 
         theta = np.zeros((SMPL_JOINT_COUNT, 3))

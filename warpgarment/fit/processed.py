@@ -130,7 +130,7 @@ def convert_processed(folder, category: str, smpl_model, out, *, name: str | Non
 
     from ..body import body_model
     from ..body.register import register_anny, rest_arm_angle, smpl_initial_pose
-    from ..body.smpl_model import _SEMANTIC, SMPLModel
+    from ..body.smpl_model import SEMANTIC_JOINTS, SMPLModel
     from ..io import write_json
     from ..render import decode_normals
 
@@ -184,7 +184,7 @@ def convert_processed(folder, category: str, smpl_model, out, *, name: str | Non
     mask = valid & cv2.dilate(label.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
 
     vertices = body.vertices - root_joint
-    joints = {n: body.joints[i] - root_joint for n, i in _SEMANTIC.items()}
+    joints = {n: body.joints[i] - root_joint for n, i in SEMANTIC_JOINTS.items()}
     init = smpl_initial_pose(params["pose"], rest_arm_angle(body_model("anny")))
     reg = register_anny(vertices, joints, init_pose=init, progress=progress,
                         **(registration or {}))

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .fitter import (REST_MODES, SETTLE_FRAMES, STAGE_A, STAGE_B, FitResult, Observation,
-                     StageSettings, fit)
+from .fitter import FitResult, fit
+from .observation import Observation
+from .settings import FitSettings
 
 
 def overlay(obs: Observation, positions: np.ndarray, faces: np.ndarray, title: str) -> np.ndarray:
@@ -19,8 +20,7 @@ def overlay(obs: Observation, positions: np.ndarray, faces: np.ndarray, title: s
     outline (green), RGB uint8."""
     import cv2
 
-    from ..render import encode_normals, render
-    from ..synth.factory import GARMENT_DEPTH_OFFSET
+    from ..render import GARMENT_DEPTH_OFFSET, encode_normals, render
 
     img = encode_normals(obs.normal_map, obs.mask).copy()
     img[~obs.mask] = 40
@@ -45,8 +45,7 @@ def photo_overlay(photo: np.ndarray, body, camera, faces: np.ndarray,
     side by side, RGB uint8."""
     import cv2
 
-    from ..render import render
-    from ..synth.factory import GARMENT_DEPTH_OFFSET
+    from ..render import GARMENT_DEPTH_OFFSET, render
 
     h, w = photo.shape[:2]
     cam = camera.resized(w, h)
@@ -118,8 +117,7 @@ def plot_losses(result: FitResult, path: Path) -> None:
 def metrics(obs: Observation, positions, faces, truth: dict | None) -> dict:
     """Penetration; with the true sample, CD x 10^3 and mask IoU."""
     from ..isp.train import chamfer_x1e3
-    from ..render import render
-    from ..synth.factory import GARMENT_DEPTH_OFFSET
+    from ..render import GARMENT_DEPTH_OFFSET, render
 
     depth = -np.asarray(obs.body.collider(query_radius=0.05).signed_distance(positions))
     out = {"max_penetration_m": float(max(depth.max(), 0.0)),
@@ -137,7 +135,7 @@ def metrics(obs: Observation, positions, faces, truth: dict | None) -> dict:
 
 
 @functools.lru_cache(maxsize=2)
-def _model(category: str, weights: str | None):
+def load_model(category: str, weights: str | None):
     """D, loaded once per process (a batch fits many images with it; the fit tunes a copy)."""
     from ..deform import DeformationModel
 
@@ -145,10 +143,8 @@ def _model(category: str, weights: str | None):
 
 
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
-                quiet: bool = False, stage_a: StageSettings = STAGE_A,
-                stage_b: StageSettings = STAGE_B, settle_frames: int = SETTLE_FRAMES,
-                rest: str = "flatten", inputs=None, extra: dict | None = None,
-                photo=None) -> dict:
+                quiet: bool = False, settings: FitSettings | None = None, inputs=None,
+                extra: dict | None = None, photo=None) -> dict:
     """Fit one image and write its files into ``out``; returns ``fit.json``'s content.
 
     ``garment.ply`` is the garment as the image shows it (after both stages), ``settled.ply``
@@ -156,10 +152,9 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
     (the garment's ``state`` variants ``fitted``, selected, and ``settled``) and ``fit.json``
     the metrics of both (``states``) and of every stage (``stages``). ``photo``: the photo in
     the camera's frame (:func:`read_photo`), drawn under both states in ``photo_overlay.png``.
-    ``rest``: how the pattern is refined against the fit before settling
-    (:data:`warpgarment.fit.fitter.REST_MODES`); ``inputs``: a folder copied into
-    ``out/inputs`` (what ``--processed`` made the image's inputs from); ``extra``: more keys
-    for ``fit.json``."""
+    ``settings``: the fit's (default: :meth:`FitSettings.for_category`); ``inputs``: a folder
+    copied into ``out/inputs`` (what ``--processed`` made the image's inputs from); ``extra``:
+    more keys for ``fit.json``."""
     from ..export import write_garment_stage
     from ..io import atomic_folder, write_json, write_ply
     from ..pattern import CATEGORIES, draw_pattern
@@ -168,10 +163,7 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
 
     if category not in CATEGORIES:
         raise ValueError(f"--category {category!r}: expected one of {', '.join(CATEGORIES)}")
-    if int(settle_frames) != settle_frames or settle_frames < 0:
-        raise ValueError(f"--settle-frames {settle_frames!r}: expected 0 (off) or more frames")
-    if rest not in REST_MODES:
-        raise ValueError(f"--rest {rest!r}: expected one of {', '.join(REST_MODES)}")
+    settings = (FitSettings.for_category(category) if settings is None else settings).check()
     t0 = time.perf_counter()
     obs = read_observation(normal, mask, body_json)
     truth_arrays = None
@@ -184,10 +176,9 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
                 raise ValueError(f"--truth {truth}: missing array(s) {missing}")
             truth_arrays = {k: d[k] for k in ("positions", "faces", "mask")}
     photo_rgb = None if photo is None else read_photo(photo, obs.camera)
-    model = _model(category, None if weights is None else str(weights))
+    model = load_model(category, None if weights is None else str(weights))
     t_load = time.perf_counter()
-    result = fit(obs, model, stage_a=stage_a, stage_b=stage_b,
-                 settle_frames=settle_frames, rest=rest, progress=not quiet)
+    result = fit(obs, model, settings, progress=not quiet)
     g, settled = result.garment, result.settled
     with atomic_folder(out) as tmp:
         write_ply(tmp / "garment.ply", g.positions, g.faces)
@@ -257,9 +248,8 @@ BATCH_FILES = ("normal.png", "mask.png", "body.json")
 ``sample.npz`` beside them is used as the truth)."""
 
 
-def _fit_batch_item(folder: str, out: str, category: str, weights, settle_frames: int,
-                    stage_a: StageSettings, stage_b: StageSettings,
-                    rest: str = "flatten") -> dict:
+def _fit_batch_item(folder: str, out: str, category: str, weights,
+                    settings: FitSettings | None) -> dict:
     """Fit one sub-folder; the image's own bad input becomes an ``error`` row, not a raise."""
     folder = Path(folder)
     truth = folder / "sample.npz"
@@ -267,8 +257,7 @@ def _fit_batch_item(folder: str, out: str, category: str, weights, settle_frames
     try:
         report = fit_command(*(folder / f for f in BATCH_FILES), category, out,
                              truth=truth if truth.is_file() else None, weights=weights,
-                             quiet=True, settle_frames=settle_frames, stage_a=stage_a,
-                             stage_b=stage_b, rest=rest)
+                             quiet=True, settings=settings)
     except (ValueError, FileNotFoundError) as exc:
         return {"id": folder.name, "error": str(exc)}
     row = {"id": folder.name}
@@ -280,9 +269,7 @@ def _fit_batch_item(folder: str, out: str, category: str, weights, settle_frames
 
 def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
               executor: str = "local", ray_address: str | None = None,
-              settle_frames: int = SETTLE_FRAMES, stage_a: StageSettings = STAGE_A,
-              stage_b: StageSettings = STAGE_B, quiet: bool = False,
-              rest: str = "flatten") -> dict:
+              settings: FitSettings | None = None, quiet: bool = False) -> dict:
     """``fit --batch DIR``: fit every sub-folder of ``batch`` that holds an image
     (:data:`BATCH_FILES`) into ``out/<name>/``, on local workers or Ray.
 
@@ -305,9 +292,7 @@ def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
                          f"(expected one folder per image holding {', '.join(BATCH_FILES)})")
     out.mkdir(parents=True, exist_ok=True)
     todo = [f for f in folders if not (out / f.name / "fit.json").is_file()]
-    calls = [(str(f), str(out / f.name), category, weights, settle_frames, stage_a, stage_b,
-              rest)
-             for f in todo]
+    calls = [(str(f), str(out / f.name), category, weights, settings) for f in todo]
     rows, t0 = [], time.perf_counter()
     bar = tqdm(total=len(todo), desc=f"fit {category}", unit="image", disable=quiet)
     with open(out / "batch.jsonl", "a") as log:

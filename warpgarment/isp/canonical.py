@@ -37,6 +37,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..geometry import polygon_area, signed_areas
 from ..pattern.pattern import FREE, Panel, Pattern
 
 CANONICAL_PANELS: dict[str, tuple[tuple[str, int], ...]] = {
@@ -146,18 +147,6 @@ def is_canonical(pattern: Pattern) -> bool:
 
 
 # --- geometry helpers -------------------------------------------------------------------------
-
-def signed_areas(tri2d: np.ndarray) -> np.ndarray:
-    """Signed areas of 2D triangles (F, 3, 2), positive counter-clockwise, (F,)."""
-    a, b, c = tri2d[:, 0], tri2d[:, 1], tri2d[:, 2]
-    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
-                  - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
-
-
-def _polygon_area(p: np.ndarray) -> float:
-    x, y = p[:, 0], p[:, 1]
-    return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
 
 def rigid_fit(src: np.ndarray, dst: np.ndarray, weights=None, reflect: bool = False):
     """The rotation R (2, 2) and translation t (2,) minimising sum w |R src + t - dst|^2
@@ -689,7 +678,7 @@ def _outline(faces, sel, flat, verts, free_label, kinds, rest, category, m, arm)
     best, best_area = None, 0.0
     for loop in loops:
         pts = np.array([flat[where[faces[f, k]]] for f, k in loop])
-        a = abs(_polygon_area(pts))
+        a = abs(polygon_area(pts))
         if a > best_area:
             best, best_area = loop, a
     pts = np.array([flat[where[faces[f, k]]] for f, k in best])
@@ -703,7 +692,7 @@ def _outline(faces, sel, flat, verts, free_label, kinds, rest, category, m, arm)
                           + ("_l" if rest[a, 0] + rest[b, 0] >= 0 else "_r"))
         else:
             labels.append(_seam_label(category, (rest[a] + rest[b]) / 2, m, arm))
-    if _polygon_area(pts) < 0:
+    if polygon_area(pts) < 0:
         pts = pts[::-1]
         labels = labels[::-1]
         # after reversing, segment i runs from pts[i] to pts[i + 1]: shift the labels by one

@@ -139,13 +139,13 @@ def side_panels(pattern, side: int):
 
 def signed_distance(points: np.ndarray, panels) -> np.ndarray:
     """Signed distance [m] of points (Q, 2) to the union of panels (negative inside), (Q,)."""
-    from ..pattern.mesh import _distance_to_outline, _inside
+    from ..geometry import distance_to_outline, inside_polygon
 
     inside = np.zeros(len(points), bool)
     dist = np.full(len(points), np.inf)
     for p in panels:
-        inside |= _inside(points, p.outline)
-        dist = np.minimum(dist, _distance_to_outline(points, p.outline))
+        inside |= inside_polygon(points, p.outline)
+        dist = np.minimum(dist, distance_to_outline(points, p.outline))
     return np.where(inside, -dist, dist)
 
 
@@ -170,12 +170,12 @@ def nearest_label(points: np.ndarray, panels, labels: tuple[str, ...]) -> np.nda
 
 def occupancy(panels, lattice: np.ndarray) -> np.ndarray:
     """Whether each lattice point (..., 2) is inside the panels, (...) bool."""
-    from ..pattern.mesh import _inside
+    from ..geometry import inside_polygon
 
     flat = lattice.reshape(-1, 2)
     inside = np.zeros(len(flat), bool)
     for p in panels:
-        inside |= _inside(flat, p.outline)
+        inside |= inside_polygon(flat, p.outline)
     return inside.reshape(lattice.shape[:-1])
 
 

@@ -213,7 +213,7 @@ class ShapePrior:
         ``waistband``: the stiffness multiplier of the faces along a skirt's or trousers' waist
         edge (:func:`warpgarment.garment.waistband_faces`), as the factory drapes them (None:
         none)."""
-        from ..garment import Garment, _merge, sew, waistband_faces
+        from ..garment import Garment, sew, waistband_faces, weld
         from ..pattern.mesh import triangle_angles
 
         z = self._z(z)
@@ -240,7 +240,7 @@ class ShapePrior:
             for s, side in enumerate(SIDES):
                 sel = sewing.sides == side
                 x[sel] = self.atlas(s, torch.from_numpy(layout[sel]).float(), z).numpy()
-        pos, faces, face_uv, uv, seam_edges = _merge(sewing, x)
+        pos, faces, face_uv, uv, seam_edges = weld(sewing, x)
         pushed = 0
         if clear_of is not None:
             pos, pushed = push_out(pos, clear_of, clearance)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import Delaunay
 
+from ..geometry import distance_to_outline, inside_polygon
 from .pattern import FREE, Panel
 
 
@@ -28,22 +29,6 @@ class PanelMesh:
     panel (so that both face away from the body), (F, 3)."""
     segments: tuple[np.ndarray, ...]
     """Vertex indices along each outline segment, in outline order, endpoints included."""
-
-
-def _inside(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    x, y = points[:, 0:1], points[:, 1:2]
-    x0, y0 = poly[:, 0], poly[:, 1]
-    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
-    crosses = ((y0 > y) != (y1 > y)) & (x < (x1 - x0) * (y - y0) / (y1 - y0 + 1e-300) + x0)
-    return crosses.sum(1) % 2 == 1
-
-
-def _distance_to_outline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    a, b = poly, np.roll(poly, -1, axis=0)
-    d = b - a
-    t = np.clip(((points[:, None] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
-    closest = a + t[..., None] * d
-    return np.linalg.norm(points[:, None] - closest, axis=-1).min(1)
 
 
 def edge_pieces(curve: np.ndarray, spacing: float) -> int:
@@ -137,7 +122,7 @@ def _mesh_boundary(boundary, poly, segments, spacing, smoothing, split_segments,
                                  y)], 1) for k, y in enumerate(rows)]
     lattice = np.concatenate(lattice) if lattice else np.zeros((0, 2))
     if len(lattice):
-        keep = _inside(lattice, poly) & (_distance_to_outline(lattice, poly) > 0.9 * spacing)
+        keep = inside_polygon(lattice, poly) & (distance_to_outline(lattice, poly) > 0.9 * spacing)
         lattice = lattice[keep]
     # a layer of points half a spacing inside the outline: every boundary edge then gets a
     # triangle of its own, and no edge is drawn between two boundary vertices across a corner
@@ -190,7 +175,7 @@ def _split_chords(points, tri, boundary_count, on_seam):
 def _triangulate(points, poly, spacing):
     """Delaunay triangles of the points whose centroid lies in the panel, counter-clockwise."""
     tri = Delaunay(points).simplices
-    tri = tri[_inside(points[tri].mean(1), poly)]
+    tri = tri[inside_polygon(points[tri].mean(1), poly)]
     e1 = points[tri[:, 1]] - points[tri[:, 0]]
     e2 = points[tri[:, 2]] - points[tri[:, 0]]
     area = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
@@ -210,7 +195,7 @@ def _boundary_layer(boundary: np.ndarray, poly: np.ndarray, spacing: float) -> n
     n = inward(boundary - prev_pt) + inward(next_pt - boundary)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     cand = boundary + 0.5 * spacing * n
-    ok = _inside(cand, poly) & (_distance_to_outline(cand, poly) > 0.3 * spacing)
+    ok = inside_polygon(cand, poly) & (distance_to_outline(cand, poly) > 0.3 * spacing)
     kept = []
     for p in cand[ok]:
         if all(np.linalg.norm(p - q) > 0.45 * spacing for q in kept[-8:]):

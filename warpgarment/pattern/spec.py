@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import polygon_area
 from .pattern import FREE, Pattern, Stitch
 from .pattern import Panel as Panel_
 
@@ -225,7 +226,7 @@ class PatternSpec:
         total = 0.0
         for name in self.panels:
             q, _ = self.outline(name, 0.005)
-            total += abs(_signed_area(q))
+            total += abs(polygon_area(q))
         return total
 
     # --- parameters -----------------------------------------------------------------------
@@ -311,7 +312,7 @@ class PatternSpec:
             outline = np.concatenate([c[:-1] for c in curves])
             labels = tuple(label.get((name, k), "open") for k, c in enumerate(curves)
                            for _ in range(len(c) - 1))
-            side = 1 if _signed_area(outline) > 0 else -1
+            side = 1 if polygon_area(outline) > 0 else -1
             panels.append(Panel_(name, outline, labels, side, tuple(curves), rotation,
                                  translation))
         stitches = tuple(Stitch((names.index(refs[0][0]), refs[0][1]),
@@ -604,11 +605,6 @@ def _equalise(verts, edges, constraint):
 
 
 # --- geometry helpers --------------------------------------------------------------------
-def _signed_area(q: np.ndarray) -> float:
-    x, y = q[:, 0], q[:, 1]
-    return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
 def _self_intersection(q: np.ndarray):
     """The first pair of non-adjacent segments of the closed polygon ``q`` that cross, or None."""
     a, b = q, np.roll(q, -1, axis=0)

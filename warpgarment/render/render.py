@@ -98,6 +98,11 @@ def _scene(meshes):
     return arrays, verts, faces, f_off
 
 
+GARMENT_DEPTH_OFFSET = 0.01
+"""How much [m] a garment wins depth ties with the body it rests on (:func:`render`'s
+``depth_offsets`` for a garment drawn with its body)."""
+
+
 def render(meshes, camera: Camera, *, depth_offsets=None) -> Render:
     """Render meshes (garments, bodies, (vertices, faces) pairs) together through ``camera``.
 

@@ -29,8 +29,6 @@ MAX_DRAPED_ANGLE = 150.0
 """Largest triangle angle [deg] a kept draped garment may have."""
 MAX_PENETRATION = 1e-3
 """Deepest a kept draped garment's vertex may be inside the body [m]."""
-GARMENT_DEPTH_OFFSET = 0.01
-"""The garment wins depth ties with the body it rests on by this much [m] (see ``render``)."""
 MAX_SEAM_GAP = 1e-3
 """Largest seam gap before welding a kept garment may have had [m]."""
 MAX_DROP = 0.2
@@ -288,7 +286,7 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
     import sim
 
     from ..body import body_model
-    from ..render import Camera, body_maps, encode_normals, render
+    from ..render import GARMENT_DEPTH_OFFSET, Camera, body_maps, encode_normals, render
 
     t0 = time.perf_counter()
     model = body_model("anny")
