@@ -25,8 +25,9 @@ import torch
 
 from warpgarment.body import body_model
 from warpgarment.body.measure import measure
-from warpgarment.garment import WAISTBAND_STIFFNESS, drape, grade_waist, waist_drop
+from warpgarment.garment import WAISTBAND_STIFFNESS, drape, waist_drop
 from warpgarment.pattern import make_pattern
+from warpgarment.pattern.grading import grade_waist
 from warpgarment.pattern.spec import read_spec
 
 TEMPLATES = ("skirt_2_panels", "skirt_4_panels", "skirt_8_panels", "skirt_waistband",

@@ -32,8 +32,9 @@ def garments(patterns: Path, only=None):
     torch.set_num_threads(1)
     from warpgarment.body import body_model
     from warpgarment.body.measure import measure
-    from warpgarment.garment import drape, spec_pattern
+    from warpgarment.garment import drape
     from warpgarment.pattern import make_pattern
+    from warpgarment.pattern.grading import spec_pattern
     from warpgarment.pattern.spec import read_spec
 
     body = body_model("anny").body()

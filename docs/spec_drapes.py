@@ -6,7 +6,7 @@ checks of ``warpgarment garment --pattern-spec`` per drape).
     python docs/spec_drapes.py [--patterns ../shared/patterns] [--spacing 0.04] [--graded none]
 
 Skirts and trousers are graded to her as ``warpgarment garment --pattern-spec`` grades them
-(``garment.spec_pattern``); ``--graded none`` drapes every template as drafted.
+(``pattern.grading.spec_pattern``); ``--graded none`` drapes every template as drafted.
 
 The templates are Maria Korosteleva's (Garment-Pattern-Generator, MIT licence)."""
 
@@ -24,7 +24,8 @@ import torch
 
 from warpgarment.body import body_model
 from warpgarment.export import BODY_COLOR, GARMENT_COLOR
-from warpgarment.garment import drape, spec_pattern, waist_drop
+from warpgarment.garment import drape, waist_drop
+from warpgarment.pattern.grading import spec_pattern
 from warpgarment.pattern.mesh import triangle_angles
 from warpgarment.pattern.spec import read_spec
 from warpgarment.render import PreviewMesh, preview, save_png

@@ -117,7 +117,8 @@ def test_a_gored_skirt_becomes_two_panels_that_drape_alike(gores, anny_rest_body
 
 @pytest.mark.slow
 def test_a_tee_templates_sleeves_go_to_their_sides(anny_rest_body):
-    from warpgarment.garment import drape, spec_pattern
+    from warpgarment.garment import drape
+    from warpgarment.pattern.grading import spec_pattern
     from warpgarment.pattern.spec import read_spec
 
     path = PATTERNS / "tee.json"

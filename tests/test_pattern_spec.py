@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from warpgarment.garment import hem_evenness, hem_opening
-from warpgarment.pattern.spec import STITCH_MAX_RATIO, SpecError, euler_xyz, read_spec
+from warpgarment.pattern.spec import STITCH_MAX_RATIO, SpecError, euler_xyz, read_spec, to_spec
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "patterns"
 TEMPLATES = sorted(SHARED.glob("*.json")) if SHARED.is_dir() else []
@@ -221,7 +221,7 @@ def test_own_patterns_round_trip_through_the_specification(anny):
     from warpgarment.pattern import make_pattern
 
     own = make_pattern("skirt", measure(anny), seed=3)
-    spec = json.loads(json.dumps(own.to_spec()))
+    spec = json.loads(json.dumps(to_spec(own)))
     assert len(spec["pattern"]["stitches"]) == 4
     back = read_spec(spec).to_pattern(category="skirt")
     a, b = drape(own, anny, spacing=0.05), drape(back, anny, spacing=0.05)
@@ -229,7 +229,7 @@ def test_own_patterns_round_trip_through_the_specification(anny):
     assert np.abs(a.rest_positions - b.rest_positions).max() < 1e-3
     # a specification's pattern writes itself back too (curves as Bezier control points)
     tube = read_spec(tube_skirt()).to_pattern()
-    again = read_spec(json.loads(json.dumps(tube.to_spec()))).to_pattern()
+    again = read_spec(json.loads(json.dumps(to_spec(tube)))).to_pattern()
     for p, q in zip(tube.panels, again.panels):
         for c, d in zip(p.curves, q.curves):
             np.testing.assert_allclose(c, d, atol=1e-9)
@@ -238,7 +238,7 @@ def test_own_patterns_round_trip_through_the_specification(anny):
     assert again.stitches == tube.stitches
     if TEMPLATES:  # rotations about several axes (the 8-panel skirt's) come back too
         s8 = read_spec(SHARED / "skirt_8_panels.json").to_pattern()
-        back = read_spec(json.loads(json.dumps(s8.to_spec()))).to_pattern()
+        back = read_spec(json.loads(json.dumps(to_spec(s8)))).to_pattern()
         for p, q in zip(s8.panels, back.panels):
             np.testing.assert_allclose(p.rotation, q.rotation, atol=1e-12)
             for c, d in zip(p.curves, q.curves):  # curved edges: their Bezier controls back
@@ -252,7 +252,8 @@ def test_shared_templates_drape(name, anny):
     """A tee (sleeves turned from the T-pose onto the arms) and an 8-panel flared skirt (panels
     placed at an angle, graded to her as `garment --pattern-spec` grades it, and resting at her
     waist); docs/spec_drapes.py drapes all of them at four variations."""
-    from warpgarment.garment import drape, spec_pattern
+    from warpgarment.garment import drape
+    from warpgarment.pattern.grading import spec_pattern
 
     # at 4 cm, a tee vertex pulled into Anny's right armpit used to step through the body's
     # surface beside the face it was pushed off and settle 1.2 mm inside (the simulator now
@@ -383,9 +384,9 @@ def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
     legs; graded to her waist it rests there, and its hips are graded to hers, not shrunk with
     the waist (which would stretch them by a third)."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import (GRADE_HIP_EASE, GRADE_WAIST_EASE, _chord, drape,
-                                     grade_waist, waist_drop)
-    from warpgarment.pattern.spec import REF_WAIST_Y
+    from warpgarment.garment import drape, waist_drop
+    from warpgarment.pattern.frames import REF_WAIST_Y
+    from warpgarment.pattern.grading import GRADE_HIP_EASE, GRADE_WAIST_EASE, chord, grade_waist
 
     wide = tube_skirt()
     for panel in wide["pattern"]["panels"].values():
@@ -395,9 +396,9 @@ def test_grading_a_wide_skirt_to_the_waist_holds_it_there(anny):
     assert 0.7 < scale < 0.8
     m = measure(anny)
     hip_y = REF_WAIST_Y - (m.waist_y - m.hip_y)
-    hips = sum(_chord(p, hip_y) for p in graded.panels)
+    hips = sum(chord(p, hip_y) for p in graded.panels)
     assert hips == pytest.approx(m.hip_girth + 2 * np.pi * 2e-3 + GRADE_HIP_EASE, rel=1e-3)
-    waist = sum(_chord(p, REF_WAIST_Y - 1e-4) for p in graded.panels)
+    waist = sum(chord(p, REF_WAIST_Y - 1e-4) for p in graded.panels)
     assert waist == pytest.approx(m.waist_girth + GRADE_WAIST_EASE, rel=0.01)
     assert graded.design["graded_rise"] == 1.0  # a skirt has no rise
     loose = waist_drop(drape(pattern, anny, spacing=0.06), anny)
@@ -452,8 +453,8 @@ def test_grading_lengthens_a_short_rise_to_the_body(anny):
     (the inseam's top) lies at her crotch height, the inseam keeps its length, and the drape
     passes the checks; a long rise is kept."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import crotch_height, grade_waist
-    from warpgarment.pattern.spec import REF_WAIST_Y
+    from warpgarment.pattern.frames import REF_WAIST_Y
+    from warpgarment.pattern.grading import crotch_height, grade_waist
 
     m = measure(anny)
     body_rise = m.waist_y - m.crotch_y
@@ -483,8 +484,8 @@ def test_grading_widens_a_leg_narrower_than_the_calf(anny):
     below her crotch, the waist is graded as before, and trousers wide enough are not
     widened."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import GRADE_HEM_EASE, _chord, _placed, grade_waist
-    from warpgarment.pattern.spec import REF_WAIST_Y
+    from warpgarment.pattern.frames import REF_WAIST_Y, placed
+    from warpgarment.pattern.grading import GRADE_HEM_EASE, chord, grade_waist
 
     m = measure(anny)
     rise = 100 * (m.waist_y - m.crotch_y)
@@ -494,19 +495,19 @@ def test_grading_widens_a_leg_narrower_than_the_calf(anny):
     graded, _ = grade_waist(narrow.to_pattern(), anny)
     assert graded.design["graded_hem"] > 1.2
     crotch = REF_WAIST_Y - (m.waist_y - m.crotch_y)
-    left = [p for p in graded.panels if _placed(p, p.outline)[:, 0].mean() > 0]
-    low = max(_placed(p, p.outline)[:, 1].min() for p in left)
+    left = [p for p in graded.panels if placed(p, p.outline)[:, 0].mean() > 0]
+    low = max(placed(p, p.outline)[:, 1].min() for p in left)
     ys = np.linspace(crotch - 0.01, low + 1e-3, 30)
-    girth = np.array([sum(_chord(p, y) for p in left) for y in ys])
+    girth = np.array([sum(chord(p, y) for p in left) for y in ys])
     assert girth.min() >= need - 2e-3
     # above the crotch nothing changed: the waist edges keep their graded length
-    waist = sum(_chord(p, REF_WAIST_Y - 1e-4) for p in graded.panels)
+    waist = sum(chord(p, REF_WAIST_Y - 1e-4) for p in graded.panels)
     assert waist == pytest.approx(m.waist_girth - 0.03, rel=0.01)
     wide = read_spec(short_trousers(rise=rise), source="trousers.json")
     graded_wide, _ = grade_waist(wide.to_pattern(), anny)
     assert "graded_hem" not in graded_wide.design
-    leg = [p for p in graded_wide.panels if _placed(p, p.outline)[:, 0].mean() > 0]
-    assert sum(_chord(p, low + 0.01) for p in leg) > need
+    leg = [p for p in graded_wide.panels if placed(p, p.outline)[:, 0].mean() > 0]
+    assert sum(chord(p, low + 0.01) for p in leg) > need
 
 
 def drape_quick(pattern, body):
@@ -586,7 +587,8 @@ def test_garmentcode_files_read_and_write_back(path):
 
 @pytest.mark.slow
 def test_a_garmentcode_hoody_drapes(anny):
-    from warpgarment.garment import drape, spec_pattern
+    from warpgarment.garment import drape
+    from warpgarment.pattern.grading import spec_pattern
 
     path = SHARED / "v2" / "hoody_mean.json"
     if not path.is_file():

@@ -30,11 +30,12 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
     sew and drape one garment on the rest-pose Anny body; write its files.
 
     ``grade_waist``: whether a specification's skirt or trousers is graded to the body
-    (:func:`~warpgarment.garment.spec_pattern`; None: one drafted elsewhere is)."""
+    (:func:`~warpgarment.pattern.grading.spec_pattern`; None: one drafted elsewhere is)."""
     from .body.measure import measure
-    from .garment import drape, spec_pattern, waist_drop
+    from .garment import drape, waist_drop
     from .pattern import make_pattern
-    from .pattern.spec import read_spec
+    from .pattern.grading import spec_pattern
+    from .pattern.spec import read_spec, to_spec
 
     out = Path(out)
     spec = None
@@ -98,7 +99,7 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
     write_json(out / "garment.json", report)
     if write_spec is not None:
         with atomic_path(Path(write_spec)) as tmp:
-            Path(tmp).write_text(json.dumps(pattern.to_spec(), indent=1))
+            Path(tmp).write_text(json.dumps(to_spec(pattern), indent=1))
     if usd is not None:
         write_garment_stage(usd, garment, body)
     return report

@@ -56,9 +56,10 @@ def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Mat
         extra["face_stiffness"] = np.asarray(garment.face_stiffness, float)
     try:  # the pattern itself (2D outlines, stitches, placement), readable with read_spec
         from .body.measure import measure
+        from .pattern.spec import to_spec
 
-        spec = garment.pattern.to_spec(measurements=None if garment.pattern.measurements else
-                                       dict(measure(body).__dict__))
+        spec = to_spec(garment.pattern, measurements=None if garment.pattern.measurements else
+                       dict(measure(body).__dict__))
         extra["pattern_spec"] = json.dumps(spec)
     except ValueError:  # a pattern without paired seams cannot be written as stitches
         pass

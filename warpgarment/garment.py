@@ -13,8 +13,11 @@ import sim
 
 from .body.measure import measure
 from .body.types import PART_NAMES, Body
+from .geometry import polyline_length
+from .pattern.frames import FRAMES, REF_SHOULDER, REF_SLEEVE_X, REF_WAIST_Y, placed
+from .pattern.grading import waist_distance
 from .pattern.mesh import mesh_panel, triangle_angles
-from .pattern.pattern import FREE, Pattern, make_pattern
+from .pattern.pattern import FREE, WAISTED, Pattern, make_pattern
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,8 +112,8 @@ def _sew_stitched(pattern: Pattern, spacing: float) -> _Sewing:
     for st in pattern.stitches:
         pa, ea = st.a
         curve_a = pattern.panels[pa].curves[ea]
-        lengths = [_length(pattern.panels[q].curves[e]) for q, e in st.b]
-        share = _length(curve_a) / sum(lengths)
+        lengths = [polyline_length(pattern.panels[q].curves[e]) for q, e in st.b]
+        share = polyline_length(curve_a) / sum(lengths)
         parts = []
         for (q, e), length in zip(st.b, lengths):
             n = max(edge_pieces(pattern.panels[q].curves[e], spacing),
@@ -141,10 +144,6 @@ def _sew_stitched(pattern: Pattern, spacing: float) -> _Sewing:
         sides=np.concatenate([np.full(len(m.points), k) for k, m in enumerate(meshes)]),
         seams=np.unique(np.asarray(pairs, dtype=np.int64), axis=0),
         seam_edges=np.asarray(seam_edges, dtype=np.int64).reshape(-1, 2))
-
-
-def _length(curve) -> float:
-    return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
 
 
 def _seam_counts(pattern: Pattern, spacing: float) -> list[dict]:
@@ -228,17 +227,16 @@ def place_stitched(sewing: _Sewing, pattern: Pattern, body: Body,
     """3D start positions of a specification's panels on a body, (V, 3).
 
     The templates were placed around their generator's body (a T-pose, its waist at
-    :data:`~warpgarment.pattern.spec.REF_WAIST_Y`); each panel keeps its rotation and is moved
+    :data:`~warpgarment.pattern.frames.REF_WAIST_Y`); each panel keeps its rotation and is moved
     with the whole garment so that that waist lands on this body's waist and the generator's
     torso middle on this body's (skirts and trousers then start at the waist, tops at the
     shoulders, trouser legs on the legs). A sleeve panel (its centre out beyond
-    :data:`~warpgarment.pattern.spec.REF_SLEEVE_X`, above the waist) is turned about the
+    :data:`~warpgarment.pattern.frames.REF_SLEEVE_X`, above the waist) is turned about the
     shoulder, from the T-pose's horizontal arm onto this body's arm direction. Then every panel
     is moved horizontally, out along its normal (its outline's front), until the body points
     behind it (those whose projection lies in its bounding box, 2 cm taller, the head left out)
     are ``gap`` behind its plane, as the project's own front and back panels are placed."""
     from .body.measure import joint_position
-    from .pattern.spec import FRAMES, REF_SHOULDER, REF_SLEEVE_X, REF_WAIST_Y
 
     m = measure(body)
     mapped = pattern.frame in FRAMES  # the project's own stitched patterns are placed on it
@@ -313,8 +311,6 @@ WAISTBAND_WIDTH = 0.03
 WAISTBAND_STIFFNESS = 100.0
 """Stiffness multiplier of a waistband's faces: an interfaced woven band, close to inextensible
 next to SNUG's soft knit, which alone stretches over the hips and lets the garment sit low."""
-WAISTED = ("skirt", "trousers")
-"""Categories that hang from a waistband."""
 
 
 def waistband_faces(pattern: Pattern, face_uv: np.ndarray, panel_ids: np.ndarray,
@@ -329,338 +325,8 @@ def waistband_faces(pattern: Pattern, face_uv: np.ndarray, panel_ids: np.ndarray
     out = np.zeros(len(face_uv), bool)
     if pattern.category not in WAISTED:
         return out
-    dist = _waist_distance(pattern, face_uv, panel_ids)
+    dist = waist_distance(pattern, face_uv, panel_ids)
     return (dist.reshape(-1, 3) < width).any(1)
-
-
-def waist_edges(pattern: Pattern) -> list:
-    """The waist edges, [(panel index, (M, 2) polyline [m])]: the project's ``waist`` label; for
-    a specification, the open edges at its top (within 5 cm of its highest point as placed),
-    or the top edges of its waistband panels."""
-    edges = []
-    if pattern.stitches is None:
-        for k, p in enumerate(pattern.panels):
-            n = len(p.outline)
-            for i, label in enumerate(p.labels):
-                if label == "waist":
-                    edges.append((k, p.outline[[i, (i + 1) % n]]))
-        return edges
-    heights = []
-    for k, p in enumerate(pattern.panels):
-        for e, curve in enumerate(p.curves):
-            if p.edge_labels[e] in FREE:
-                heights.append((k, e, float(_placed(p, curve)[:, 1].min())))
-    top = max(y for _, _, y in heights) if heights else 0.0
-    return [(k, pattern.panels[k].curves[e]) for k, e, y in heights if y > top - 0.05]
-
-
-def _placed(panel, points2d):
-    return np.c_[points2d, np.zeros(len(points2d))] @ np.asarray(panel.rotation).T + \
-        panel.translation
-
-
-def _waist_distance(pattern, face_uv, panel_ids) -> np.ndarray:
-    """Distance [m] of each face corner (F * 3,) to its panel's waist edges (inf: none)."""
-    corners = face_uv.reshape(-1, 2)
-    corner_panel = np.repeat(panel_ids, 3)
-    dist = np.full(len(corners), np.inf)
-    for k, line in waist_edges(pattern):
-        sel = np.flatnonzero(corner_panel == k)
-        a, b = line[:-1], line[1:]
-        d = b - a
-        q = corners[sel]
-        t = np.clip(((q[:, None] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
-        near = np.linalg.norm(q[:, None] - (a + t[..., None] * d), axis=-1).min(1)
-        dist[sel] = np.minimum(dist[sel], near)
-    return dist
-
-
-GRADE_HIP_EASE = 0.04
-"""Least ease [m] round the hips of a graded specification (beyond the contact margin): the
-project's own skirts and trousers carry 1-12 cm."""
-GRADE_HEM_EASE = 0.01
-"""Least ease [m] of a graded trousers' leg below the crotch against the body's calf girth
-(beyond the contact margin): a leg narrower than her calf, sewn round her shins in the drape,
-cannot hang past it and stays stretched between her hips and her calf."""
-GRADE_WAIST_EASE = -0.03
-"""Ease [m] of a graded specification's waist edges against the body's waist girth: negative, a
-snug band. Anny's body is rigid and the drape's first solve frictionless, so a band that only
-meets the girth (the project's own patterns' zero ease) slides down the torso under a heavy
-skirt until its stretch lets it hold (2.3-3.2 cm on five of the nine lowest template drapes),
-where a real waist's soft tissue gives under the band and friction holds it; 3 cm under the
-girth holds all 28 graded template drapes within 2 cm (``bench/waistline.py``, docs/PATTERNS.md)."""
-
-
-def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
-                waist_ease: float = GRADE_WAIST_EASE) -> tuple[Pattern, float]:
-    """A specification's skirt or trousers graded to a body's waist, hips and (trousers) rise:
-    the garment moved up or down so that its waist edges lie at the body's waist (its designed
-    height from then on); a trousers' rise lengthened where it is shorter than the body's (see
-    below); and every panel scaled across (its own u axis, heights kept) by a factor that
-    varies with height: at and above the waist, the one that makes the waist edges' total
-    length the body's waist girth plus ``waist_ease`` (:data:`GRADE_WAIST_EASE`); at and below
-    the body's hip line, the larger of that and the one that makes the pattern's girth there
-    the body's hip girth plus the contact margin all round and :data:`GRADE_HIP_EASE`; linear in
-    between (edges crossing that band are subdivided so they follow it). Each panel is scaled
-    about its point nearest the body's vertical axis. Returns (the graded pattern, the waist's
-    scale).
-
-    The rise: a trousers' crotch point is the top of each leg panel's innermost stitched edge
-    (its inseam, :func:`crotch_height`); where it lies above the body's crotch height
-    (:attr:`~warpgarment.body.measure.Measurements.crotch_y`, with its ease) once the waist is at
-    the body's, every panel's part between the waist and the crotch is stretched vertically by
-    the ratio of the two rises and what lies below it moved down with it (the inseam keeps its
-    length), so the crotch seam does not pull the waist down into the body's crotch. A longer
-    rise (a dropped crotch) is the design's and kept.
-
-    The legs: below the body's crotch, a trousers' leg (its panels at least 20 cm tall on one
-    side of the centre plane) is widened, where the factor above would leave it narrower, to
-    the body's calf girth plus the contact margin all round and :data:`GRADE_HEM_EASE` (its
-    girth taken no lower than the top of its hem); sewn round the shins, a narrower leg cannot
-    hang past the calf and stays stretched between hips and calf. ``design["graded_hem"]``
-    records the largest widening, where there is one.
-
-    Templates are drafted for their generator's body, and where their waist sits on it differs
-    between templates (their waistbands' tops lie 5 cm above their skirts'); this is the
-    pattern-maker's grading to another size: with the waist's factor alone (x0.855 for the
-    trousers templates), trousers drafted for a body whose hips are narrower for its waist
-    than Anny's were stretched 9-18% across her hips and thighs."""
-    from dataclasses import replace
-
-    from .pattern.spec import FRAMES
-
-    if pattern.stitches is None or pattern.category not in WAISTED:
-        raise ValueError(f"pattern {pattern.category}: only a specification's skirt or trousers "
-                         "is graded to the waist")
-    edges = waist_edges(pattern)
-    if not edges:
-        raise ValueError(f"pattern {pattern.category}: no waist edge to grade by")
-    length = sum(_length(line) for _, line in edges)
-    height = float(np.median([_placed(pattern.panels[k], line)[:, 1].mean()
-                              for k, line in edges]))
-    m = measure(body)
-    rise = 1.0
-    crotch = crotch_height(pattern) if pattern.category == "trousers" else None
-    if crotch is not None and height - crotch > 0.05:
-        rise = max(1.0, (m.waist_y - m.crotch_y) / (height - crotch))
-        if rise > 1.0:
-            pattern = _stretched(pattern, crotch, height, rise)
-    waist, centre_z = FRAMES.get(pattern.frame, (m.waist_y, m.centre_z))  # in its frame
-    hip = waist - (m.waist_y - m.hip_y)
-    lift = waist - height
-    scale = (m.waist_girth + waist_ease) / length
-    around = sum(_chord(p, hip - lift) for p in pattern.panels)  # the hip girth as drafted
-    hip_scale = scale if around <= 0 else max(
-        scale, (m.hip_girth + 2 * np.pi * margin + GRADE_HIP_EASE) / around)
-
-    def factor(y):  # y: heights after the lift
-        t = np.clip((waist - y) / max(waist - hip, 1e-6), 0.0, 1.0)
-        return scale + t * (hip_scale - scale)
-
-    # a trousers' leg below the crotch at least the body's calf round (with the margin and
-    # GRADE_HEM_EASE): the factor there raised where the leg, graded, would be narrower
-    crotch_lifted = waist - (m.waist_y - m.crotch_y)
-    need = m.calf_girth + 2 * np.pi * margin + GRADE_HEM_EASE
-    legs = {}
-    for side, ks in (_leg_panels(pattern) if pattern.category == "trousers" else {}).items():
-        leg = _Leg(pattern, ks, lift)
-        ys = np.arange(crotch_lifted - 0.01, leg.hem_top, -0.01)
-        if len(ys) and np.any(leg.girth(ys) * factor(ys) < need):
-            legs[side] = leg
-    hem_scale = 1.0
-
-    def leg_factor(k, y):
-        f = factor(y)
-        for leg in legs.values():
-            if k in leg.panels:
-                g = leg.girth(y)
-                f = np.where((y < crotch_lifted) & (g > 0),
-                             np.maximum(f, need / np.maximum(g, 1e-9)), f)
-        return f
-
-    panels = []
-    for k, p in enumerate(pattern.panels):
-        # scaled about the panel's point nearest the body's vertical axis (a skirt panel's
-        # middle, a trouser leg's inner edge), so that no panel grows across the body's
-        # centre plane into its neighbour's place
-        r, t = np.asarray(p.rotation), np.asarray(p.translation)
-        u0 = float(np.clip(r[0, 0] * -t[0] + r[2, 0] * (centre_z - t[2]),
-                           p.outline[:, 0].min(), p.outline[:, 0].max()))
-        curves = []
-        for c in p.curves:
-            c = _subdivided(p, c, hip - lift, waist - lift, step=0.02)
-            if any(k in leg.panels for leg in legs.values()):  # follow the widening
-                c = _subdivided(p, c, min(leg.hem_top for leg in legs.values()) - lift,
-                                crotch_lifted - lift, step=0.02)
-            y = _placed(p, c)[:, 1] + lift
-            f = leg_factor(k, y)
-            hem_scale = max(hem_scale, float(np.max(f / factor(y))))
-            curves.append(np.c_[u0 + (c[:, 0] - u0) * f, c[:, 1]])
-        panels.append(_with_curves(p, curves, translation=p.translation + [0.0, lift, 0.0]))
-    design = {**pattern.design, "graded_waist": round(scale, 4),
-              "graded_hip": round(float(hip_scale), 4), "graded_rise": round(rise, 4)}
-    if legs:
-        design["graded_hem"] = round(hem_scale, 4)
-    return replace(pattern, panels=tuple(panels), design=design), scale
-
-
-def spec_pattern(spec, body: Body, grade: bool | None = None) -> tuple[Pattern, bool]:
-    """A specification's pattern for ``body``: (the pattern, whether it was graded).
-    ``grade`` None (the default) grades (:func:`grade_waist`) a skirt or trousers drafted
-    elsewhere, for another body (templates sit 6-17 cm below Anny's waist as drafted, and one
-    draw of trousers is stretched 7% down its legs), and keeps one this project wrote
-    (:attr:`~warpgarment.pattern.spec.PatternSpec.drafted_here`: drafted for Anny); True
-    grades it whoever wrote it; False keeps it as drafted."""
-    pattern = spec.to_pattern()
-    if grade is None:
-        grade = pattern.category in WAISTED and not spec.drafted_here
-    if grade:
-        pattern, _ = grade_waist(pattern, body)
-    return pattern, bool(grade)
-
-
-def _leg_panels(pattern: Pattern) -> dict:
-    """A trousers' leg panels by side, {+1 / -1: [panel index]}: the panels at least 20 cm
-    tall (a waistband is not) on each side of the body's centre plane (their mean x as
-    placed)."""
-    legs: dict = {}
-    for k, p in enumerate(pattern.panels):
-        placed = _placed(p, p.outline)
-        if np.ptp(placed[:, 1]) >= 0.20:
-            legs.setdefault(1 if placed[:, 0].mean() > 0 else -1, []).append(k)
-    return legs
-
-
-class _Leg:
-    """A trousers' leg (its panels' indices) and its girth as placed, after a ``lift``."""
-
-    def __init__(self, pattern: Pattern, panels: list, lift: float):
-        self.pattern, self.panels, self.lift = pattern, panels, lift
-        # the top of its hem: per panel, the free edge lowest on average; the highest of their
-        # tops. Below it a slanted hem's chords shrink to its lowest corner, not the leg's girth
-        tops = []
-        for k in panels:
-            p = pattern.panels[k]
-            free = [_placed(p, c)[:, 1] for e, c in enumerate(p.curves)
-                    if p.edge_labels[e] in FREE]
-            if free:
-                tops.append(float(min(free, key=np.mean).max()))
-        self.hem_top = (max(tops) if tops else min(
-            float(_placed(pattern.panels[k], pattern.panels[k].outline)[:, 1].min())
-            for k in panels)) + lift
-
-    def girth(self, y) -> np.ndarray:
-        """The leg's girth [m] across its panels at heights ``y`` (after the lift; those below
-        the top of its hem taken there)."""
-        y = np.maximum(np.atleast_1d(np.asarray(y, float)), self.hem_top)
-        return np.array([sum(_chord(self.pattern.panels[k], yi - self.lift)
-                             for k in self.panels) for yi in y])
-
-
-def _with_curves(panel, curves, **changes):
-    """A panel with new edge polylines (one per edge, as ``panel.curves``), its outline and
-    per-segment labels rebuilt from them."""
-    from dataclasses import replace
-
-    labels = tuple(label for label, c in zip(panel.edge_labels, curves)
-                   for _ in range(len(c) - 1))
-    outline = np.concatenate([c[:-1] for c in curves])
-    return replace(panel, outline=outline, labels=labels, curves=tuple(curves), **changes)
-
-
-def crotch_height(pattern: Pattern) -> float | None:
-    """A specification's crotch height [m] as placed: the median, over the panels that have
-    one, of the top of the panel's inseam. A leg panel is at least 20 cm tall (a waistband is
-    not); its inseam starts at its innermost stitched edge at least 5 cm tall (the smallest
-    mean distance from the body's centre plane, x = 0) and runs up through the stitched edges
-    that follow it within 3 cm of that distance (an inseam drafted in pieces); the crotch
-    curve that turns towards the centre seam ends it. None if no panel has such an edge."""
-    tops = []
-    for p in pattern.panels:
-        placed = [_placed(p, c) for c in p.curves]
-        if np.ptp(np.concatenate(placed)[:, 1]) < 0.20:
-            continue
-        stitched = [e for e, q in enumerate(placed)
-                    if p.edge_labels[e] not in FREE and np.ptp(q[:, 1]) >= 0.05]
-        if not stitched:
-            continue
-        inner = {e: float(np.abs(placed[e][:, 0]).mean()) for e in range(len(placed))}
-        e = min(stitched, key=inner.get)
-        limit, n, seen = inner[e] + 0.03, len(placed), {e}
-        while True:
-            q = placed[e]
-            # the neighbour at this edge's upper end: the next edge if it ends there, else the
-            # previous one
-            step = 1 if q[-1, 1] >= q[0, 1] else -1
-            f = (e + step) % n
-            nxt = placed[f] if step == 1 else placed[f][::-1]
-            if (f in seen or p.edge_labels[f] in FREE or inner[f] > limit
-                    or nxt[-1, 1] <= nxt[0, 1]):
-                break
-            e = f
-            seen.add(f)
-        tops.append(float(placed[e][:, 1].max()))
-    return float(np.median(tops)) if tops else None
-
-
-def _stretched(pattern: Pattern, low: float, high: float, k: float) -> Pattern:
-    """A pattern whose panels are stretched vertically (as placed) by ``k`` between the heights
-    ``low`` and ``high``, what lies below ``low`` moved down with it and what lies above
-    ``high`` kept; panels whose v axis is not vertical as placed are kept."""
-    from dataclasses import replace
-
-    panels = []
-    for p in pattern.panels:
-        up = float(np.asarray(p.rotation)[1, 1])
-        if abs(up) < 0.99:
-            panels.append(p)
-            continue
-        curves = []
-        for c in p.curves:
-            c = _subdivided(p, c, low, high, step=np.inf)
-            y = _placed(p, c)[:, 1]
-            shift = -(k - 1.0) * (high - np.clip(y, low, high))
-            curves.append(np.c_[c[:, 0], c[:, 1] + shift / up])
-        panels.append(_with_curves(p, curves))
-    return replace(pattern, panels=tuple(panels))
-
-
-def _chord(panel, y: float) -> float:
-    """Width [m] of a panel across at height ``y`` as placed (the total length of the
-    horizontal line's stretches inside its outline, along its own u axis)."""
-    q = panel.outline
-    h = _placed(panel, q)[:, 1] - y
-    h2 = np.roll(h, -1)
-    cross = np.flatnonzero((h > 0) != (h2 > 0))
-    if len(cross) < 2:
-        return 0.0
-    a, b = q[cross], np.roll(q, -1, axis=0)[cross]
-    t = (h[cross] / (h[cross] - h2[cross]))[:, None]
-    u = np.sort((a + t * (b - a))[:, 0])
-    return float(np.sum(u[1::2] - u[0::2]))
-
-
-def _subdivided(panel, curve: np.ndarray, low: float, high: float, step: float) -> np.ndarray:
-    """A polyline with a point wherever a segment crosses the heights ``low`` and ``high`` (as
-    placed), and each piece between them split into pieces of at most ``step`` [m]."""
-    y = _placed(panel, curve)[:, 1]
-    out = [curve[:1]]
-    for i in range(len(curve) - 1):
-        a, b, ya, yb = curve[i], curve[i + 1], y[i], y[i + 1]
-        cuts = [0.0, 1.0]
-        if ya != yb:
-            cuts += [t for t in ((low - ya) / (yb - ya), (high - ya) / (yb - ya)) if 0 < t < 1]
-        cuts = np.unique(cuts)
-        ts = []
-        for t0, t1 in zip(cuts[:-1], cuts[1:]):
-            mid = ya + 0.5 * (t0 + t1) * (yb - ya)
-            n = 1
-            if low <= mid <= high:
-                n = max(1, int(np.ceil((t1 - t0) * np.linalg.norm(b - a) / step)))
-            ts.append(t0 + (t1 - t0) * np.arange(1, n + 1) / n)
-        t = np.concatenate(ts)[:, None]
-        out.append(a + t * (b - a))
-    return np.concatenate(out)
 
 
 def waist_drop(garment: Garment, body: Body) -> float | None:
@@ -670,7 +336,7 @@ def waist_drop(garment: Garment, body: Body) -> float | None:
     pattern = garment.pattern
     if pattern.category not in WAISTED:
         return None
-    dist = _waist_distance(pattern, garment.face_uv, garment.panel_ids)
+    dist = waist_distance(pattern, garment.face_uv, garment.panel_ids)
     on = np.flatnonzero(dist < 1e-7)
     if len(on) == 0:
         return None
@@ -679,11 +345,9 @@ def waist_drop(garment: Garment, body: Body) -> float | None:
     if pattern.stitches is None:
         designed = uv[:, 1]
     else:
-        from .pattern.spec import FRAMES
-
         shift = (measure(body).waist_y - FRAMES[pattern.frame][0] if pattern.frame in FRAMES
                  else 0.0)
-        designed = np.array([_placed(pattern.panels[k], q[None])[0, 1]
+        designed = np.array([placed(pattern.panels[k], q[None])[0, 1]
                              for k, q in zip(corner_panel, uv)]) + shift
     rested = garment.rest_positions[garment.faces.reshape(-1)[on], 1]
     return float(np.median(designed - rested))

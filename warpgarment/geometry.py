@@ -51,3 +51,8 @@ def distance_to_outline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
     t = np.clip(((points[:, None] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
     closest = a + t[..., None] * d
     return np.linalg.norm(points[:, None] - closest, axis=-1).min(1)
+
+
+def polyline_length(curve: np.ndarray) -> float:
+    """Length of the open polyline ``curve`` (N, 2 or 3)."""
+    return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())

@@ -22,6 +22,8 @@ from ..body.measure import Measurements
 
 Category = Literal["shirt", "jacket", "skirt", "trousers", "dress"]
 CATEGORIES: tuple[str, ...] = ("shirt", "jacket", "skirt", "trousers", "dress")
+WAISTED = ("skirt", "trousers")
+"""Categories that hang from a waistband."""
 FREE = frozenset({"open", "hem", "hem_l", "hem_r", "waist", "neck", "cuff_l", "cuff_r", "armhole_l",
                   "armhole_r", "opening_l", "opening_r"})
 """Open boundary labels; all others are seams."""
@@ -142,18 +144,12 @@ class Pattern:
     their front-view coordinates), "spec" (the older specification's generator frame) or
     "garmentcode" (GarmentCode's frame): a specification's is mapped onto the body when draped,
     see :func:`warpgarment.garment.place_stitched` and
-    :data:`warpgarment.pattern.spec.FRAMES`."""
+    :data:`warpgarment.pattern.frames.FRAMES`."""
 
     @property
     def area(self) -> float:
         """Total panel area [m^2]."""
         return sum(abs(p.area) for p in self.panels)
-
-    def to_spec(self, *, name: str | None = None, measurements: dict | None = None) -> dict:
-        """The pattern in the JSON specification (:func:`warpgarment.pattern.spec.to_spec`)."""
-        from .spec import to_spec
-
-        return to_spec(self, name=name, measurements=measurements)
 
     def uv(self, points: np.ndarray) -> np.ndarray:
         """Pattern coordinates [m] -> the normalised square, (P, 2)."""

@@ -40,8 +40,8 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry import polygon_area
-from .pattern import FREE, Pattern, Stitch
-from .pattern import Panel as Panel_
+from .frames import REF_CENTRE_Z, REF_WAIST_Y
+from .pattern import FREE, Panel, Pattern, Stitch
 
 STITCH_MAX_RATIO = 4.0
 """Largest ratio of the lengths of two stitched sides (longest / shortest); a larger one is
@@ -86,7 +86,7 @@ class Edge:
 
 
 @dataclass(frozen=True)
-class Panel:
+class SpecPanel:
     name: str
     vertices: np.ndarray
     """(N, 2) float [spec units]."""
@@ -153,7 +153,7 @@ class PatternSpec:
     """A checked specification; lengths in its own units unless a method says metres."""
 
     panels: dict
-    """name -> :class:`Panel`, in the file's order."""
+    """name -> :class:`SpecPanel`, in the file's order."""
     stitches: tuple
     """Each a tuple of (panel name, edge index): two for a pair, more for one-to-many."""
     units_in_meter: float
@@ -263,7 +263,7 @@ class PatternSpec:
                                                 if n not in self.constraint_order]
         for name in corder:
             _equalise(verts, edges, self.constraints[name])
-        panels = {n: Panel(n, verts[n], tuple(edges[n]), p.translation, p.rotation)
+        panels = {n: SpecPanel(n, verts[n], tuple(edges[n]), p.translation, p.rotation)
                   for n, p in self.panels.items()}
         out = PatternSpec(panels, self.stitches, self.units_in_meter, params,
                           self.parameter_order, self.constraints, self.constraint_order,
@@ -313,7 +313,7 @@ class PatternSpec:
             labels = tuple(label.get((name, k), "open") for k, c in enumerate(curves)
                            for _ in range(len(c) - 1))
             side = 1 if polygon_area(outline) > 0 else -1
-            panels.append(Panel_(name, outline, labels, side, tuple(curves), rotation,
+            panels.append(Panel(name, outline, labels, side, tuple(curves), rotation,
                                  translation))
         stitches = tuple(Stitch((names.index(refs[0][0]), refs[0][1]),
                                 tuple((names.index(q), e) for q, e in refs[1:]))
@@ -392,33 +392,6 @@ class PatternSpec:
         return out
 
 
-# --- the generator's frame ---------------------------------------------------------------
-REF_WAIST_Y = -0.05
-"""Height [m] of the waist in the templates' frame (their skirts' and trousers' waist edges
-lie there, their tops' shoulder lines 34 cm above)."""
-REF_CENTRE_Z = 0.017
-"""Depth [m] of the torso's middle in the templates' frame (halfway between their front and
-back panels)."""
-REF_SHOULDER = (0.18, 0.205, 0.0)
-"""The left shoulder joint [m] in the templates' frame: their body stands in a T-pose, the
-arms along +-x at this height (the middle of their sleeve panels)."""
-REF_SLEEVE_X = 0.26
-"""A panel whose centre lies further out than this [m] (and above the waist) is a sleeve:
-it is turned down about the shoulder onto the body's arm."""
-
-
-GC_WAIST_Y = 0.96
-"""Height [m] of the waist in GarmentCode's frame (y up from about the floor: its jumpsuit's
-trouser tops lie at 95.8-95.9 cm, its bodice bottoms at 97.9 cm; its body stands in an A-pose,
-sleeves already down about 50 degrees, as the canonical body's arms are at 47)."""
-GC_CENTRE_Z = 0.025
-"""Depth [m] of the torso's middle in GarmentCode's frame (front panels at 25 cm, back at
--20)."""
-FRAMES = {"spec": (REF_WAIST_Y, REF_CENTRE_Z), "garmentcode": (GC_WAIST_Y, GC_CENTRE_Z)}
-"""A specification's frame -> (waist height, torso middle depth) [m]: "spec" for the older
-templates, "garmentcode" for the newer specification's files."""
-
-
 def category_of(source: str) -> str:
     """The category a specification file's name says (skirt, pants/trousers, dress, jumpsuit,
     jacket, tee/shirt/top), else "garment"."""
@@ -435,7 +408,8 @@ def to_spec(pattern: Pattern, *, name: str | None = None,
             measurements: dict | None = None) -> dict:
     """A pattern in the JSON specification (units: cm; straight edges between its outline's
     points, Bezier edges where it has curves), with its stitches and a 3D placement in the
-    templates' frame (:data:`REF_WAIST_Y`, :data:`REF_CENTRE_Z`), so that
+    templates' frame (:data:`~warpgarment.pattern.frames.REF_WAIST_Y`,
+    :data:`~warpgarment.pattern.frames.REF_CENTRE_Z`), so that
     :func:`read_spec` ... ``to_pattern()`` gives it back and drapes the same garment.
 
     The project's own patterns (panels in the front view, seams paired by label) are written
@@ -739,7 +713,7 @@ def read_spec(spec, *, source: str | None = None) -> PatternSpec:
             edges.append(edge)
         t = _finite(raw.get("translation", [0.0, 0.0, 0.0]), f"{where} translation", (3,))
         r = _finite(raw.get("rotation", [0.0, 0.0, 0.0]), f"{where} rotation", (3,))
-        panels[name] = Panel(name, verts, tuple(edges), t, r)
+        panels[name] = SpecPanel(name, verts, tuple(edges), t, r)
     stitches = []
     for s, raw in enumerate(_need(pattern, "stitches", f"{source}: pattern")):
         sw = f"{source}: stitch {s}"

@@ -183,8 +183,8 @@ WIDE_GORES = {"skirt": (2, 2, 4, 6, 8), "dress": (2, 2, 2, 4, 6, 8)}
 
 def _pattern(config: SynthConfig, canonical, seed: int, template: str | None):
     from ..body.measure import measure
-    from ..garment import spec_pattern
     from ..pattern import make_pattern
+    from ..pattern.grading import spec_pattern
     from ..pattern.spec import read_spec
 
     if template is None and config.designs == "own":
