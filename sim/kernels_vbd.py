@@ -37,6 +37,46 @@ def vbd_kernels(scalar) -> SimpleNamespace:
     tk, hk, ck = triangle_kernels(scalar), hinge_kernels(scalar), collision_kernels(scalar)
     zero = scalar(0.0)
 
+    @wp.struct
+    class ClothArrays:
+        """The cloth's constant terms: masses, strain elements (and each vertex's, CSR),
+        hinges (and each vertex's), seams (each vertex's partners), material, gravity."""
+
+        mass: wp.array(dtype=scalar)
+        gravity: vec3
+        faces: wp.array2d(dtype=wp.int32)
+        dm_inv: wp.array(dtype=c.mat22)
+        rest_area: wp.array(dtype=scalar)
+        mu: scalar
+        lam: scalar
+        thickness: scalar
+        face_start: wp.array(dtype=wp.int32)
+        face_list: wp.array2d(dtype=wp.int32)
+        hinges: wp.array2d(dtype=wp.int32)
+        rest_angle: wp.array(dtype=scalar)
+        hinge_k: wp.array(dtype=scalar)
+        hinge_start: wp.array(dtype=wp.int32)
+        hinge_list: wp.array2d(dtype=wp.int32)
+        seam_start: wp.array(dtype=wp.int32)
+        seam_list: wp.array(dtype=wp.int32)
+        seam_k: scalar
+
+    @wp.struct
+    class ContactArrays:
+        """The body and ground contact: the body's vertices, their motion this step and faces,
+        each vertex's contact face and side, the penalty and friction, the ground plane."""
+
+        body: wp.array(dtype=vec3)
+        body_motion: wp.array(dtype=vec3)
+        body_faces: wp.array2d(dtype=wp.int32)
+        contact_face: wp.array(dtype=wp.int32)
+        contact_sign: wp.array(dtype=scalar)
+        margin: scalar
+        kappa: scalar
+        friction: scalar
+        ground: scalar
+        use_ground: int
+
     @wp.func
     def penalty(d: scalar, n: vec3, margin: scalar, kappa: scalar, tangent_motion: vec3,
                 friction: scalar, eps_u: scalar, f: vec3, h: mat33):
@@ -58,68 +98,59 @@ def vbd_kernels(scalar) -> SimpleNamespace:
     @wp.func
     def vertex_force_hessian(
         i: int, x: wp.array(dtype=vec3), y: wp.array(dtype=vec3), x_start: wp.array(dtype=vec3),
-        mass: wp.array(dtype=scalar), inertia: scalar, gravity: vec3,
-        faces: wp.array2d(dtype=wp.int32), dm_inv: wp.array(dtype=c.mat22),
-        rest_area: wp.array(dtype=scalar), mu: scalar, lam: scalar, thickness: scalar,
-        face_start: wp.array(dtype=wp.int32), face_list: wp.array2d(dtype=wp.int32),
-        hinges: wp.array2d(dtype=wp.int32), rest_angle: wp.array(dtype=scalar),
-        hinge_k: wp.array(dtype=scalar), hinge_start: wp.array(dtype=wp.int32),
-        hinge_list: wp.array2d(dtype=wp.int32),
-        body: wp.array(dtype=vec3), body_motion: wp.array(dtype=vec3),
-        body_faces: wp.array2d(dtype=wp.int32), contact_face: wp.array(dtype=wp.int32),
-        contact_sign: wp.array(dtype=scalar), margin: scalar, kappa: scalar, friction: scalar,
-        eps_u: scalar, ground: scalar, use_ground: int,
-        seam_start: wp.array(dtype=wp.int32), seam_list: wp.array(dtype=wp.int32),
-        seam_k: scalar,
+        inertia: scalar, eps_u: scalar, cl: ClothArrays, co: ContactArrays,
     ):
         """Force f = -dG/dx_i and PSD Hessian block of the incremental potential at vertex i."""
         xi = x[i]
-        m = mass[i]
-        f = (y[i] - xi) * (m * inertia) + gravity * m
+        m = cl.mass[i]
+        f = (y[i] - xi) * (m * inertia) + cl.gravity * m
         h = wp.identity(n=3, dtype=scalar) * (m * inertia)
-        for k in range(face_start[i], face_start[i + 1]):
-            fi = face_list[k, 0]
-            corner = face_list[k, 1]
-            dmi = dm_inv[fi]
-            deform = tk.deformation_gradient(x[faces[fi, 0]], x[faces[fi, 1]], x[faces[fi, 2]],
-                                             dmi)
-            stress = tk.stvk_stress(deform, mu, lam)
+        for k in range(cl.face_start[i], cl.face_start[i + 1]):
+            fi = cl.face_list[k, 0]
+            corner = cl.face_list[k, 1]
+            dmi = cl.dm_inv[fi]
+            deform = tk.deformation_gradient(x[cl.faces[fi, 0]], x[cl.faces[fi, 1]],
+                                             x[cl.faces[fi, 2]], dmi)
+            stress = tk.stvk_stress(deform, cl.mu, cl.lam)
             b = vec2(-(dmi[0, 0] + dmi[1, 0]), -(dmi[0, 1] + dmi[1, 1]))
             if corner == 1:
                 b = vec2(dmi[0, 0], dmi[0, 1])
             elif corner == 2:
                 b = vec2(dmi[1, 0], dmi[1, 1])
-            scale = rest_area[fi] * thickness
+            scale = cl.rest_area[fi] * cl.thickness
             f = f - (deform @ stress) @ b * scale
             # H = scale [(b^T S b) I + mu |b|^2 F F^T + (mu + lam) g g^T]; only the first term can
             # be negative, and it is clamped at 0 (a PSD bound cheaper than an eigen-projection)
             g = deform @ b
             hb = wp.identity(n=3, dtype=scalar) * wp.max(wp.dot(b, stress @ b), zero)
-            hb = hb + (deform @ wp.transpose(deform)) * (mu * wp.dot(b, b))
-            h = h + (hb + wp.outer(g, g) * (mu + lam)) * scale
-        for k in range(hinge_start[i], hinge_start[i + 1]):
-            hi = hinge_list[k, 0]
-            role = hinge_list[k, 1]
-            theta, t = hk.dihedral_angle_and_gradient(x[hinges[hi, 0]], x[hinges[hi, 1]],
-                                                      x[hinges[hi, 2]], x[hinges[hi, 3]], role)
-            kb = hinge_k[hi]
-            f = f - t * (kb * (theta - rest_angle[hi]))
+            hb = hb + (deform @ wp.transpose(deform)) * (cl.mu * wp.dot(b, b))
+            h = h + (hb + wp.outer(g, g) * (cl.mu + cl.lam)) * scale
+        for k in range(cl.hinge_start[i], cl.hinge_start[i + 1]):
+            hi = cl.hinge_list[k, 0]
+            role = cl.hinge_list[k, 1]
+            theta, t = hk.dihedral_angle_and_gradient(x[cl.hinges[hi, 0]], x[cl.hinges[hi, 1]],
+                                                      x[cl.hinges[hi, 2]], x[cl.hinges[hi, 3]],
+                                                      role)
+            kb = cl.hinge_k[hi]
+            f = f - t * (kb * (theta - cl.rest_angle[hi]))
             h = h + wp.outer(t, t) * kb  # Gauss-Newton block: PSD
-        fi = contact_face[i]
+        fi = co.contact_face[i]
         if fi >= 0:
-            b0 = body_faces[fi, 0]
-            b1 = body_faces[fi, 1]
-            b2 = body_faces[fi, 2]
-            d, n, curv = ck.signed_distance(xi, body[b0], body[b1], body[b2], contact_sign[i])
-            surface = (body_motion[b0] + body_motion[b1] + body_motion[b2]) / scalar(3.0)
-            f, h = penalty(d, n, margin, kappa, (xi - x_start[i]) - surface, friction, eps_u, f, h)
-        if use_ground != 0:
+            b0 = co.body_faces[fi, 0]
+            b1 = co.body_faces[fi, 1]
+            b2 = co.body_faces[fi, 2]
+            d, n, curv = ck.signed_distance(xi, co.body[b0], co.body[b1], co.body[b2],
+                                            co.contact_sign[i])
+            surface = (co.body_motion[b0] + co.body_motion[b1] + co.body_motion[b2]) / scalar(3.0)
+            f, h = penalty(d, n, co.margin, co.kappa, (xi - x_start[i]) - surface, co.friction,
+                           eps_u, f, h)
+        if co.use_ground != 0:
             up = vec3(zero, scalar(1.0), zero)
-            f, h = penalty(xi[1] - ground, up, margin, kappa, xi - x_start[i], friction, eps_u, f,
-                           h)
-        for k in range(seam_start[i], seam_start[i + 1]):
-            f = f - (xi - x[seam_list[k]]) * seam_k
-            h = h + wp.identity(n=3, dtype=scalar) * seam_k
+            f, h = penalty(xi[1] - co.ground, up, co.margin, co.kappa, xi - x_start[i],
+                           co.friction, eps_u, f, h)
+        for k in range(cl.seam_start[i], cl.seam_start[i + 1]):
+            f = f - (xi - x[cl.seam_list[k]]) * cl.seam_k
+            h = h + wp.identity(n=3, dtype=scalar) * cl.seam_k
         return f, h
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -127,21 +158,9 @@ def vbd_kernels(scalar) -> SimpleNamespace:
         iterations: int, order: wp.array(dtype=wp.int32), begin: int, end: int,
         fixed: wp.array(dtype=wp.int32),
         x: wp.array(dtype=vec3), y: wp.array(dtype=vec3), x_start: wp.array(dtype=vec3),
-        mass: wp.array(dtype=scalar), inertia: scalar, gravity: vec3,
-        faces: wp.array2d(dtype=wp.int32), dm_inv: wp.array(dtype=c.mat22),
-        rest_area: wp.array(dtype=scalar), mu: scalar, lam: scalar, thickness: scalar,
-        face_start: wp.array(dtype=wp.int32), face_list: wp.array2d(dtype=wp.int32),
-        hinges: wp.array2d(dtype=wp.int32), rest_angle: wp.array(dtype=scalar),
-        hinge_k: wp.array(dtype=scalar), hinge_start: wp.array(dtype=wp.int32),
-        hinge_list: wp.array2d(dtype=wp.int32),
-        body: wp.array(dtype=vec3), body_motion: wp.array(dtype=vec3),
-        body_faces: wp.array2d(dtype=wp.int32), contact_face: wp.array(dtype=wp.int32),
-        contact_sign: wp.array(dtype=scalar), margin: scalar, kappa: scalar, friction: scalar,
-        eps_u: scalar, ground: scalar, use_ground: int,
-        seam_start: wp.array(dtype=wp.int32), seam_list: wp.array(dtype=wp.int32),
-        seam_k: scalar, max_step: scalar, last_move: wp.array(dtype=scalar),
-        known_x: wp.array(dtype=wp.vec3f), known_distance: wp.array(dtype=float),
-        known_drift: wp.array(dtype=float), drift: float,
+        inertia: scalar, eps_u: scalar, cl: ClothArrays, co: ContactArrays, max_step: scalar,
+        last_move: wp.array(dtype=scalar), known_x: wp.array(dtype=wp.vec3f),
+        known_distance: wp.array(dtype=float), known_drift: wp.array(dtype=float), drift: float,
     ):
         """``iterations`` Gauss-Seidel sweeps over the free vertices among ``order[begin:end]``,
         in that order, in one thread. Each local step is capped at ``max_step`` [m];
@@ -158,23 +177,18 @@ def vbd_kernels(scalar) -> SimpleNamespace:
             for j in range(begin, end):
                 i = order[j]
                 if fixed[i] == 0:
-                    f, h = vertex_force_hessian(
-                        i, x, y, x_start, mass, inertia, gravity, faces, dm_inv, rest_area, mu,
-                        lam, thickness, face_start, face_list, hinges, rest_angle, hinge_k,
-                        hinge_start, hinge_list, body, body_motion, body_faces, contact_face,
-                        contact_sign, margin, kappa, friction, eps_u, ground, use_ground,
-                        seam_start, seam_list, seam_k)
+                    f, h = vertex_force_hessian(i, x, y, x_start, inertia, eps_u, cl, co)
                     dx = wp.inverse(h) @ f
                     step = wp.length(dx)
                     if step > max_step:
                         dx = dx * (max_step / step)
                         step = max_step
-                    clear = scalar(known_distance[i] - (drift - known_drift[i])) - margin
+                    clear = scalar(known_distance[i] - (drift - known_drift[i])) - co.margin
                     if clear > zero:
                         k = known_x[i]
                         centre = vec3(scalar(k[0]), scalar(k[1]), scalar(k[2]))
                         off = x[i] + dx - centre
-                        reach = margin * scalar(0.5) + clear
+                        reach = co.margin * scalar(0.5) + clear
                         if wp.length(off) > reach:
                             dx = centre + off * (reach / wp.length(off)) - x[i]
                             step = wp.length(dx)
@@ -184,32 +198,16 @@ def vbd_kernels(scalar) -> SimpleNamespace:
 
     @wp.kernel(module="unique", enable_backward=False)
     def vertex_forces(
-        iterations: int, vertex_count: int, fixed: wp.array(dtype=wp.int32),
+        vertex_count: int, fixed: wp.array(dtype=wp.int32),
         x: wp.array(dtype=vec3), y: wp.array(dtype=vec3), x_start: wp.array(dtype=vec3),
-        mass: wp.array(dtype=scalar), inertia: scalar, gravity: vec3,
-        faces: wp.array2d(dtype=wp.int32), dm_inv: wp.array(dtype=c.mat22),
-        rest_area: wp.array(dtype=scalar), mu: scalar, lam: scalar, thickness: scalar,
-        face_start: wp.array(dtype=wp.int32), face_list: wp.array2d(dtype=wp.int32),
-        hinges: wp.array2d(dtype=wp.int32), rest_angle: wp.array(dtype=scalar),
-        hinge_k: wp.array(dtype=scalar), hinge_start: wp.array(dtype=wp.int32),
-        hinge_list: wp.array2d(dtype=wp.int32),
-        body: wp.array(dtype=vec3), body_motion: wp.array(dtype=vec3),
-        body_faces: wp.array2d(dtype=wp.int32), contact_face: wp.array(dtype=wp.int32),
-        contact_sign: wp.array(dtype=scalar), margin: scalar, kappa: scalar, friction: scalar,
-        eps_u: scalar, ground: scalar, use_ground: int,
-        seam_start: wp.array(dtype=wp.int32), seam_list: wp.array(dtype=wp.int32),
-        seam_k: scalar, max_step: scalar, last_move: wp.array(dtype=scalar),
+        inertia: scalar, eps_u: scalar, cl: ClothArrays, co: ContactArrays,
         force: wp.array(dtype=vec3),
     ):
-        """The force f_v = -dG/dx_v at every vertex (``iterations`` and ``vertex_count``, then
-        the arguments of vbd_sweeps from ``fixed`` to ``last_move``, plus the output)."""
+        """The force f_v = -dG/dx_v at every vertex."""
         i = wp.tid()
-        f, h = vertex_force_hessian(
-            i, x, y, x_start, mass, inertia, gravity, faces, dm_inv, rest_area, mu, lam, thickness,
-            face_start, face_list, hinges, rest_angle, hinge_k, hinge_start, hinge_list, body,
-            body_motion, body_faces, contact_face, contact_sign, margin, kappa, friction, eps_u,
-            ground, use_ground, seam_start, seam_list, seam_k)
+        f, h = vertex_force_hessian(i, x, y, x_start, inertia, eps_u, cl, co)
         force[i] = f
 
-    return SimpleNamespace(vertex_force_hessian=vertex_force_hessian, vbd_sweeps=vbd_sweeps,
+    return SimpleNamespace(ClothArrays=ClothArrays, ContactArrays=ContactArrays,
+                           vertex_force_hessian=vertex_force_hessian, vbd_sweeps=vbd_sweeps,
                            vertex_forces=vertex_forces)

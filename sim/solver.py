@@ -268,19 +268,25 @@ class Simulator:
         sc = lambda k: warp_view(t[k], s)  # noqa: E731
         self._x_wp = warp_view(self.x, vec3)
         mat22 = wp.types.matrix((2, 2), s)
-        # arguments of vbd_sweeps after (iterations, order, begin, end, fixed, x), and of
-        # vertex_forces after (iterations, vertex_count, fixed, x); inertia at 3
-        self._sweep_args = [
-            w["y"], w["x_start"], sc("mass"), s(0.0), vec3(0.0, -self.gravity, 0.0), i32("faces"),
-            warp_view(t["dm_inv"], mat22), sc("rest_area"), s(m.mu), s(m.lam), s(m.thickness),
-            i32("face_start"), i32("face_list"), i32("hinges"), sc("rest_angle"), sc("hinge_k"),
-            i32("hinge_start"), i32("hinge_list"), body_points, w["body_motion"], body_faces,
-            i32("contact_face"), sc("contact_sign"), s(self.margin),
-            s(self.collision_stiffness), s(self.friction), s(0.0),
-            s(self.ground_height if self.ground_height is not None else 0.0),
-            int(self.ground_height is not None), i32("seam_start"), i32("seam_list"),
-            s(self.seam_stiffness), s(0.02), sc("last_move"),
-        ]
+        kernels = vbd_kernels(s)
+        cl = self._cloth_arrays = kernels.ClothArrays()
+        cl.mass, cl.gravity = sc("mass"), vec3(0.0, -self.gravity, 0.0)
+        cl.faces, cl.dm_inv, cl.rest_area = (i32("faces"), warp_view(t["dm_inv"], mat22),
+                                             sc("rest_area"))
+        cl.mu, cl.lam, cl.thickness = s(m.mu), s(m.lam), s(m.thickness)
+        cl.face_start, cl.face_list = i32("face_start"), i32("face_list")
+        cl.hinges, cl.rest_angle, cl.hinge_k = i32("hinges"), sc("rest_angle"), sc("hinge_k")
+        cl.hinge_start, cl.hinge_list = i32("hinge_start"), i32("hinge_list")
+        cl.seam_start, cl.seam_list, cl.seam_k = (i32("seam_start"), i32("seam_list"),
+                                                  s(self.seam_stiffness))
+        co = self._contact_arrays = kernels.ContactArrays()
+        co.body, co.body_motion, co.body_faces = body_points, w["body_motion"], body_faces
+        co.contact_face, co.contact_sign = i32("contact_face"), sc("contact_sign")
+        co.margin, co.kappa, co.friction = (s(self.margin), s(self.collision_stiffness),
+                                            s(self.friction))
+        co.ground = s(self.ground_height if self.ground_height is not None else 0.0)
+        co.use_ground = int(self.ground_height is not None)
+        self._y_wp, self._x_start_wp = w["y"], w["x_start"]
         self._fixed_wp = i32("fixed")
         if n >= PARALLEL_MIN_VERTICES:
             order, cuts = partition(self.x.numpy(), [faces, hinges, seams])
@@ -305,10 +311,11 @@ class Simulator:
         ranges = [(0, self.cloth.vertex_count)] + self._ranges
         self._launches = []
         for k, (begin, end) in enumerate(ranges):
-            args = list(self._sweep_args)
-            args[-1] = warp_view(t["moves"][k:k + 1], s)  # each launch its own largest step
+            moves = warp_view(t["moves"][k:k + 1], s)  # each launch its own largest step
             self._launches.append(wp.launch(
-                kernel, 1, inputs=[1, order, begin, end, self._fixed_wp, self._x_wp, *args, *known],
+                kernel, 1, inputs=[1, order, begin, end, self._fixed_wp, self._x_wp, self._y_wp,
+                                   self._x_start_wp, s(0.0), s(0.0), self._cloth_arrays,
+                                   self._contact_arrays, s(0.02), moves, *known],
                 device=DEVICE, record_cmd=True))
 
     # --- stepping ----------------------------------------------------------------------------
@@ -335,13 +342,12 @@ class Simulator:
         query(0, n // 2)
         pending.result()
 
-    def _args(self, iterations: int, inertia: float, friction_eps: float) -> list:
-        """Arguments of the VBD kernels: inertia = 1/h^2 [1/s^2], friction_eps [m] (the tangential
-        motion below which friction is smoothed)."""
-        args = list(self._sweep_args)
-        args[3] = self.scalar(inertia)
-        args[26] = self.scalar(friction_eps)
-        return [iterations, self.cloth.vertex_count, self._fixed_wp, self._x_wp, *args]
+    def _force_args(self, inertia: float, friction_eps: float) -> list:
+        """Arguments of ``vertex_forces``: inertia = 1/h^2 [1/s^2], friction_eps [m] (the
+        tangential motion below which friction is smoothed)."""
+        return [self.cloth.vertex_count, self._fixed_wp, self._x_wp, self._y_wp,
+                self._x_start_wp, self.scalar(inertia), self.scalar(friction_eps),
+                self._cloth_arrays, self._contact_arrays]
 
     def _sweep(self, h: float, iterations: int, friction_eps: float) -> float:
         """``iterations`` sweeps of one substep of length ``h`` [s]; the largest vertex step of
@@ -436,7 +442,7 @@ class Simulator:
         if not math.isfinite(gravity):
             raise ValueError(f"gravity: got {gravity!r}")
         self.gravity = float(gravity)
-        self._sweep_args[4] = self.vec3(0.0, -self.gravity, 0.0)
+        self._cloth_arrays.gravity = self.vec3(0.0, -self.gravity, 0.0)
         self._record_sweeps()
 
     def solve_static(self, *, max_iters: int = 500, tol: float = 1e-5, step: float = 0.05,
@@ -483,7 +489,7 @@ class Simulator:
         self._query_contacts()
         out = torch.zeros_like(self.x)
         wp.launch(vbd_kernels(self.scalar).vertex_forces, self.cloth.vertex_count,
-                  inputs=self._args(0, 0.0, 1e-6), outputs=[warp_view(out, self.vec3)],
+                  inputs=self._force_args(0.0, 1e-6), outputs=[warp_view(out, self.vec3)],
                   device=DEVICE)
         return out
 
