@@ -46,9 +46,13 @@ def tiny_prior(records):
     torch.manual_seed(0)
     labels = labels_of(records)
     table = build_table(records, labels, sdf_points=2048, atlas_points=1024)
-    config = ISPConfig(latent=8, width=64, shared=2, sdf_layers=2, label_layers=1,
-                       atlas_layers=4)
-    net = ISPNet(config, len(labels))
+    return _overfit("skirt", records, labels, table)
+
+
+def _overfit(category: str, records, labels, table) -> ShapePrior:
+    """A small ISP (latent 8, width 64) overfitted to two garments' table in 500 steps."""
+    net = ISPNet(ISPConfig(latent=8, width=64, shared=2, sdf_layers=2, label_layers=1,
+                           atlas_layers=4), len(labels))
     latents = torch.nn.Parameter(torch.randn(2, 8) * 0.01)
     opt = torch.optim.Adam([{"params": net.parameters(), "lr": 2e-3},
                             {"params": [latents], "lr": 2e-3}])
@@ -65,7 +69,7 @@ def tiny_prior(records):
         losses["total"].backward()
         opt.step()
     proto, count = coverage_maps(records, table.domain, 32)
-    return ShapePrior("skirt", net, latents.detach(), labels, table.domain, proto, count)
+    return ShapePrior(category, net, latents.detach(), labels, table.domain, proto, count)
 
 
 def _iou(prior, z, record, res=128):
@@ -408,25 +412,7 @@ def test_an_open_front_is_two_halves_apart_in_the_layout_and_meshes_open(anny_re
     # the layout's gap is outside the front panels (positive distance) and inside the back
     gap = np.array([[0.0, 0.2]])
     assert signed_distance(gap, front)[0] > 0.9 * OPEN_FRONT_GAP
-    net = ISPNet(ISPConfig(latent=8, width=64, shared=2, sdf_layers=2, label_layers=1,
-                           atlas_layers=4), len(labels))
-    latents = torch.nn.Parameter(torch.randn(2, 8) * 0.01)
-    opt = torch.optim.Adam([{"params": net.parameters(), "lr": 2e-3},
-                            {"params": [latents], "lr": 2e-3}])
-    t = {k: torch.from_numpy(np.asarray(getattr(table, k))) for k in
-         ("sdf_uv", "sdf", "label", "atlas_uv", "atlas_xyz")}
-    gen = torch.Generator().manual_seed(0)
-    settings = TrainSettings(sdf_points=512, atlas_points=256)
-    for it in range(500):
-        if it == 350:
-            for g in opt.param_groups:
-                g["lr"] *= 0.3
-        losses = _step(net, latents, t, torch.arange(2), settings, gen)
-        opt.zero_grad()
-        losses["total"].backward()
-        opt.step()
-    proto, count = coverage_maps(records, table.domain, 32)
-    prior = ShapePrior("jacket", net, latents.detach(), labels, table.domain, proto, count)
+    prior = _overfit("jacket", records, labels, table)
     assert prior.open_front
     iou, _ = _iou(prior, prior.latents[0], records[0])
     assert iou > 0.95

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from warpgarment.geometry import arap, distortion, rigid_fit
 from warpgarment.isp import canonical
 from warpgarment.isp.data import lattice, nearest_label, occupancy
 
@@ -27,10 +28,10 @@ def _square_grid(n=6, size=0.3):
 def test_arap_recovers_a_flat_sheet_from_a_distorted_start(rng):
     pts, tri = _square_grid()
     start = pts @ np.array([[1.3, 0.2], [0.0, 0.8]]) + rng.normal(scale=0.005, size=pts.shape)
-    flat = canonical.arap(tri, pts[tri], start, iterations=200)
-    d = canonical.distortion(flat[tri], pts[tri])
+    flat = arap(tri, pts[tri], start, iterations=200)
+    d = distortion(flat[tri], pts[tri])
     assert d["edge_distortion"] < 1e-4 and d["area_distortion"] < 1e-4
-    r, t, res = canonical.rigid_fit(flat, pts)
+    r, t, res = rigid_fit(flat, pts)
     assert res < 1e-4
 
 
@@ -39,14 +40,14 @@ def test_rigid_fit_and_upright():
     src = rng.normal(size=(20, 2))
     a = 0.4
     rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    r, t, res = canonical.rigid_fit(src, src @ rot.T + [0.1, -0.2])
+    r, t, res = rigid_fit(src, src @ rot.T + [0.1, -0.2])
     assert np.allclose(r, rot) and np.allclose(t, [0.1, -0.2]) and res < 1e-12
     mirrored = src * [-1, 1]
-    assert canonical.rigid_fit(src, mirrored)[2] > 0.1          # no reflection by default
-    r, _, res = canonical.rigid_fit(src, mirrored, reflect=True)
+    assert rigid_fit(src, mirrored)[2] > 0.1          # no reflection by default
+    r, _, res = rigid_fit(src, mirrored, reflect=True)
     assert np.linalg.det(r) < 0 and res < 1e-12
     line = np.array([[0.3, 0.0], [0.35, 0.5], [0.4, 1.0]])      # leaning to +u
-    r, t = canonical._upright(line)
+    r, t = canonical.upright(line)
     out = line @ r.T + t
     assert np.allclose(out[:, 0], 0.0, atol=1e-12) and out[2, 1] > out[0, 1]
 

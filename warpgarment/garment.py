@@ -449,30 +449,8 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
         pos = _transfer(coarse, faces, face_uv, sewing.panel_ids)
         it, gap = 0, coarse.report["largest_seam_gap_before_welding"]
     else:
-        x0 = place(sewing, body) if pattern.stitches is None else \
-            place_stitched(sewing, pattern, body)
-        cloth = sim.Cloth.from_pattern(sewing.points, sewing.faces, material=material)
-        s = sim.Simulator(cloth, x0, collider, seams=sewing.seams, gravity=0.0,
-                          seam_stiffness=2e3, friction=0.0)
-        gap, it, best, stalled = float("inf"), 0, float("inf"), 0
-        seam_k = 2e3
-        for it in range(1, max_iters + 1):
-            s.solve_static(max_iters=1, sweeps=8, step=0.05)
-            gap = float(s.seam_gaps().max())
-            if progress is not None:
-                progress("sewing", it, max_iters, gap)
-            if gap < 5e-4:
-                break
-            # a specification's seam that the cloth holds open (a gathered side pulling back)
-            # stalls at a gap set by the springs' stiffness: stiffen them when it stalls
-            stalled = stalled + 1 if gap > 0.99 * best else 0
-            best = min(best, gap)
-            if pattern.stitches is not None and stalled >= 50 and seam_k < 1e5:
-                seam_k *= 5.0
-                s = sim.Simulator(cloth, s.x.numpy(), collider, seams=sewing.seams,
-                                  gravity=0.0, seam_stiffness=seam_k, friction=0.0)
-                stalled, best = 0, gap
-        pos, faces, face_uv, uv, seam_edges = weld(sewing, s.x.numpy())
+        x, it, gap = _sew_closed(sewing, pattern, body, collider, material, max_iters, progress)
+        pos, faces, face_uv, uv, seam_edges = weld(sewing, x)
     stiffness = None
     if waistband is not None:
         band = waistband_faces(pattern, face_uv, sewing.panel_ids)
@@ -485,9 +463,69 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
         static = sim.Simulator(garment_cloth, pos, collider, friction=0.0)
         static.solve_static(max_iters=settle_iterations, sweeps=8, tol=1e-5)
         pos, static_iterations = static.x, static.static_iterations
+    rest, settle, frames, windows, checks = _settle_to_rest(
+        garment_cloth, pos, collider, settle_frames, settle_damping, settle_dt, still, progress)
+    report = {
+        "sewing_iterations": it, "largest_seam_gap_before_welding": gap,
+        "coarse_vertices": coarse.vertex_count if coarse is not None else None,
+        "settle_iterations": static_iterations,
+        "settle_frames": frames,
+        "settle_motion_last_10_frames_m": windows[-1],
+        "rest_checks": checks,
+        "vertices": len(rest), "faces": len(faces),
+        "largest_penetration": float(settle.penetration().max()),
+        "pattern_area": pattern.area,
+        "draped_area": float(_area(rest, faces)),
+        "largest_angle_pattern_deg": float(triangle_angles(
+            face_uv.reshape(-1, 2), np.arange(3 * len(faces)).reshape(-1, 3)).max()),
+    }
+    report["area_ratio"] = report["draped_area"] / report["pattern_area"]
+    report["waistband_faces"] = 0 if stiffness is None else int((stiffness != 1.0).sum())
+    return Garment(category=pattern.category, faces=faces, uv=uv, face_uv=face_uv,
+                   panel_ids=sewing.panel_ids, panel_names=tuple(p.name for p in pattern.panels),
+                   seam_edges=seam_edges, rest_positions=rest, positions=rest.copy(),
+                   pattern=pattern, report=report, face_stiffness=stiffness)
+
+
+def _sew_closed(sewing: _Sewing, pattern: Pattern, body: Body, collider, material,
+                max_iters: int, progress) -> tuple[np.ndarray, int, float]:
+    """:func:`drape`'s sewing: the flat panels placed around the body, the seam springs
+    closing the seams with gravity off; (positions, iterations, largest seam gap [m])."""
+    x0 = place(sewing, body) if pattern.stitches is None else \
+        place_stitched(sewing, pattern, body)
+    cloth = sim.Cloth.from_pattern(sewing.points, sewing.faces, material=material)
+    s = sim.Simulator(cloth, x0, collider, seams=sewing.seams, gravity=0.0,
+                      seam_stiffness=2e3, friction=0.0)
+    gap, it, best, stalled = float("inf"), 0, float("inf"), 0
+    seam_k = 2e3
+    for it in range(1, max_iters + 1):
+        s.solve_static(max_iters=1, sweeps=8, step=0.05)
+        gap = float(s.seam_gaps().max())
+        if progress is not None:
+            progress("sewing", it, max_iters, gap)
+        if gap < 5e-4:
+            break
+        # a specification's seam that the cloth holds open (a gathered side pulling back)
+        # stalls at a gap set by the springs' stiffness: stiffen them when it stalls
+        stalled = stalled + 1 if gap > 0.99 * best else 0
+        best = min(best, gap)
+        if pattern.stitches is not None and stalled >= 50 and seam_k < 1e5:
+            seam_k *= 5.0
+            s = sim.Simulator(cloth, s.x.numpy(), collider, seams=sewing.seams,
+                              gravity=0.0, seam_stiffness=seam_k, friction=0.0)
+            stalled, best = 0, gap
+    return s.x.numpy(), it, gap
+
+
+def _settle_to_rest(cloth, pos, collider, settle_frames: int, settle_damping: float,
+                    settle_dt: float, still: float, progress):
+    """:func:`drape`'s settling: with extra damping, then at the simulator's own, each until
+    10 frames move no vertex more than ``still``; then the rest checked by new simulators.
+    Returns (rest positions, the last simulator, frames per phase, the last 10 frames' motion
+    per damped phase, checks run)."""
     frames, windows = [], []
     for damping in (settle_damping, None):
-        settle = sim.Simulator(garment_cloth, pos, collider,
+        settle = sim.Simulator(cloth, pos, collider,
                                dt=1.0 / 30.0 if damping is None else settle_dt,
                                **({} if damping is None else {"damping": damping}))
         recent = [settle.x.numpy().copy()]
@@ -510,7 +548,7 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
     # of it in a new one's first frames; then settling goes on from there
     checks = 0
     for checks in range(1, REST_CHECKS + 1):
-        settle = sim.Simulator(garment_cloth, rest, collider, dt=1.0 / 30.0)
+        settle = sim.Simulator(cloth, rest, collider, dt=1.0 / 30.0)
         for _ in range(10):
             settle.step()
         moved = float(np.linalg.norm(settle.x.numpy() - rest, axis=1).max())
@@ -524,26 +562,7 @@ def drape(pattern: Pattern, body: Body, *, spacing: float = 0.02, material=None,
                 break
         frames.append(settle.frame)
         rest = settle.x.numpy().copy()
-    report = {
-        "sewing_iterations": it, "largest_seam_gap_before_welding": gap,
-        "coarse_vertices": coarse.vertex_count if coarse is not None else None,
-        "settle_iterations": static_iterations,
-        "settle_frames": frames,
-        "settle_motion_last_10_frames_m": windows[-1],
-        "rest_checks": checks,
-        "vertices": len(rest), "faces": len(faces),
-        "largest_penetration": float(settle.penetration().max()),
-        "pattern_area": pattern.area,
-        "draped_area": float(_area(rest, faces)),
-        "largest_angle_pattern_deg": float(triangle_angles(
-            face_uv.reshape(-1, 2), np.arange(3 * len(faces)).reshape(-1, 3)).max()),
-    }
-    report["area_ratio"] = report["draped_area"] / report["pattern_area"]
-    report["waistband_faces"] = 0 if stiffness is None else int((stiffness != 1.0).sum())
-    return Garment(category=pattern.category, faces=faces, uv=uv, face_uv=face_uv,
-                   panel_ids=sewing.panel_ids, panel_names=tuple(p.name for p in pattern.panels),
-                   seam_edges=seam_edges, rest_positions=rest, positions=rest.copy(),
-                   pattern=pattern, report=report, face_stiffness=stiffness)
+    return rest, settle, frames, windows, checks
 
 
 def _transfer(coarse: Garment, faces: np.ndarray, face_uv: np.ndarray,

@@ -1,4 +1,5 @@
-"""Small geometry shared across rooms: 2D triangle and polygon areas, 3D triangles laid flat.
+"""Small geometry shared across rooms: 2D triangle and polygon areas, points in polygons, 3D
+triangles laid flat, rigid fits and as-rigid-as-possible flattening of 2D point sets.
 
 Dimensions: F triangles, N polygon corners, P points.
 """
@@ -56,3 +57,78 @@ def distance_to_outline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
 def polyline_length(curve: np.ndarray) -> float:
     """Length of the open polyline ``curve`` (N, 2 or 3)."""
     return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())
+
+
+def rigid_fit(src: np.ndarray, dst: np.ndarray, weights=None, reflect: bool = False):
+    """The rotation R (2, 2) and translation t (2,) minimising sum w |R src + t - dst|^2
+    (``reflect``: R may be a reflection too): (R, t, weighted RMS residual)."""
+    w = np.ones(len(src)) if weights is None else np.asarray(weights, np.float64)
+    w = w / max(w.sum(), 1e-300)
+    ms, md = w @ src, w @ dst
+    h = ((src - ms) * w[:, None]).T @ (dst - md)
+    u, _, vt = np.linalg.svd(h)
+    d = np.eye(2)
+    if not reflect and np.linalg.det(vt.T @ u.T) < 0:
+        d[1, 1] = -1
+    r = vt.T @ d @ u.T
+    t = md - r @ ms
+    res = float(np.sqrt(w @ ((src @ r.T + t - dst) ** 2).sum(1)))
+    return r, t, res
+
+
+def arap(tri: np.ndarray, target: np.ndarray, start: np.ndarray,
+         iterations: int = 60) -> np.ndarray:
+    """As-rigid-as-possible flattening: 2D coordinates (n, 2) for the vertices of triangles
+    ``tri`` (F, 3) whose triangles are as near rotations of ``target`` (F, 3, 2, each triangle's
+    wanted shape, oriented as ``start``'s) as a flat sheet allows; cotangent-weighted
+    local-global iterations from ``start`` (n, 2), which weakly holds the sheet in place."""
+    from scipy.sparse import coo_matrix, identity
+    from scipy.sparse.linalg import splu
+
+    n = len(start)
+    q = np.asarray(target, np.float64)
+    cot = np.zeros((len(tri), 3))
+    for k in range(3):
+        a, b = q[:, (k + 1) % 3] - q[:, k], q[:, (k + 2) % 3] - q[:, k]
+        cross = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        cot[:, k] = np.clip(np.einsum("fi,fi->f", a, b) / np.maximum(cross, 1e-15), 1e-3, 1e3)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i, j, w = tri[:, (k + 1) % 3], tri[:, (k + 2) % 3], 0.5 * cot[:, k]
+        rows += [i, j, i, j]
+        cols += [j, i, i, j]
+        vals += [-w, -w, w, w]
+    lap = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                     shape=(n, n)).tocsc()
+    weak = 1e-6 * float(lap.diagonal().mean())
+    solve = splu((lap + weak * identity(n, format="csc")).tocsc())
+    u = np.asarray(start, np.float64).copy()
+    pin = weak * u
+    dq = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)
+    dq_inv = np.linalg.inv(dq + 1e-15 * np.eye(2))
+    for _ in range(iterations):
+        du = np.stack([u[tri[:, 1]] - u[tri[:, 0]], u[tri[:, 2]] - u[tri[:, 0]]], axis=2)
+        w_, _, vt = np.linalg.svd(du @ dq_inv)
+        flip = np.linalg.det(w_ @ vt) < 0
+        w_[flip, :, 1] *= -1
+        r = w_ @ vt
+        rhs = pin.copy()
+        for k in range(3):
+            i, j, w = tri[:, (k + 1) % 3], tri[:, (k + 2) % 3], 0.5 * cot[:, k]
+            e = np.einsum("fab,fb->fa", r, q[:, (k + 1) % 3] - q[:, (k + 2) % 3])
+            np.add.at(rhs, i, w[:, None] * e)
+            np.add.at(rhs, j, -w[:, None] * e)
+        u = np.stack([solve.solve(rhs[:, 0]), solve.solve(rhs[:, 1])], axis=1)
+    return u
+
+
+def distortion(flat: np.ndarray, target: np.ndarray) -> dict:
+    """Area and edge-length distortion of flattened triangles (F, 3, 2) against their targets
+    (F, 3, 2)."""
+    a_f, a_t = np.abs(signed_areas(flat)), np.abs(signed_areas(target))
+    lf = np.linalg.norm(flat - np.roll(flat, -1, axis=1), axis=2).reshape(-1)
+    lt = np.linalg.norm(target - np.roll(target, -1, axis=1), axis=2).reshape(-1)
+    e = np.abs(lf / np.maximum(lt, 1e-12) - 1)
+    return {"area_distortion": float(np.abs(a_f - a_t).sum() / max(a_t.sum(), 1e-300)),
+            "edge_distortion": float(e.mean()),
+            "edge_distortion_p95": float(np.percentile(e, 95))}

@@ -102,6 +102,19 @@ def write_json(path, data: dict) -> None:
         tmp.write_text(json_text(data))
 
 
+def record_card_eval(weights_dir: Path, category: str, weights, result: dict,
+                     command: str) -> None:
+    """Add an evaluation's ``result`` and its ``command`` to the card (``.json``) beside the
+    weights (``weights``; None: the shipped ``weights_dir/<category>.safetensors``)."""
+    import json
+
+    path = (Path(weights) if weights is not None else
+            Path(weights_dir) / f"{category}.safetensors").with_suffix(".json")
+    card = json.loads(path.read_text()) if path.is_file() else {"category": category}
+    card.setdefault("eval", []).append({**result, "command": command})
+    write_json(path, card)
+
+
 def _numpy_safe_globals() -> list:
     """What a torch file's pickle needs to rebuild numpy arrays and scalars, nothing else."""
     found = [np.ndarray, np.dtype, np.zeros(1).__reduce__()[0], np.float64(1).__reduce__()[0]]

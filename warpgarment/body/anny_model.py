@@ -86,7 +86,13 @@ class AnnyModel:
         self._bone_part = np.array([_part_of(b) for b in self.bone_names])
         self._rest_cache: dict = {}
 
-    def _shape(self, shape: dict | None) -> dict:
+    @property
+    def torch_model(self):
+        """The Anny torch module itself (its pose and phenotype parameters, for fitting)."""
+        return self._model
+
+    def full_shape(self, shape: dict | None) -> dict:
+        """Every phenotype of ``shape`` (name -> value in [0, 1]; missing ones 0.5), checked."""
         shape = dict(shape or {})
         unknown = sorted(set(shape) - set(self.phenotype_names))
         if unknown:
@@ -112,7 +118,7 @@ class AnnyModel:
         import torch
 
         m = self._model
-        ph = self._shape(shape)
+        ph = self.full_shape(shape)
         delta = self._pose_deltas([pose or {}])
         with torch.no_grad():
             out = m(pose_parameters=delta, phenotype_kwargs={k: torch.tensor([v], dtype=m.dtype)
@@ -170,7 +176,7 @@ class AnnyModel:
         m = self._model
         out = []
         for start in range(0, len(poses), batch):
-            sh = [self._shape(s) for s in shapes[start:start + batch]]
+            sh = [self.full_shape(s) for s in shapes[start:start + batch]]
             delta = self._pose_deltas(poses[start:start + batch])
             kwargs = {k: torch.tensor([s[k] for s in sh], dtype=m.dtype)
                       for k in self.phenotype_names}

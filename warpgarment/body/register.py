@@ -88,6 +88,33 @@ def smpl_initial_pose(theta: np.ndarray, arm_angle: float) -> dict:
     return pose
 
 
+LIMB_JOINTS = tuple(f"{j}_{s}" for j in ("hip", "knee", "ankle", "shoulder", "elbow", "wrist")
+                    for s in "lr")
+"""The joints a registration with joints needs (the trunk's are optional)."""
+
+
+def _targets(vertices, joints: dict | None) -> tuple[np.ndarray, list, np.ndarray]:
+    """:func:`register_anny`'s inputs checked: (the target's vertices (N, 3), the names of the
+    given joints in :data:`JOINT_NAMES` order, their positions (J, 3))."""
+    target = np.asarray(vertices, np.float64)
+    if target.ndim != 2 or target.shape[1] != 3 or len(target) < 10 or \
+            not np.isfinite(target).all():
+        raise ValueError(f"vertices: expected finite (N, 3) points, N >= 10, got {target.shape}")
+    joints = dict(joints or {})
+    unknown = sorted(set(joints) - set(JOINT_NAMES))
+    if unknown:
+        raise ValueError(f"joints: unknown semantic joint(s) {unknown}")
+    missing = [j for j in LIMB_JOINTS if j not in joints]
+    if joints and missing:
+        raise ValueError(f"joints: missing the limb joint(s) {missing}")
+    names = [j for j in JOINT_NAMES if j in joints]
+    goal = np.array([np.asarray(joints[j], np.float64).reshape(-1) for j in names] or
+                    np.zeros((0, 3)))
+    if goal.shape != (len(names), 3) or not np.isfinite(goal).all():
+        raise ValueError("joints: expected a finite (3,) position per joint")
+    return target, names, goal
+
+
 def register_anny(vertices, joints: dict | None = None, *, init_pose: dict | None = None,
                   joint_iterations: int = JOINT_ITERATIONS,
                   surface_iterations: int = SURFACE_ITERATIONS, samples: int = SAMPLES,
@@ -113,31 +140,13 @@ def register_anny(vertices, joints: dict | None = None, *, init_pose: dict | Non
 
     from .anny_model import SEMANTIC_BONES, Z_UP_TO_Y_UP, AnnyModel
 
-    target = np.asarray(vertices, np.float64)
-    if target.ndim != 2 or target.shape[1] != 3 or len(target) < 10 or \
-            not np.isfinite(target).all():
-        raise ValueError(f"vertices: expected finite (N, 3) points, N >= 10, got {target.shape}")
-    joints = dict(joints or {})
-    unknown = sorted(set(joints) - set(JOINT_NAMES))
-    if unknown:
-        raise ValueError(f"joints: unknown semantic joint(s) {unknown}")
-    limbs = [f"{j}_{s}" for j in ("hip", "knee", "ankle", "shoulder", "elbow", "wrist")
-             for s in "lr"]
-    missing = [j for j in limbs if j not in joints]
-    if joints and missing:
-        raise ValueError(f"joints: missing the limb joint(s) {missing}")
-    names = [j for j in JOINT_NAMES if j in joints]
-    goal = np.array([np.asarray(joints[j], np.float64).reshape(-1) for j in names] or
-                    np.zeros((0, 3)))
-    if goal.shape != (len(names), 3) or not np.isfinite(goal).all():
-        raise ValueError("joints: expected a finite (3,) position per joint")
-
+    target, names, goal = _targets(vertices, joints)
     model = AnnyModel()
-    m = model._model
+    m = model.torch_model
     dt = m.dtype
     bones = torch.tensor([model.bone_names.index(SEMANTIC_BONES[j]) for j in JOINT_NAMES])
     picked = torch.tensor([JOINT_NAMES.index(j) for j in names], dtype=torch.long)
-    weight = torch.tensor([1.0 if j in limbs else TRUNK_WEIGHT for j in names], dtype=dt)
+    weight = torch.tensor([1.0 if j in LIMB_JOINTS else TRUNK_WEIGHT for j in names], dtype=dt)
     conv = torch.from_numpy(Z_UP_TO_Y_UP).to(dt)
     rng = np.random.default_rng(seed)
     t_idx = rng.choice(len(target), min(samples, len(target)), replace=False)
@@ -204,13 +213,21 @@ def register_anny(vertices, joints: dict | None = None, *, init_pose: dict | Non
     shape = {k: float(torch.sigmoid(logits[i].detach()))
              for i, k in enumerate(model.phenotype_names)}
     pose = {name: rot[i].detach().numpy().tolist() for i, name in enumerate(JOINT_NAMES)}
-    off = offset.detach().numpy().copy()
-    body = translated(model.body(shape=shape, pose=pose), off)
-    got = np.array([body.joints[body.joint_names.index(SEMANTIC_BONES[n])] for n in names])
+    return _registration(model, shape, pose, offset.detach().numpy().copy(), names, goal,
+                         target)
+
+
+def _registration(model, shape: dict, pose: dict, offset: np.ndarray, names: list,
+                  goal: np.ndarray, target: np.ndarray) -> Registration:
+    """The registered body and how far it lies from the target's joints and surface."""
     from scipy.spatial import cKDTree
 
+    from .anny_model import SEMANTIC_BONES
+
+    body = translated(model.body(shape=shape, pose=pose), offset)
+    got = np.array([body.joints[body.joint_names.index(SEMANTIC_BONES[n])] for n in names])
     dist = cKDTree(body.vertices).query(target)[0]
     rms = float(np.sqrt(((got - goal) ** 2).sum(-1).mean())) if names else float("nan")
-    return Registration(body=body, shape=shape, pose=pose, offset=off, joint_rms_m=rms,
+    return Registration(body=body, shape=shape, pose=pose, offset=offset, joint_rms_m=rms,
                         surface_mean_m=float(dist.mean()),
                         surface_p95_m=float(np.percentile(dist, 95)))

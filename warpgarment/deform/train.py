@@ -131,8 +131,6 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     ``init``: a D weights file of the category to start from instead of a random network (its
     configuration is used, and its prototype must be the prior's, which the table is built on);
     the card records it (``init``: path, SHA-256, its card's commands and best epoch)."""
-    from tqdm import tqdm
-
     from ..io import load_torch, write_json
     from ..isp import ShapePrior
     from ..isp.train import data_command
@@ -179,42 +177,12 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     # which samples a checkpoint was made on: a run on a grown dataset does not resume it
     samples = [len(table), hashlib.sha256(json.dumps(list(table.ids)).encode()).hexdigest()[:16]]
     if resume and ckpt.is_file():
-        state = load_torch(ckpt)
-        if state["config"] != config.to_dict():
-            raise ValueError(f"--resume: {ckpt} was made with {state['config']}, not "
-                             f"{config.to_dict()}")
-        if state.get("samples", samples) != samples:
-            raise ValueError(f"--resume: {ckpt} was made on another set of samples "
-                             f"({state['samples'][0]}) than this table's ({len(table)}: the data "
-                             "changed since); pass another --workdir to train afresh")
-        net.load_state_dict(state["net"])
-        opt.load_state_dict(state["opt"])
-        sched.load_state_dict(state["sched"])
-        history, start, best = state["history"], state["epoch"], state["best"]
+        history, start, best = _resume(ckpt, config, samples, net, opt, sched)
         log(f"train-deform {category}: resuming after epoch {start}")
     val_rng_seed = settings.seed + 1
     for epoch in range(start, settings.epochs):
-        rng = np.random.default_rng([settings.seed, epoch])
-        order = rng.permutation(train)[:steps_per_epoch * settings.batch]
-        net.train()
-        sums: dict[str, float] = {}
-        te = time.perf_counter()
-        bar = tqdm(range(steps_per_epoch), desc=f"train-deform {category} {epoch + 1}/"
-                   f"{settings.epochs}", unit="step", disable=not progress)
-        for k in bar:
-            idx = order[k * settings.batch:(k + 1) * settings.batch]
-            images, t = _batch(table, idx, rng, settings, augment=True)
-            loss, parts = _losses(net, images, t, settings)
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
-            opt.step()
-            sched.step()
-            for key, v in parts.items():
-                sums[key] = sums.get(key, 0.0) + v
-            bar.set_postfix(error_mm=f"{parts['error_mm']:.1f}", bce=f"{parts['bce']:.3f}")
-        row = {"epoch": epoch + 1, **{k: v / steps_per_epoch for k, v in sums.items()},
-               "seconds": time.perf_counter() - te}
+        row = _epoch(net, opt, sched, table, train, settings, epoch,
+                     f"train-deform {category} {epoch + 1}/{settings.epochs}", progress)
         row.update({f"val_{k}": v for k, v in _validate(net, table, val, settings,
                                                            val_rng_seed).items()})
         history.append(row)
@@ -248,6 +216,54 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
                         for h in history]}
     write_json(out.with_suffix(".json"), card)
     return card
+
+
+def _resume(ckpt: Path, config: DeformConfig, samples: list, net, opt, sched):
+    """Load a checkpoint made with ``config`` on ``samples`` (their count and hash) into the
+    network, the optimiser and the schedule; (history, epochs done, best)."""
+    from ..io import load_torch
+
+    state = load_torch(ckpt)
+    if state["config"] != config.to_dict():
+        raise ValueError(f"--resume: {ckpt} was made with {state['config']}, not "
+                         f"{config.to_dict()}")
+    if state.get("samples", samples) != samples:
+        raise ValueError(f"--resume: {ckpt} was made on another set of samples "
+                         f"({state['samples'][0]}) than this table's ({samples[0]}: the data "
+                         "changed since); pass another --workdir to train afresh")
+    net.load_state_dict(state["net"])
+    opt.load_state_dict(state["opt"])
+    sched.load_state_dict(state["sched"])
+    return state["history"], state["epoch"], state["best"]
+
+
+def _epoch(net, opt, sched, table, train, settings: DeformSettings, epoch: int, desc: str,
+           progress: bool) -> dict:
+    """One epoch of :func:`train_deform`: the training samples in the epoch's order, in
+    batches; its row of the history (mean losses, seconds)."""
+    from tqdm import tqdm
+
+    steps = max(1, len(train) // settings.batch)
+    rng = np.random.default_rng([settings.seed, epoch])
+    order = rng.permutation(train)[:steps * settings.batch]
+    net.train()
+    sums: dict[str, float] = {}
+    te = time.perf_counter()
+    bar = tqdm(range(steps), desc=desc, unit="step", disable=not progress)
+    for k in bar:
+        idx = order[k * settings.batch:(k + 1) * settings.batch]
+        images, t = _batch(table, idx, rng, settings, augment=True)
+        loss, parts = _losses(net, images, t, settings)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 10.0)
+        opt.step()
+        sched.step()
+        for key, v in parts.items():
+            sums[key] = sums.get(key, 0.0) + v
+        bar.set_postfix(error_mm=f"{parts['error_mm']:.1f}", bce=f"{parts['bce']:.3f}")
+    return {"epoch": epoch + 1, **{k: v / steps for k, v in sums.items()},
+            "seconds": time.perf_counter() - te}
 
 
 def _init_model(category: str, init, prior, config: DeformConfig):
@@ -463,10 +479,6 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
 
 def record_eval(category: str, weights, result: dict, command: str) -> None:
     """Add an eval-deform result and its command to the card beside the weights."""
-    from ..io import write_json
+    from ..io import record_card_eval
 
-    path = (Path(weights) if weights is not None else
-            WEIGHTS_DIR / f"{category}.safetensors").with_suffix(".json")
-    card = json.loads(path.read_text()) if path.is_file() else {"category": category}
-    card.setdefault("eval", []).append({**result, "command": command})
-    write_json(path, card)
+    record_card_eval(WEIGHTS_DIR, category, weights, result, command)

@@ -13,17 +13,18 @@ specification) is turned into those panels at rest on the canonical body by :fun
    sleeve seams near the cut stay where they are; a panel that straddles (a side gore, a whole
    sleeve) is split along the surface, its triangles cut where the surface crosses them.
 2. Flattening. Each canonical panel (its source pieces joined by their seams) is laid flat by
-   as-rigid-as-possible parameterisation (:func:`arap`), each triangle's target its own rest
-   triangle (the cloth's sewing coordinates), started from each piece's coordinates placed over
-   the front view. The area and edge-length distortion are reported.
+   as-rigid-as-possible parameterisation (:func:`~warpgarment.geometry.arap`), each triangle's
+   target its own rest triangle (the cloth's sewing coordinates), started from each piece's
+   coordinates placed over the front view. The area and edge-length distortion are reported.
 3. Placement. A canonical panel made of the project's own front-view panels keeps their
    coordinates exactly; any other is placed by the rigid motion that best lays it over the
    front view of its rest positions, weighted towards cloth that faces the viewer.
-4. Labels. A boundary between two canonical panels is a seam (``side``, ``top`` above the arm's
-   axis and across the shoulder, ``inseam`` / ``outseam`` for trousers, ``_l`` for +x); a free
-   boundary keeps the source's label where the source has one of :data:`~warpgarment.pattern.
-   pattern.FREE` (the project's own patterns) and otherwise is named by where its loop lies on
-   the body (waist, hem, neck, cuff, armhole, a jacket's opening).
+4. Labels (:mod:`.seam_labels`). A boundary between two canonical panels is a seam (``side``,
+   ``top`` above the arm's axis and across the shoulder, ``inseam`` / ``outseam`` for
+   trousers, ``_l`` for +x); a free boundary keeps the source's label where the source has
+   one of :data:`~warpgarment.pattern.pattern.FREE` (the project's own patterns) and otherwise
+   is named by where its loop lies on the body (waist, hem, neck, cuff, armhole, a jacket's
+   opening).
 
 The cut keeps the cloth: the returned garment is the source mesh with the cut triangles split
 (its sewing coordinates, the simulator's rest metric, interpolated exactly on the split edges),
@@ -37,8 +38,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..geometry import polygon_area, signed_areas
-from ..pattern.pattern import FREE, Panel, Pattern
+from ..geometry import arap, distortion, polygon_area, rigid_fit
+from ..pattern.pattern import Panel, Pattern
+from .seam_labels import arm_axis, free_labels, seam_kinds, seam_label
 
 CANONICAL_PANELS: dict[str, tuple[tuple[str, int], ...]] = {
     "shirt": (("front", 1), ("back", -1)),
@@ -64,11 +66,6 @@ ARAP_ITERATIONS = 60
 
 CELL = 0.01
 """Cell size [m] of the side field's front-view grid."""
-
-ARM_REACH = 0.12
-"""A free boundary loop of a top whose centre lies farther than this [m] along the arm from the
-shoulder joint is a cuff; nearer, an armhole."""
-
 
 @dataclass(frozen=True)
 class SideField:
@@ -144,83 +141,6 @@ def is_canonical(pattern: Pattern) -> bool:
     want = CANONICAL_PANELS.get(pattern.category)
     return (want is not None and pattern.frame == "body" and pattern.stitches is None
             and tuple((p.name, p.side) for p in pattern.panels) == want)
-
-
-# --- geometry helpers -------------------------------------------------------------------------
-
-def rigid_fit(src: np.ndarray, dst: np.ndarray, weights=None, reflect: bool = False):
-    """The rotation R (2, 2) and translation t (2,) minimising sum w |R src + t - dst|^2
-    (``reflect``: R may be a reflection too): (R, t, weighted RMS residual)."""
-    w = np.ones(len(src)) if weights is None else np.asarray(weights, np.float64)
-    w = w / max(w.sum(), 1e-300)
-    ms, md = w @ src, w @ dst
-    h = ((src - ms) * w[:, None]).T @ (dst - md)
-    u, _, vt = np.linalg.svd(h)
-    d = np.eye(2)
-    if not reflect and np.linalg.det(vt.T @ u.T) < 0:
-        d[1, 1] = -1
-    r = vt.T @ d @ u.T
-    t = md - r @ ms
-    res = float(np.sqrt(w @ ((src @ r.T + t - dst) ** 2).sum(1)))
-    return r, t, res
-
-
-def arap(tri: np.ndarray, target: np.ndarray, start: np.ndarray,
-         iterations: int = ARAP_ITERATIONS) -> np.ndarray:
-    """As-rigid-as-possible flattening: 2D coordinates (n, 2) for the vertices of triangles
-    ``tri`` (F, 3) whose triangles are as near rotations of ``target`` (F, 3, 2, each triangle's
-    wanted shape, oriented as ``start``'s) as a flat sheet allows; cotangent-weighted
-    local-global iterations from ``start`` (n, 2), which weakly holds the sheet in place."""
-    from scipy.sparse import coo_matrix, identity
-    from scipy.sparse.linalg import splu
-
-    n = len(start)
-    q = np.asarray(target, np.float64)
-    cot = np.zeros((len(tri), 3))
-    for k in range(3):
-        a, b = q[:, (k + 1) % 3] - q[:, k], q[:, (k + 2) % 3] - q[:, k]
-        cross = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-        cot[:, k] = np.clip(np.einsum("fi,fi->f", a, b) / np.maximum(cross, 1e-15), 1e-3, 1e3)
-    rows, cols, vals = [], [], []
-    for k in range(3):
-        i, j, w = tri[:, (k + 1) % 3], tri[:, (k + 2) % 3], 0.5 * cot[:, k]
-        rows += [i, j, i, j]
-        cols += [j, i, i, j]
-        vals += [-w, -w, w, w]
-    lap = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                     shape=(n, n)).tocsc()
-    weak = 1e-6 * float(lap.diagonal().mean())
-    solve = splu((lap + weak * identity(n, format="csc")).tocsc())
-    u = np.asarray(start, np.float64).copy()
-    pin = weak * u
-    dq = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)
-    dq_inv = np.linalg.inv(dq + 1e-15 * np.eye(2))
-    for _ in range(iterations):
-        du = np.stack([u[tri[:, 1]] - u[tri[:, 0]], u[tri[:, 2]] - u[tri[:, 0]]], axis=2)
-        w_, _, vt = np.linalg.svd(du @ dq_inv)
-        flip = np.linalg.det(w_ @ vt) < 0
-        w_[flip, :, 1] *= -1
-        r = w_ @ vt
-        rhs = pin.copy()
-        for k in range(3):
-            i, j, w = tri[:, (k + 1) % 3], tri[:, (k + 2) % 3], 0.5 * cot[:, k]
-            e = np.einsum("fab,fb->fa", r, q[:, (k + 1) % 3] - q[:, (k + 2) % 3])
-            np.add.at(rhs, i, w[:, None] * e)
-            np.add.at(rhs, j, -w[:, None] * e)
-        u = np.stack([solve.solve(rhs[:, 0]), solve.solve(rhs[:, 1])], axis=1)
-    return u
-
-
-def distortion(flat: np.ndarray, target: np.ndarray) -> dict:
-    """Area and edge-length distortion of flattened triangles (F, 3, 2) against their targets
-    (F, 3, 2)."""
-    a_f, a_t = np.abs(signed_areas(flat)), np.abs(signed_areas(target))
-    lf = np.linalg.norm(flat - np.roll(flat, -1, axis=1), axis=2).reshape(-1)
-    lt = np.linalg.norm(target - np.roll(target, -1, axis=1), axis=2).reshape(-1)
-    e = np.abs(lf / np.maximum(lt, 1e-12) - 1)
-    return {"area_distortion": float(np.abs(a_f - a_t).sum() / max(a_t.sum(), 1e-300)),
-            "edge_distortion": float(e.mean()),
-            "edge_distortion_p95": float(np.percentile(e, 95))}
 
 
 # --- the cut ---------------------------------------------------------------------------------
@@ -387,7 +307,7 @@ def cut(garment, body, category: str | None = None, *, straddle: float = STRADDL
     if category not in CANONICAL_PANELS:
         raise ValueError(f"category {category!r}: expected one of {sorted(CANONICAL_PANELS)}")
     m = measure(body)
-    arm = _arm_axis(body)
+    arm = arm_axis(body)
     field_ = SideField.of(body)
     rest = np.asarray(garment.rest_positions, np.float64)
     faces = np.asarray(garment.faces, np.int64)
@@ -415,22 +335,15 @@ def cut(garment, body, category: str | None = None, *, straddle: float = STRADDL
                           face_stiffness=stiff,
                           report={**garment.report, "canonical_split": split_panels})
 
-    # canonical panel of each face
     wanted = CANONICAL_PANELS[category]
-    canon = np.full(len(faces2), -1, np.int64)
-    for ci, (name, side) in enumerate(wanted):
-        sel = side2 == side
-        if name.endswith("_l") or name.endswith("_r"):
-            x = rest2[faces2].mean(1)[:, 0]
-            sel &= (x >= 0) if name.endswith("_l") else (x < 0)
-        canon[sel & (canon < 0)] = ci
+    canon = _canonical_ids(wanted, faces2, side2, rest2)
     # labels of the source's free boundary (the whole garment's boundary)
     boundary_loops = _boundary(faces2, np.arange(len(faces2)))
     free_edges = [fk for loop in boundary_loops for fk in loop]
     src_labels = dict(zip(free_edges, _source_edge_labels(
         garment, faces2, face_uv2, pid2, free_edges)))
-    free_label = _free_labels(category, boundary_loops, src_labels, faces2, rest2, field_, m)
-    kinds = _seam_kinds(category, faces2, canon, free_label, rest2, m, arm)
+    free_label = free_labels(category, boundary_loops, src_labels, faces2, rest2, field_, m)
+    kinds = seam_kinds(category, faces2, canon, free_label, rest2, m, arm)
 
     panels, out_uv, placements, holes = [], np.zeros_like(face_uv2), {}, 0
     flats, targets = [], []
@@ -461,7 +374,7 @@ def cut(garment, body, category: str | None = None, *, straddle: float = STRADDL
         opening = np.array([lab.startswith("opening") for lab in labels])
         if how == "front view" and opening.sum() >= 2:
             # an open front's half: its opening edge upright at u = 0, as the project's own
-            r2, t2 = _upright(outline[opening])
+            r2, t2 = upright(outline[opening])
             flat, outline = flat @ r2.T + t2, outline @ r2.T + t2
             how = "front view, opening at u = 0"
         placements[name] = {"by": how, "residual_m": round(res, 5)}
@@ -477,6 +390,19 @@ def cut(garment, body, category: str | None = None, *, straddle: float = STRADDL
     pattern = Pattern(category, design, tuple(panels), garment.pattern.seed,
                       dict(garment.pattern.measurements))
     return Canonical(cut_garment, pattern, out_uv, canon, report)
+
+
+def _canonical_ids(wanted, faces: np.ndarray, side: np.ndarray, rest: np.ndarray) -> np.ndarray:
+    """Each face's canonical panel (index into ``wanted``, the category's (name, side) pairs):
+    by its side, and for a left or right half (``_l``: x >= 0) by its centroid's x."""
+    canon = np.full(len(faces), -1, np.int64)
+    for ci, (name, s) in enumerate(wanted):
+        sel = side == s
+        if name.endswith("_l") or name.endswith("_r"):
+            x = rest[faces].mean(1)[:, 0]
+            sel &= (x >= 0) if name.endswith("_l") else (x < 0)
+        canon[sel & (canon < 0)] = ci
+    return canon
 
 
 def _vertex_normals(x, faces, count):
@@ -508,157 +434,7 @@ def _start(tri, face_uv, pid, rest, n):
     return start / count[:, None], target
 
 
-def _arm_axis(body) -> np.ndarray:
-    """The left arm's bones in the front view, shoulder -> elbow -> wrist, (3, 2) (the
-    canonical body is symmetric: the right arm is its mirror)."""
-    from ..body.measure import joint_position
-
-    return np.array([joint_position(body, f"{j}_l")[:2] for j in ("shoulder", "elbow",
-                                                                    "wrist")])
-
-
-def _above_arm(point2: np.ndarray, axis: np.ndarray) -> float:
-    """How far [m] a front-view point lies above the arm's bones (negative below), measured
-    across the nearest bone."""
-    best, out = np.inf, 0.0
-    for a, b in zip(axis[:-1], axis[1:]):
-        d = b - a
-        t = float(np.clip((point2 - a) @ d / (d @ d), 0.0, 1.0))
-        dist = float(np.linalg.norm(point2 - (a + t * d)))
-        if dist < best:
-            up = np.array([-d[1], d[0]]) / np.linalg.norm(d)
-            up = up if up[1] > 0 else -up
-            best, out = dist, float((point2 - a) @ up)
-    return out
-
-
-def _seam_label(category, mid3, m, arm) -> str:
-    """The canonical seam label of a boundary between the front and the back at ``mid3`` (3,)."""
-    x, y = float(mid3[0]), float(mid3[1])
-    hand = "_l" if x >= 0 else "_r"
-    ax = abs(x)
-    if category == "trousers":
-        d = np.asarray(m.leg_direction, float)
-        hip_x = m.hip_girth / (2 * np.pi) * 0.5
-        axis_x = hip_x + (y - m.hip_y) * d[0] / min(d[1], -1e-3)
-        inner = y < m.crotch_y + 0.03 and ax < axis_x
-        return ("inseam" if inner else "outseam") + hand
-    if category in ("shirt", "jacket", "dress") and y > m.chest_y - 0.02:
-        if ax < m.shoulder_x:
-            if y > m.shoulder_y - 0.03:
-                return "top" + hand
-        elif _above_arm(np.array([ax, y]), arm) > 0:
-            return "top" + hand
-    return "side" + hand
-
-
-def _seam_kinds(category, faces, canon, free_label, rest, m, arm) -> dict:
-    """The seam kind (``top``, ``side``, ``inseam``, ``outseam``) of every mesh edge between two
-    canonical panels, (a, b) with a < b -> kind: the edges form chains from one free boundary to
-    another, and a chain is named by the free boundaries it joins (a top's chain from the neck
-    is its shoulder and sleeve top, one from the hem its side and underarm; a trouser chain
-    from the waist is the outseam, one between the two hems the inseam). A chain that says
-    neither is named by where its edges lie (:func:`_seam_label`)."""
-    owner = {}
-    for f in range(len(faces)):
-        for k in range(3):
-            owner[(faces[f, k], faces[f, (k + 1) % 3])] = canon[f]
-    cut = {(min(a, b), max(a, b)) for (a, b), c in owner.items()
-           if (b, a) in owner and owner[(b, a)] != c}
-    at = {}
-    for (f, k), lab in free_label.items():
-        for v in (faces[f, k], faces[f, (k + 1) % 3]):
-            at.setdefault(v, set()).add(lab.split("_")[0])
-    nbr = {}
-    for a, b in cut:
-        nbr.setdefault(a, []).append(b)
-        nbr.setdefault(b, []).append(a)
-    ends = [v for v, n in nbr.items() if len(n) != 2 or v in at]
-    kinds, seen = {}, set()
-
-    def name(chain_ends, edges):
-        labs = set().union(*(at.get(v, set()) for v in chain_ends))
-        if category == "trousers":
-            if "waist" in labs:
-                return "outseam"
-            if "hem" in labs:
-                return "inseam"
-        elif category in ("shirt", "jacket", "dress"):
-            if "neck" in labs:
-                return "top"
-            if "hem" in labs:
-                return "side"
-        else:
-            return "side"
-        mid = np.mean([(rest[a] + rest[b]) / 2 for a, b in edges], axis=0)
-        return _seam_label(category, mid, m, arm).rsplit("_", 1)[0]
-
-    for start in ends + [v for v in nbr if v not in ends]:  # then closed chains
-        for nxt in nbr[start]:
-            e = (min(start, nxt), max(start, nxt))
-            if e in seen:
-                continue
-            chain, prev, cur = [e], start, nxt
-            seen.add(e)
-            while cur not in ends and cur != start:
-                step = [w for w in nbr[cur] if w != prev and (min(cur, w), max(cur, w))
-                        not in seen]
-                if not step:
-                    break
-                prev, cur = cur, step[0]
-                chain.append((min(prev, cur), max(prev, cur)))
-                seen.add(chain[-1])
-            kind = name({start, cur}, chain)
-            for edge in chain:
-                kinds[edge] = kind
-    return kinds
-
-
-def _free_labels(category, loops, src_labels, faces, rest, field_, m) -> dict:
-    """The label of every free boundary edge (face, corner) -> label: the source's where it is
-    one of FREE (not "open"), else by the loop's place on the body."""
-    out = {}
-    for loop in loops:
-        pts = np.array([rest[faces[f, k]] for f, k in loop])
-        centre = pts.mean(0)
-        inherited = [src_labels[fk] for fk in loop]
-        guess = _loop_label(category, loop, loops, rest, faces, centre, m)
-        for fk, lab in zip(loop, inherited):
-            a, b = rest[faces[fk[0], fk[1]]], rest[faces[fk[0], (fk[1] + 1) % 3]]
-            mid = (a + b) / 2
-            if lab in FREE and lab != "open":
-                out[fk] = lab
-            elif guess in ("hem", "neck") and category in ("shirt", "jacket", "dress"):
-                # a top's body loop: the neck above the chest, the hem below; an open front's
-                # one loop holds both and the opening between them
-                d = b - a
-                front = field_.value(mid[None])[0] > 0
-                vertical = abs(d[1]) > 0.6 * np.linalg.norm(d)
-                if category == "jacket" and front and vertical and mid[1] < m.neck_y - 0.06:
-                    out[fk] = "opening_l" if mid[0] >= 0 else "opening_r"
-                else:
-                    out[fk] = "neck" if mid[1] > m.chest_y else "hem"
-            else:
-                out[fk] = guess
-    return out
-
-
-def _loop_label(category, loop, loops, rest, faces, centre, m) -> str:
-    ys = [np.mean([rest[faces[f, k], 1] for f, k in lp]) for lp in loops]
-    y = float(centre[1])
-    hand = "_l" if centre[0] >= 0 else "_r"
-    if category == "skirt":
-        return "waist" if y >= max(ys) - 1e-9 else "hem"
-    if category == "trousers":
-        return "waist" if y >= max(ys) - 1e-9 else "hem" + hand
-    if abs(centre[0]) < m.shoulder_x * 0.6:
-        return "neck" if y > m.chest_y else "hem"
-    d = np.asarray(m.arm_direction, float)
-    reach = float((np.array([abs(centre[0]), y]) - [m.shoulder_x, m.shoulder_y]) @ d)
-    return ("cuff" if reach > ARM_REACH else "armhole") + hand
-
-
-def _upright(points: np.ndarray):
+def upright(points: np.ndarray):
     """The rotation (2, 2) and translation (2,) that turn the line through ``points`` (K, 2)
     upright and move it to u = 0 (about the points' centre)."""
     c = points.mean(0)
@@ -691,7 +467,7 @@ def _outline(faces, sel, flat, verts, free_label, kinds, rest, category, m, arm)
             labels.append(kinds[(min(a, b), max(a, b))]
                           + ("_l" if rest[a, 0] + rest[b, 0] >= 0 else "_r"))
         else:
-            labels.append(_seam_label(category, (rest[a] + rest[b]) / 2, m, arm))
+            labels.append(seam_label(category, (rest[a] + rest[b]) / 2, m, arm))
     if polygon_area(pts) < 0:
         pts = pts[::-1]
         labels = labels[::-1]

@@ -76,21 +76,7 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
                                  "prior models one panel per side, or an open front's two "
                                  f"halves {sorted(OPEN_FRONT)}")
     labels = labels_of(records)
-    table_path = workdir / "table.npz"
-    table = None
-    if resume and table_path.is_file():
-        with np.load(table_path) as t:
-            if tuple(str(i) for i in t["ids"]) == tuple(r.id for r in records):
-                from .data import Table
-
-                table = Table(tuple(str(i) for i in t["ids"]), labels, t["sdf_uv"], t["sdf"],
-                              t["label"], t["atlas_uv"], t["atlas_xyz"], t["domain"])
-    if table is None:
-        log(f"sampling {len(records)} garments ...")
-        table = build_table(records, labels, seed=settings.seed)
-        np.savez(table_path, ids=np.array(table.ids), sdf_uv=table.sdf_uv, sdf=table.sdf,
-                 label=table.label, atlas_uv=table.atlas_uv, atlas_xyz=table.atlas_xyz,
-                 domain=table.domain)
+    table = _table(records, labels, workdir / "table.npz", settings.seed, resume, log)
     torch.manual_seed(settings.seed)
     net = ISPNet(config, len(labels))
     latents = torch.nn.Parameter(torch.randn(len(records), config.latent) * 0.01)
@@ -139,7 +125,7 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
     prior.save(out)
     curve = out.with_name(f"{category}_training.png")
     plot_history(history, curve, f"ISP {category}")
-    card = {
+    return _write_card(out, {
         "category": category, "weights": out.name,
         "training_command": command,
         "data": str(data), "train_garments": len(records),
@@ -149,16 +135,39 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
         "final_losses": history[-1] if history else None,
         "training_seconds_this_run": round(seconds, 1),
         "epochs": settings.epochs, "curve": curve.name,
-    }
-    card["data_command"] = data_command(data, category)
+        "data_command": data_command(data, category),
+    })
+
+
+def _table(records, labels, path: Path, seed: int, resume: bool, log):
+    """The training table of ``records``: the one saved at ``path`` when resuming the same
+    garments, else sampled afresh and saved there."""
+    from .data import Table
+
+    if resume and path.is_file():
+        with np.load(path) as t:
+            if tuple(str(i) for i in t["ids"]) == tuple(r.id for r in records):
+                return Table(tuple(str(i) for i in t["ids"]), labels, t["sdf_uv"], t["sdf"],
+                             t["label"], t["atlas_uv"], t["atlas_xyz"], t["domain"])
+    log(f"sampling {len(records)} garments ...")
+    table = build_table(records, labels, seed=seed)
+    np.savez(path, ids=np.array(table.ids), sdf_uv=table.sdf_uv, sdf=table.sdf,
+             label=table.label, atlas_uv=table.atlas_uv, atlas_xyz=table.atlas_xyz,
+             domain=table.domain)
+    return table
+
+
+def _write_card(out: Path, card: dict) -> dict:
+    """Write the weights' card beside ``out``, keeping what an earlier run (or eval-isp)
+    recorded (its ``data_commands``, ``eval``); returns it."""
+    from ..io import write_json
+
     prev = out.with_suffix(".json")
-    if prev.is_file():  # keep what an earlier run (or eval-isp) recorded
+    if prev.is_file():
         old = json.loads(prev.read_text())
         for key in ("data_commands", "eval"):
             if key in old:
                 card.setdefault(key, old[key])
-    from ..io import write_json
-
     write_json(prev, card)
     return card
 
@@ -302,13 +311,9 @@ def eval_isp(category: str, data, *, weights=None, limit: int | None = None, spl
 
 def record_eval(category: str, weights, result: dict, command: str) -> None:
     """Add an eval-isp result and its command to the card beside the weights."""
-    from ..io import write_json
+    from ..io import record_card_eval
 
-    path = (Path(weights) if weights is not None else
-            WEIGHTS_DIR / f"{category}.safetensors").with_suffix(".json")
-    card = json.loads(path.read_text()) if path.is_file() else {"category": category}
-    card.setdefault("eval", []).append({**result, "command": command})
-    write_json(path, card)
+    record_card_eval(WEIGHTS_DIR, category, weights, result, command)
 
 
 def data_command(data, category: str) -> str:

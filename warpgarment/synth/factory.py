@@ -299,7 +299,7 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
     drape_seconds = time.perf_counter() - t0
     rng = _rng(config, index, 3)
     shape = dict(config.shape) or ranges.draw_shape(rng)
-    shape_full = model._shape(shape)
+    shape_full = model.full_shape(shape)
     motion, poses, offsets, jitter = _motion_poses(config, index)
     target_rest = model.posed_vertices(shapes=[shape_full], poses=[{}])[0]
     bodies = model.posed_vertices(shapes=[shape_full] * len(poses), poses=poses) + \
