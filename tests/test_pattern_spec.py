@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from warpgarment.garment import hem_evenness, hem_opening
-from warpgarment.pattern.spec import STITCH_MAX_RATIO, SpecError, euler_xyz, read_spec, to_spec
+from warpgarment.pattern.spec import STITCH_MAX_RATIO, SpecError, read_spec
+from warpgarment.pattern.spec_edges import euler_xyz
+from warpgarment.pattern.spec_write import to_spec
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "patterns"
 TEMPLATES = sorted(SHARED.glob("*.json")) if SHARED.is_dir() else []

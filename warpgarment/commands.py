@@ -35,7 +35,8 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
     from .garment import drape, waist_drop
     from .pattern import make_pattern
     from .pattern.grading import spec_pattern
-    from .pattern.spec import read_spec, to_spec
+    from .pattern.spec import read_spec
+    from .pattern.spec_write import to_spec
 
     out = Path(out)
     spec = None

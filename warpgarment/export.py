@@ -56,7 +56,7 @@ def write_garment_stage(path, garment: Garment, body: Body, *, material: sim.Mat
         extra["face_stiffness"] = np.asarray(garment.face_stiffness, float)
     try:  # the pattern itself (2D outlines, stitches, placement), readable with read_spec
         from .body.measure import measure
-        from .pattern.spec import to_spec
+        from .pattern.spec_write import to_spec
 
         spec = to_spec(garment.pattern, measurements=None if garment.pattern.measurements else
                        dict(measure(body).__dict__))

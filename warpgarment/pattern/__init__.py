@@ -6,7 +6,8 @@ from .draw import draw_pattern
 from .mesh import PanelMesh, mesh_panel, triangle_angles
 from .pattern import (CATEGORIES, DESIGN_RANGES, FREE, GORES, WAISTED, Panel, Pattern, Stitch,
                       make_pattern)
-from .spec import PatternSpec, SpecError, read_spec, to_spec
+from .spec import PatternSpec, SpecError, read_spec
+from .spec_write import to_spec
 
 __all__ = ["CATEGORIES", "DESIGN_RANGES", "FREE", "GORES", "WAISTED", "Panel", "PanelMesh",
            "Pattern", "PatternSpec", "SpecError", "Stitch", "draw_pattern", "make_pattern",

@@ -4,8 +4,8 @@ The NeurIPS 2021 "Dataset of 3D Garments with Sewing Patterns" (Korosteleva and 
 generator's templates and GarmentCode's data write one format: ``pattern.panels`` (per panel 2D
 ``vertices``, a closed loop of directed ``edges`` that are straight or quadratic Bezier curves with
 a ``curvature`` control point (GarmentCode's newer files: a curvature object, quadratic, cubic or a
-circular arc, :data:`CURVES`), and a 3D placement: ``translation`` and XYZ Euler ``rotation`` in
-degrees), ``pattern.stitches`` (pairs, or one-to-many groups, of ``{"panel", "edge"}``
+circular arc, :data:`~warpgarment.pattern.spec_edges.CURVES`), and a 3D placement:
+``translation`` and XYZ Euler ``rotation`` in degrees), ``pattern.stitches`` (pairs, or one-to-many groups, of ``{"panel", "edge"}``
 references), ``properties`` (``units_in_meter``, ``curvature_coords``: ``relative`` or
 ``absolute``) and, for templates, ``parameters`` / ``parameter_order`` (``length``,
 ``additive_length`` and ``curve`` parameters with ranges) and ``constraints`` /
@@ -17,7 +17,8 @@ parameters applied (:meth:`PatternSpec.with_values`, :meth:`PatternSpec.varied` 
 the template's own ranges) and the specification back as a dict (:meth:`PatternSpec.to_dict`).
 :meth:`PatternSpec.to_pattern` gives the pattern the pipeline meshes, sews and drapes
 (:func:`warpgarment.garment.drape`, placed on the body by
-:func:`warpgarment.garment.place_stitched`); :func:`to_spec` writes any pattern back.
+:func:`warpgarment.garment.place_stitched`); :func:`~warpgarment.pattern.spec_write.to_spec`
+writes any pattern back. The edge curves and rotations are :mod:`.spec_edges`'.
 
 Conventions read from the format's documentation (``docs/template_spec_with_comments.json`` of
 the generator's repository): a relative control point ``(a, b)`` sits at
@@ -40,8 +41,17 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry import polygon_area
-from .frames import REF_CENTRE_Z, REF_WAIST_Y
-from .pattern import FREE, Panel, Pattern, Stitch
+from .pattern import Panel, Pattern, Stitch
+from .spec_edges import (
+    CURVES,
+    Edge,
+    absolute_control,
+    bezier,
+    circular_arc,
+    cubic,
+    euler_xyz,
+    relative_control,
+)
 
 STITCH_MAX_RATIO = 4.0
 """Largest ratio of the lengths of two stitched sides (longest / shortest); a larger one is
@@ -57,34 +67,6 @@ class SpecError(ValueError):
     """A specification that cannot be read: the message names the panel, edge or key."""
 
 
-CURVES = ("quadratic", "cubic", "circle")
-"""The curvature objects of GarmentCode's newer specification (``{"type": ..., "params":
-...}``); the older writes a quadratic's control point as a bare pair."""
-
-
-@dataclass(frozen=True)
-class Edge:
-    start: int
-    end: int
-    control: tuple[float, float] | None = None
-    """Relative control point (a, b) of a quadratic Bezier (a cubic's first), or None."""
-    control2: tuple[float, float] | None = None
-    """A cubic Bezier's second relative control point."""
-    arc: tuple[float, bool, bool] | None = None
-    """A circular arc from start to end: (radius [spec units], large-arc flag, sweep flag), the
-    SVG arc's flags as GarmentCode writes them: sweep true turns counter-clockwise about the
-    centre (the arc bulges to the right of start -> end)."""
-
-    @property
-    def kind(self) -> str:
-        """"straight", "quadratic", "cubic" or "circle"."""
-        if self.arc is not None:
-            return "circle"
-        if self.control2 is not None:
-            return "cubic"
-        return "straight" if self.control is None else "quadratic"
-
-
 @dataclass(frozen=True)
 class SpecPanel:
     name: str
@@ -95,57 +77,6 @@ class SpecPanel:
     """(3,) [spec units]."""
     rotation: np.ndarray
     """(3,) XYZ Euler angles [deg]."""
-
-
-def _bezier(p0, c, p1, t):
-    t = np.asarray(t, float)[:, None]
-    return (1 - t) ** 2 * p0 + 2 * (1 - t) * t * c + t ** 2 * p1
-
-
-def _cubic(p0, c0, c1, p1, t):
-    t = np.asarray(t, float)[:, None]
-    return ((1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * c0 + 3 * (1 - t) * t ** 2 * c1
-            + t ** 3 * p1)
-
-
-def _arc(p0, p1, radius: float, large: bool, sweep: bool, t):
-    """Points of a circular arc from p0 to p1 at the fractions ``t`` of its angle (the SVG
-    arc's convention; a radius shorter than half the chord is taken as half the chord)."""
-    chord = p1 - p0
-    d = float(np.linalg.norm(chord))
-    r = max(float(radius), d / 2)
-    left = _perp(chord) / d
-    h = np.sqrt(max(r * r - d * d / 4, 0.0))
-    centre = (p0 + p1) / 2 + (h if bool(large) != bool(sweep) else -h) * left
-    a0 = np.arctan2(*(p0 - centre)[::-1])
-    a1 = np.arctan2(*(p1 - centre)[::-1])
-    turn = (a1 - a0) % (2 * np.pi) if sweep else -((a0 - a1) % (2 * np.pi))
-    a = a0 + np.asarray(t, float) * turn
-    return centre + r * np.stack([np.cos(a), np.sin(a)], axis=1)
-
-
-def _perp(v):
-    return np.array([-v[1], v[0]])
-
-
-def _absolute_control(p0, p1, rel):
-    e = p1 - p0
-    return p0 + rel[0] * e + rel[1] * _perp(e)
-
-
-def _relative_control(p0, p1, absolute):
-    e = p1 - p0
-    m = np.stack([e, _perp(e)], axis=1)
-    return tuple(float(v) for v in np.linalg.solve(m, np.asarray(absolute, float) - p0))
-
-
-def euler_xyz(degrees) -> np.ndarray:
-    """Rotation matrix of XYZ Euler angles in degrees (X applied first, as in Maya), (3, 3)."""
-    x, y, z = np.radians(np.asarray(degrees, float))
-    rx = np.array([[1, 0, 0], [0, math.cos(x), -math.sin(x)], [0, math.sin(x), math.cos(x)]])
-    ry = np.array([[math.cos(y), 0, math.sin(y)], [0, 1, 0], [-math.sin(y), 0, math.cos(y)]])
-    rz = np.array([[math.cos(z), -math.sin(z), 0], [math.sin(z), math.cos(z), 0], [0, 0, 1]])
-    return rz @ ry @ rx
 
 
 @dataclass(frozen=True)
@@ -181,15 +112,15 @@ class PatternSpec:
         p0, p1 = p.vertices[e.start], p.vertices[e.end]
         t = np.linspace(0.0, 1.0, samples)
         if e.arc is not None:
-            out = _arc(p0, p1, *e.arc, t)
+            out = circular_arc(p0, p1, *e.arc, t)
             out[0], out[-1] = p0, p1
             return out
         if e.control is None:
             return np.stack([p0, p1])
-        c = _absolute_control(p0, p1, e.control)
+        c = absolute_control(p0, p1, e.control)
         if e.control2 is not None:
-            return _cubic(p0, c, _absolute_control(p0, p1, e.control2), p1, t)
-        return _bezier(p0, c, p1, t)
+            return cubic(p0, c, absolute_control(p0, p1, e.control2), p1, t)
+        return bezier(p0, c, p1, t)
 
     def edge_length(self, panel: str, edge: int) -> float:
         """Length of an edge [m]."""
@@ -404,105 +335,6 @@ def category_of(source: str) -> str:
     return "garment"
 
 
-def to_spec(pattern: Pattern, *, name: str | None = None,
-            measurements: dict | None = None) -> dict:
-    """A pattern in the JSON specification (units: cm; straight edges between its outline's
-    points, Bezier edges where it has curves), with its stitches and a 3D placement in the
-    templates' frame (:data:`~warpgarment.pattern.frames.REF_WAIST_Y`,
-    :data:`~warpgarment.pattern.frames.REF_CENTRE_Z`), so that
-    :func:`read_spec` ... ``to_pattern()`` gives it back and drapes the same garment.
-
-    The project's own patterns (panels in the front view, seams paired by label) are written
-    with each front panel counter-clockwise and each back panel clockwise (its front faces
-    backwards) in the front view, no rotation, and one stitch per pair of seam segments; their
-    placement uses the body measurements they were made for (``measurements`` where the
-    pattern has none, as a recovered one).
-    """
-    units = 1.0
-    panels: dict = {}
-    stitches: list = []
-    if pattern.stitches is not None:  # a specification's pattern: written back as it is
-        shift = np.zeros(3)
-        if pattern.frame == "body":  # placed on the body it was made for: into the frame
-            m = pattern.measurements or measurements or {}
-            if not m:
-                raise ValueError(f"pattern {pattern.category}: no body measurements to place "
-                                 "its panels by")
-            shift = np.array([0.0, m["waist_y"] - REF_WAIST_Y, m["centre_z"] - REF_CENTRE_Z])
-        for p in pattern.panels:
-            verts, edges = [], []
-            for c in p.curves:
-                start = len(verts)
-                verts.append(c[0])
-                edge = {"endpoints": [start, start + 1]}
-                if len(c) > 2:  # a sampled quadratic Bezier: its control point back
-                    edge["curvature"] = list(_relative_control(
-                        c[0], c[-1], 2 * c[len(c) // 2] - (c[0] + c[-1]) / 2))
-                edges.append(edge)
-            edges[-1]["endpoints"][1] = 0
-            rot = _euler_of(p.rotation)
-            panels[p.name] = {"vertices": (np.asarray(verts) * units).tolist(), "edges": edges,
-                              "translation": ((p.translation - shift) * units).tolist(),
-                              "rotation": rot}
-        for st in pattern.stitches:
-            refs = [st.a] + list(st.b)
-            stitches.append([{"panel": pattern.panels[k].name, "edge": int(e)}
-                             for k, e in refs])
-    else:
-        m = pattern.measurements or measurements
-        if not m:
-            raise ValueError(f"pattern {pattern.category}: no body measurements to place its "
-                             "panels by")
-        dy = m["waist_y"] - REF_WAIST_Y
-        dz = m["centre_z"] - REF_CENTRE_Z
-        seams: dict = {}
-        for k, p in enumerate(pattern.panels):
-            n = len(p.outline)
-            if p.side > 0:
-                order = [(i, (i + 1) % n) for i in range(n)]
-            else:  # clockwise: edge j runs from point n - j to point n - j - 1
-                order = [((n - j) % n, n - j - 1) for j in range(n)]
-            edges = [{"endpoints": [int(a), int(b)]} for a, b in order]
-            z = m["centre_z"] + p.side * (m["torso_depth"] / 2 + 0.03) - dz
-            panels[p.name] = {"vertices": (p.outline * units).tolist(), "edges": edges,
-                              "translation": [0.0, -dy * units, z * units],
-                              "rotation": [0.0, 0.0, 0.0]}
-            for i, label in enumerate(p.labels):
-                if label not in FREE:
-                    edge = i if p.side > 0 else n - 1 - i
-                    seams.setdefault(label, {}).setdefault(p.name, []).append(edge)
-        for label, by_panel in seams.items():
-            if len(by_panel) != 2:
-                raise ValueError(f"pattern {pattern.category}: seam {label!r} is on "
-                                 f"{len(by_panel)} panels; a seam joins exactly two")
-            (pa, ea), (pb, eb) = by_panel.items()
-            for a, b in zip(ea, eb):
-                stitches.append([{"panel": pa, "edge": a}, {"panel": pb, "edge": b}])
-    out = {"pattern": {"panels": panels, "stitches": stitches},
-           "properties": {"curvature_coords": "relative", "normalize_panel_translation": False,
-                          "units_in_meter": units},
-           "parameters": {}, "parameter_order": []}
-    # the mark of a pattern this project wrote: read back as it was written, not graded again
-    out["warpgarment"] = {"category": pattern.category, "design": dict(pattern.design or {}),
-                          "seed": pattern.seed}
-    if name:
-        out["name"] = name
-    return out
-
-
-def _euler_of(rotation: np.ndarray) -> list[float]:
-    """XYZ Euler angles [deg] of a rotation matrix (the inverse of :func:`euler_xyz`)."""
-    r = np.asarray(rotation, float)
-    y = math.asin(max(-1.0, min(1.0, -r[2, 0])))
-    if abs(r[2, 0]) < 1 - 1e-9:
-        x = math.atan2(r[2, 1], r[2, 2])
-        z = math.atan2(r[1, 0], r[0, 0])
-    else:  # gimbal lock: put it all in x
-        x = math.atan2(-r[1, 2], r[1, 1])
-        z = 0.0
-    return [math.degrees(x), math.degrees(y), math.degrees(z)]
-
-
 # --- parameter application ---------------------------------------------------------------
 def _meta_vertices(edges, ident) -> list[int]:
     """Vertex ids along a (meta-)edge: an edge id, or a list of consecutive edge ids."""
@@ -628,7 +460,7 @@ def _curvature(raw, ends, p0, p1, absolute: bool, where: str) -> Edge:
     GarmentCode object (:data:`CURVES`)."""
     def point(c, what):
         c = _finite(c, f"{where} {what}", (2,))
-        return _relative_control(p0, p1, c) if absolute else (float(c[0]), float(c[1]))
+        return relative_control(p0, p1, c) if absolute else (float(c[0]), float(c[1]))
 
     if not isinstance(raw, dict):
         return Edge(ends[0], ends[1], point(raw, "curvature"))
