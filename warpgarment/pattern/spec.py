@@ -4,10 +4,10 @@ The NeurIPS 2021 "Dataset of 3D Garments with Sewing Patterns" (Korosteleva and 
 generator's templates and GarmentCode's data write one format: ``pattern.panels`` (per panel 2D
 ``vertices``, a closed loop of directed ``edges`` that are straight or quadratic Bezier curves with
 a ``curvature`` control point (GarmentCode's newer files: a curvature object, quadratic, cubic or a
-circular arc, :data:`~warpgarment.pattern.spec_edges.CURVES`), and a 3D placement:
-``translation`` and XYZ Euler ``rotation`` in degrees), ``pattern.stitches`` (pairs, or
-one-to-many groups, of ``{"panel", "edge"}`` references), ``properties`` (``units_in_meter``, ``curvature_coords``: ``relative`` or
-``absolute``) and, for templates, ``parameters`` / ``parameter_order`` (``length``,
+circular arc, :data:`~warpgarment.pattern.spec_edges.CURVES`), and a 3D placement: ``translation``
+and XYZ Euler ``rotation`` in degrees), ``pattern.stitches`` (pairs, or one-to-many groups, of
+``{"panel", "edge"}`` references), ``properties`` (``units_in_meter``, ``curvature_coords``:
+``relative`` or ``absolute``) and, for templates, ``parameters`` / ``parameter_order`` (``length``,
 ``additive_length`` and ``curve`` parameters with ranges) and ``constraints`` /
 ``constraint_order`` (``length_equality``).
 
