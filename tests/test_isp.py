@@ -25,8 +25,8 @@ from warpgarment.isp.train import TrainSettings, _step, chamfer_x1e3
 def _record(body, seed, spacing=0.05):
     """A skirt's record with quick rest positions (sewn, placed, welded; not draped)."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import place, sew, weld
     from warpgarment.pattern import make_pattern
+    from warpgarment.sewing import place, sew, weld
 
     pattern = make_pattern("skirt", measure(body), seed=seed)
     sewing = sew(pattern, spacing)
@@ -129,8 +129,9 @@ def test_fit_latent_recovers_a_training_garment(tiny_prior, records):
 
 def test_meshed_prior_garment_is_sewn_and_simulates(tiny_prior, records, anny_rest_body):
     import sim
-    from warpgarment.garment import MAX_ANGLE, drape
+    from warpgarment.garment import drape
     from warpgarment.pattern import triangle_angles
+    from warpgarment.sewing import MAX_ANGLE
 
     g = tiny_prior.mesh(tiny_prior.latents[0], resolution=96, spacing=0.05)
     assert g.panel_names == ("front", "back")
@@ -376,9 +377,9 @@ def _open_jacket(body, seed, spacing=0.05, apart=0.05):
     """A jacket's record in the prior's layout, its rest positions placed (not draped) with the
     two front halves moved ``apart`` [m] each away from the centre, as an open jacket hangs."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import place, sew, weld
     from warpgarment.isp.data import pattern_in_layout, to_layout
     from warpgarment.pattern import make_pattern
+    from warpgarment.sewing import place, sew, weld
 
     pattern = make_pattern("jacket", measure(body), seed=seed)
     sewing = sew(pattern, spacing)
@@ -461,8 +462,8 @@ def test_a_seam_ending_at_a_corner_found_on_one_side_only_sews_consistently_orie
     corner on both sides: neither outline turns back on itself, and the sewn mesh is consistently
     oriented (such dresses failed Garment.cloth() before)."""
     from sim.cloth import _hinges
-    from warpgarment.garment import sew, weld
     from warpgarment.isp.mesh import outlines, pattern_from_outlines
+    from warpgarment.sewing import sew, weld
 
     labels = ("hem", "side_l", "top_l", "neck", "top_r", "armhole_r", "cuff_r", "side_r")
     common = [("hem", (-0.2, -0.3)), ("side_l", (0.2, -0.3)), ("top_l", (0.2, 0.3)),

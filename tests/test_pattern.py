@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import sim
 from warpgarment.body.measure import measure
-from warpgarment.garment import COARSE_SPACING, _transfer, drape, sew, weld
+from warpgarment.garment import COARSE_SPACING, _transfer, drape
 from warpgarment.io import write_ply
 from warpgarment.pattern import (
     CATEGORIES,
@@ -17,6 +17,7 @@ from warpgarment.pattern import (
     mesh_panel,
     triangle_angles,
 )
+from warpgarment.sewing import sew, weld
 
 
 @pytest.fixture(scope="module")

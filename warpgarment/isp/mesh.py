@@ -8,7 +8,7 @@ panels are drawn in the same front view, so a seam lies at the same place on bot
 both by the mean of the two, so the two sides of every seam have the same geometry. An open
 front (the jacket) is traced as its two largest regions, moved back from the prior's layout to
 the pattern's coordinates before the seams are matched. The outlines
-then go through the pattern pipeline's own mesher and sewing (:func:`warpgarment.garment.sew`),
+then go through the pattern pipeline's own mesher and sewing (:func:`warpgarment.sewing.sew`),
 which gives both sides of a seam the same boundary samples and checks that the mesh is manifold,
 has no angle above 130 degrees and that each seam joins exactly two panels. This replaces the
 published lattice snapping + remesh, for that reason.

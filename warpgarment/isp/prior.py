@@ -213,8 +213,9 @@ class ShapePrior:
         ``waistband``: the stiffness multiplier of the faces along a skirt's or trousers' waist
         edge (:func:`warpgarment.garment.waistband_faces`), as the factory drapes them (None:
         none)."""
-        from ..garment import Garment, sew, waistband_faces, weld
+        from ..garment import Garment, waistband_faces
         from ..pattern.mesh import triangle_angles
+        from ..sewing import sew, weld
 
         z = self._z(z)
         problems = []

@@ -143,7 +143,7 @@ class Pattern:
     """Where the panels' placement is given: "body" (the project's own patterns, placed by
     their front-view coordinates), "spec" (the older specification's generator frame) or
     "garmentcode" (GarmentCode's frame): a specification's is mapped onto the body when draped,
-    see :func:`warpgarment.garment.place_stitched` and
+    see :func:`warpgarment.sewing.place_stitched` and
     :data:`warpgarment.pattern.frames.FRAMES`."""
 
     @property
