@@ -102,6 +102,22 @@ def write_json(path, data: dict) -> None:
         tmp.write_text(json_text(data))
 
 
+def read_json_file(path, name: str, error=ValueError):
+    """The parsed JSON of the file ``path``; ``error`` with a message starting with ``name``
+    (the input as the user knows it) if the file is missing, not text or not JSON."""
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{name}: no such file")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise error(f"{name}: not JSON ({exc.msg} at line {exc.lineno})") from None
+    except UnicodeDecodeError:
+        raise error(f"{name}: not a text file") from None
+
+
 def record_card_eval(weights_dir: Path, category: str, weights, result: dict,
                      command: str) -> None:
     """Add an evaluation's ``result`` and its ``command`` to the card (``.json``) beside the

@@ -4,11 +4,12 @@ naming the file and what is wrong with it."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ..io import read_json_file
 
 
 @dataclass(frozen=True)
@@ -106,12 +107,7 @@ def read_observation(normal, mask, body_json) -> Observation:
                          "normal (black, or a zero vector)")
     normals = np.where((m & valid)[..., None], normals, 0.0).astype(np.float32)
     path = Path(body_json)
-    if not path.is_file():
-        raise ValueError(f"body {path}: no such file")
-    try:
-        spec = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"body {path}: not JSON ({exc.msg} at line {exc.lineno})") from None
+    spec = read_json_file(path, f"body {path}")
     body, camera = body_from_spec(spec, f"body {path}")
     if (camera.height, camera.width) != m.shape:
         raise ValueError(f"body {path}: its camera is {camera.width} x {camera.height} px, the "

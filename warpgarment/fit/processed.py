@@ -120,6 +120,19 @@ def aligned_camera():
                   extent=ALIGNED_SIZE / ALIGNED_PX_PER_M)
 
 
+def _square_image(path: Path, what: str, size: int, unreadable: str, expected: str):
+    """The image at ``path`` (OpenCV's BGR), ``size`` pixels square, or a ValueError naming it
+    (``what``) and saying ``unreadable`` or its size and ``expected``."""
+    import cv2
+
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise ValueError(f"{what} {path}: {unreadable}")
+    if img.shape[:2] != (size, size):
+        raise ValueError(f"{what} {path}: {img.shape[1]} x {img.shape[0]} px, {expected}")
+    return img
+
+
 def convert_processed(folder, category: str, smpl_model, out, *, name: str | None = None,
                       size: int = 256, registration: dict | None = None,
                       progress: bool = False) -> dict:
@@ -147,20 +160,12 @@ def convert_processed(folder, category: str, smpl_model, out, *, name: str | Non
     params = _smpl_params(root, name)
 
     normal_path = root / "align" / f"{name}_normal_align.png"
-    img = cv2.imread(str(normal_path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise ValueError(f"normal image {normal_path}: not an image OpenCV can read")
-    if img.shape[:2] != (ALIGNED_SIZE, ALIGNED_SIZE):
-        raise ValueError(f"normal image {normal_path}: {img.shape[1]} x {img.shape[0]} px, the "
-                         f"aligned frame is {ALIGNED_SIZE} x {ALIGNED_SIZE}")
-    normals, valid = decode_normals(img)  # OpenCV's channel order is ECON's (x, y, z)
     label_path = root / "segmentation" / f"{name}-sam-labeled.png"
-    lab = cv2.imread(str(label_path), cv2.IMREAD_COLOR)
-    if lab is None:
-        raise ValueError(f"segmentation {label_path}: no such file, or not an image")
-    if lab.shape[:2] != (LABEL_SIZE, LABEL_SIZE):
-        raise ValueError(f"segmentation {label_path}: {lab.shape[1]} x {lab.shape[0]} px, "
-                         f"expected ECON's {LABEL_SIZE} x {LABEL_SIZE} crop")
+    img = _square_image(normal_path, "normal image", ALIGNED_SIZE, "not an image OpenCV can read",
+                        f"the aligned frame is {ALIGNED_SIZE} x {ALIGNED_SIZE}")
+    normals, valid = decode_normals(img)  # OpenCV's channel order is ECON's (x, y, z)
+    lab = _square_image(label_path, "segmentation", LABEL_SIZE, "no such file, or not an image",
+                        f"expected ECON's {LABEL_SIZE} x {LABEL_SIZE} crop")
     garment = lab[..., 0] == LABELS[category]
     if not garment.any():
         raise ValueError(f"segmentation {label_path}: no pixel labelled {LABELS[category]} "

@@ -33,7 +33,6 @@ coordinates (a scalar value: the perpendicular one only); ``length_equality`` se
 from __future__ import annotations
 
 import copy
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..geometry import polygon_area
+from ..io import read_json_file
 from .pattern import Panel, Pattern, Stitch
 from .spec_edges import (
     CURVES,
@@ -498,14 +498,7 @@ def read_spec(spec, *, source: str | None = None) -> PatternSpec:
     if isinstance(spec, (str, Path)):
         path = Path(spec)
         source = source or str(path)
-        if not path.is_file():
-            raise SpecError(f"{source}: no such file")
-        try:
-            spec = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise SpecError(f"{source}: not JSON ({exc.msg} at line {exc.lineno})") from None
-        except UnicodeDecodeError:
-            raise SpecError(f"{source}: not a text file") from None
+        spec = read_json_file(path, source, SpecError)
     source = source or "spec"
     pattern = _need(spec, "pattern", source)
     raw_panels = _need(pattern, "panels", f"{source}: pattern")
