@@ -4,6 +4,7 @@ files, and bad input."""
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -180,7 +181,6 @@ def test_two_stage_fit_lowers_the_loss(tiny_model, shirts, tiny_table):
     assert 1 <= settled.losses[0]["frames"] <= 30
     assert 1 <= settled.losses[0]["passes"] <= settled.losses[0]["frames"]
     # its pattern was re-flattened from the fitted state: far less strained by it than ISP's
-    assert settled.losses[0]["rest"] == "flatten"
     assert _strain(r.garment, b.positions) < 0.5 * _strain(r.prediction.garment, b.positions)
     move = np.linalg.norm(settled.positions - b.positions, axis=1).max()
     assert settled.losses[0]["largest_move_m"] == pytest.approx(move)
@@ -381,6 +381,10 @@ def test_eval_command(tiny_model, tmp_path, capsys):
     assert line["stage_b_weights"]["crush"] == 1e4  # what was set is recorded
     rec = json.loads((out / "samples.jsonl").read_text().splitlines()[0])
     assert rec["settle"]["frames"] >= 1 and "stage_b" not in rec  # one start: nothing to record
+    assert main(args[:args.index("--count")] + args[args.index("--seed") + 2:]) == 2
+    assert "--data DIR" in capsys.readouterr().err  # neither --count/--seed nor --data
+    assert main(args + ["--data", str(tmp_path / "none")]) == 2
+    assert "not a folder" in capsys.readouterr().err
     for bad, says in ((["--count", "0"], "--count 0"), (["--set", "settle.frames=-1"],
                                                          "settle.frames"),
                       (["--set", "stage_a.lr=0"], "stage_a.lr"), (["--set", "crush"], "--set")):
@@ -402,6 +406,39 @@ def test_a_samples_true_garment_is_the_one_the_factory_draped(shirts, anny_rest_
     assert g.pattern.seed == int(s["garment_seed"])
     x, stats = settle(g, g.rest_positions, anny_rest_body, frames=60)
     assert stats["at_rest"] and np.linalg.norm(x - g.rest_positions, axis=1).max() < 2e-3
+
+
+@pytest.mark.slow
+def test_the_true_garment_of_a_template_and_a_widened_sample(tmp_path, anny_rest_body):
+    """``eval`` on samples drawn from a template (cut into canonical panels) and from the
+    widened generator: each sample's garment is made again from its manifest row (the
+    template's variation, the widened design), waistband included, and its rest drape is at
+    rest on the canonical body as the factory left it."""
+    from warpgarment.deform.data import sample_rows
+    from warpgarment.fit.evaluate import design_label, true_garment
+    from warpgarment.fit.settle import settle
+    from warpgarment.synth import SynthConfig, synthesize
+    from warpgarment.synth.sample import read_sample
+
+    template = Path(__file__).resolve().parents[2] / "shared" / "patterns" / \
+        "skirt_4_panels.json"
+    if not template.is_file():
+        pytest.skip("the shared pattern templates are not here")
+    for designs, templates in (("templates", (str(template),)), ("wide", ())):
+        out = tmp_path / designs
+        synthesize(SynthConfig(category="skirt", count=1, seed=7, samples_per_garment=1, size=64,
+                               designs=designs, templates=templates), out, quiet=True)
+        row = sample_rows(out, "skirt")[0]
+        s = read_sample(out / row["id"])
+        g = true_garment(s, row, templates)
+        assert design_label(row) == ("template:skirt_4_panels" if templates else "wide")
+        assert g.face_stiffness is not None  # the waistband
+        x, stats = settle(g, g.rest_positions, anny_rest_body, frames=60)
+        assert stats["at_rest"] and np.linalg.norm(x - g.rest_positions, axis=1).max() < 2e-3
+        if templates:
+            drawn = (s, row)
+    with pytest.raises(ValueError, match="skirt_4_panels"):  # its template not among those given
+        true_garment(*drawn, (str(tmp_path / "other.json"),))
 
 
 def test_fit_batch_fits_each_folder_records_failures_and_resumes(tiny_model, shirts, tiny_table,

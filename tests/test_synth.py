@@ -223,6 +223,8 @@ def test_a_template_garment_is_cut_into_canonical_panels(tmp_path):
     s = read_sample(out / row["id"])
     assert CANONICAL_KEYS <= set(s)
     assert s["canon_face_uv"].shape == s["face_uv"].shape
+    # the waistband the cut garment was simulated with (its waistband panel's faces)
+    assert s["face_stiffness"].shape == (len(s["faces"]),) and (s["face_stiffness"] > 1).any()
     assert set(s["canon_panel_ids"]) == {0, 1} and list(s["canon_panel_sides"]) == [1, -1]
     (rec,) = read_garments(out, "skirt", splits=None)
     assert [p.name for p in rec.pattern.panels] == ["front", "back"]

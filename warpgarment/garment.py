@@ -317,6 +317,26 @@ def _settle_to_rest(cloth, pos, collider, settle_frames: int, settle_damping: fl
     return rest, settle, frames, windows, checks
 
 
+def settle_again(garment: Garment, body: Body, *, material=None, settle_frames: int = 300,
+                 settle_damping: float = 3.0, settle_dt: float = 1.0 / 15.0,
+                 still: float = 1e-3) -> Garment:
+    """A draped garment whose cloth changed (its mesh re-cut into other panels,
+    :func:`warpgarment.isp.canonical.cut`: the same rest metric, but new triangles and bending
+    hinges, so no longer in equilibrium) brought to rest on ``body`` again as :func:`drape`
+    settles (the same phases and checks); the report adds ``resettle_frames`` and
+    ``resettle_move_m`` (the largest move)."""
+    from dataclasses import replace
+
+    cloth = garment.cloth(material or sim.Material.snug())
+    rest, last, frames, _, checks = _settle_to_rest(
+        cloth, garment.rest_positions, body.collider(query_radius=0.05), settle_frames,
+        settle_damping, settle_dt, still, None)
+    move = float(np.linalg.norm(rest - garment.rest_positions, axis=1).max())
+    report = {**garment.report, "resettle_frames": frames, "resettle_rest_checks": checks,
+              "resettle_move_m": move, "largest_penetration": float(last.penetration().max())}
+    return replace(garment, rest_positions=rest, positions=rest.copy(), report=report)
+
+
 def _transfer(coarse: Garment, faces: np.ndarray, face_uv: np.ndarray,
               panel_ids: np.ndarray) -> np.ndarray:
     """3D positions (V, 3) of a finer mesh of the same pattern, from a draped coarse garment.

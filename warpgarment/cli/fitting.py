@@ -154,14 +154,26 @@ def _fit_converted(args, source: str, settings) -> dict:
 def add_eval(sub, shared) -> None:
     from ..fit.evaluate import MASKS, NORMALS
     from ..pattern import CATEGORIES
+    from ..synth.factory import DESIGNS
 
     v = sub.add_parser("eval", parents=[shared["workers"], shared["quiet"]],
                        help="synthesise unseen test samples, fit each, report the paper's "
                             "Table 2 rows; one JSON line")
     v.add_argument("--category", required=True, choices=CATEGORIES)
-    v.add_argument("--count", type=int, required=True, help="test samples (one per garment)")
-    v.add_argument("--seed", type=int, required=True,
+    v.add_argument("--count", type=int, default=None,
+                   help="test samples (one per garment); with --data: at most this many")
+    v.add_argument("--seed", type=int, default=None,
                    help="the factory's seed (not the training data's, 0)")
+    v.add_argument("--designs", default="own", choices=DESIGNS,
+                   help="what the samples made here are drawn from, as synth --designs")
+    v.add_argument("--template", nargs="*", metavar="FILE.json",
+                   help="templates to draw from (default: the shared ones); also where the "
+                        "templates of --data samples are found")
+    v.add_argument("--holdout", nargs="*", metavar="NAME", help="as synth --holdout")
+    v.add_argument("--data", default=None,
+                   help="instead of --count/--seed: fit the samples of a folder synth made")
+    v.add_argument("--split", default="all", choices=("test", "val", "train", "all"),
+                   help="with --data: which split (default all)")
     v.add_argument("--normals", default="estimated", choices=NORMALS)
     v.add_argument("--mask", default="true", choices=MASKS,
                    help="true: the rendered mask (the paper's evaluation, default); estimated: "
@@ -179,11 +191,17 @@ def evaluate(args) -> int:
 
     from ..fit.evaluate import eval_fit
     from ..fit.settings import parse_overrides
+    from ..pattern.spec import read_spec
 
+    for t in args.template or ():  # read and checked before any work
+        read_spec(t)
     result = eval_fit(args.category, args.count, args.seed, args.out, normals=args.normals,
                       mask=args.mask, weights=args.weights, overrides=parse_overrides(args.set),
-                      size=args.size, workers=args.workers, executor=args.executor,
-                      ray_address=args.ray_address, progress=not args.quiet)
+                      size=args.size, designs=args.designs,
+                      templates=tuple(args.template or ()), holdout=tuple(args.holdout or ()),
+                      data=args.data, split=args.split, workers=args.workers,
+                      executor=args.executor, ray_address=args.ray_address,
+                      progress=not args.quiet)
     print(json.dumps(result))
     return 0
 

@@ -31,37 +31,55 @@ MASKS = ("true", "estimated")
 """The masks ``eval`` fits: the rendered one, or that eroded or dilated by a pixel or two."""
 
 
-def true_garment(sample: dict):
+def true_garment(sample: dict, row: dict | None = None, templates=()):
     """The garment of a factory sample as the factory made it: its pattern (made again from
-    its design and ``garment_seed``), the sample's mesh and pattern coordinates, rest and
-    deformed positions, and the waistband it was draped with
-    (:func:`warpgarment.garment.waistband_faces`)."""
+    its design and ``garment_seed``, by the design source its manifest ``row`` names: the
+    standard generator, the widened one, or the template of that name among ``templates``
+    (files; default the shared ones)), the sample's mesh and pattern coordinates (a cut
+    garment's: the mesh the factory simulated), rest and deformed positions, and the waistband
+    it was draped with (:func:`warpgarment.garment.waistband_faces`)."""
     from ..body import body_model
     from ..body.measure import measure
     from ..garment import WAISTBAND_STIFFNESS, Garment, waistband_faces
     from ..pattern import make_pattern
+    from ..synth.factory import garment_pattern, shared_templates
 
     category = str(sample["category"])
-    if "canon_face_uv" in sample:
-        raise ValueError("sample: a garment drawn from a template (or cut into canonical "
-                         "panels); evaluating the fit of such samples is not supported yet")
-    design = sample["design"]
-    design = json.loads(str(design)) if isinstance(design, (str, np.ndarray)) else dict(design)
-    pattern = make_pattern(category, measure(body_model("anny").body()),
-                           seed=int(sample["garment_seed"]), **design)
-    band = waistband_faces(pattern, sample["face_uv"], sample["panel_ids"])
+    canonical = body_model("anny").body()
+    source = (row or {}).get("design_source", "own")
+    seed = int(sample["garment_seed"])
+    if source == "own":
+        design = sample["design"]
+        design = (json.loads(str(design)) if isinstance(design, (str, np.ndarray))
+                  else dict(design))
+        pattern = make_pattern(category, measure(canonical), seed=seed, **design)
+    elif source == "wide":
+        pattern = garment_pattern(category, "wide", canonical, seed)
+    else:
+        name = row.get("template")
+        found = [Path(t) for t in (tuple(templates) or shared_templates())
+                 if Path(t).stem == name]
+        if not found:
+            raise ValueError(f"sample {row.get('id')}: drawn from the template {name!r}, which "
+                             "is not among the templates given (--template FILE.json)")
+        pattern = garment_pattern(category, "template", canonical, seed, found[0])
+    if "face_stiffness" in sample:  # a cut garment's, as the factory simulated it
+        stiffness = np.asarray(sample["face_stiffness"], np.float64)
+    else:
+        band = waistband_faces(pattern, sample["face_uv"], sample["panel_ids"])
+        stiffness = np.where(band, WAISTBAND_STIFFNESS, 1.0) if band.any() else None
     return Garment(category=category, faces=sample["faces"], uv=sample["uv"],
                    face_uv=sample["face_uv"], panel_ids=sample["panel_ids"],
                    panel_names=tuple(str(n) for n in sample["panel_names"]),
                    seam_edges=sample["seam_edges"],
                    rest_positions=sample["rest_positions"].astype(np.float64),
                    positions=sample["positions"].astype(np.float64), pattern=pattern,
-                   report={}, face_stiffness=(np.where(band, WAISTBAND_STIFFNESS, 1.0)
-                                              if band.any() else None))
+                   report={}, face_stiffness=stiffness)
 
 
 def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
-                 settings: FitSettings) -> tuple[dict, np.ndarray, np.ndarray | None]:
+                 settings: FitSettings, row: dict | None = None,
+                 templates=()) -> tuple[dict, np.ndarray, np.ndarray | None]:
     """Fit one sample both ways; its row of metrics and the overlays of its fit (both stages)
     and of its settled result. ``settings.settle.frames``: the most frames settling the fit and
     the truth take (0: nothing settled, no settled rows, no overlay)."""
@@ -101,9 +119,10 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
                  "both": both.stages["vertex"].positions}
     if frames > 0:
         positions["settled"] = both.settled.positions
-        positions["truth_settled"] = settle(true_garment(s), s["positions"], body,
-                                            frames=frames)[0]
-    rec = {"id": sid, "seconds": round(seconds, 2)}
+        positions["truth_settled"] = settle(true_garment(s, row, templates), s["positions"],
+                                            body, frames=frames)[0]
+    rec = {"id": sid, "seconds": round(seconds, 2),
+           "design": design_label(row)}
     for name, x in positions.items():
         mt = metrics(obs, x, s["faces"] if name == "truth_settled" else faces, truth)
         rec[name] = {"cd_x1e3": round(mt["cd_x1e3"], 4), "iou": round(mt["iou_true_mask"], 4),
@@ -126,13 +145,29 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
             overlay(obs, positions["settled"], faces, f"{sid} settled") if frames > 0 else None)
 
 
-def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estimated",
-             mask: str = "true", weights=None, overrides: dict | None = None, size: int = 256,
-             workers: int = 1, executor: str = "local", ray_address: str | None = None,
+def _means(records: list, row: str) -> dict:
+    return {k: round(float(np.mean([r[row][k] for r in records])), 4) for k in ("cd_x1e3", "iou")}
+
+
+def design_label(row: dict | None) -> str:
+    """What a sample's garment was drawn from: ``own``, ``wide`` or ``template:NAME``."""
+    source = (row or {}).get("design_source") or "own"
+    return f"template:{row.get('template')}" if source == "template" else source
+
+
+def eval_fit(category: str, count: int | None, seed: int | None, out, *,
+             normals: str = "estimated", mask: str = "true", weights=None,
+             overrides: dict | None = None, size: int = 256, designs: str = "own",
+             templates=(), holdout=(), data=None, split: str = "all", workers: int = 1,
+             executor: str = "local", ray_address: str | None = None,
              progress: bool = True) -> dict:
     """``warpgarment eval``: the rows of the module's docstring for ``count`` samples of the
-    factory's ``seed``, fitted by the category's settings with ``overrides`` (dotted path ->
-    value, :func:`~warpgarment.fit.settings.parse_overrides`) over them."""
+    factory's ``seed`` (drawn from ``designs``: own, wide, templates or all, with ``templates``
+    and ``holdout`` as ``synth`` takes them), or for the samples of a folder ``synth`` made
+    (``data``: its ``split``, or all; the first ``count`` if given), fitted by the category's
+    settings with ``overrides`` (dotted path -> value,
+    :func:`~warpgarment.fit.settings.parse_overrides`) over them. With more than one design
+    source among the samples, ``by_design`` has the rows per source."""
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -146,19 +181,33 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
         raise ValueError(f"--normals {normals!r}: expected one of {', '.join(NORMALS)}")
     if mask not in MASKS:
         raise ValueError(f"--mask {mask!r}: expected one of {', '.join(MASKS)}")
-    if count < 1:
+    if data is None and (count is None or seed is None):
+        raise ValueError("eval: give --count and --seed (samples made here) or --data DIR")
+    if count is not None and count < 1:
         raise ValueError(f"--count {count}: expected at least 1")
+    if split not in ("test", "val", "train", "all"):
+        raise ValueError(f"--split {split!r}: expected test, val, train or all")
     check_executor(workers, executor)
     settings = FitSettings.for_category(category, overrides)
     rows_kept = ROWS if settings.settle.frames != 0 else ROWS[:4]
     out = Path(out)
     load_model(category, None if weights is None else str(weights))  # a missing model fails here
-    data = out / "data"
-    synthesize(SynthConfig(category=category, count=count, seed=seed, samples_per_garment=1,
-                           size=size), data, workers=workers, executor=executor,
-               ray_address=ray_address, quiet=not progress)
-    rows = sample_rows(data, category)
-    calls = [(str(data / row["id"]), category, weights, normals, mask, settings)
+    templates = tuple(str(t) for t in templates)
+    if data is None:
+        data = out / "data"
+        synthesize(SynthConfig(category=category, count=count, seed=seed, samples_per_garment=1,
+                               size=size, designs=designs, templates=templates,
+                               holdout=tuple(holdout)), data, workers=workers,
+                   executor=executor, ray_address=ray_address, quiet=not progress)
+    elif not Path(data).is_dir():
+        raise ValueError(f"--data {data}: not a folder")
+    data = Path(data)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = sample_rows(data, category, None if split == "all" else (split,))[:count]
+    if not rows:
+        raise ValueError(f"--data {data}: no {category} samples"
+                         + ("" if split == "all" else f" in the {split} split"))
+    calls = [(str(data / row["id"]), category, weights, normals, mask, settings, row, templates)
              for row in rows]
     per_sample, pictures = [], []
     t0 = time.perf_counter()
@@ -173,8 +222,13 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
               "mask": mask, **settings.summary()}
     for name in rows_kept:
-        result[name] = {k: round(float(np.mean([r[name][k] for r in per_sample])), 4)
-                        for k in ("cd_x1e3", "iou")}
+        result[name] = _means(per_sample, name)
+    labels = sorted({r["design"] for r in per_sample})
+    if len(labels) > 1:
+        result["by_design"] = {label: {"count": sum(r["design"] == label for r in per_sample),
+                                       **{name: _means([r for r in per_sample
+                                                        if r["design"] == label], name)
+                                          for name in rows_kept}} for label in labels}
     result["seconds_per_image"] = round(float(np.mean([r["seconds"] for r in per_sample])), 2)
     settled = [r["settle"] for r in per_sample if "settle" in r]
     if settled:
@@ -182,11 +236,14 @@ def eval_fit(category: str, count: int, seed: int, out, *, normals: str = "estim
     result["seconds"] = round(time.perf_counter() - t0, 1)
     with atomic_path(out / "samples.jsonl") as tmp:
         tmp.write_text("".join(json.dumps(r) + "\n" for r in per_sample))
-    lines = [f"# eval {category}: {len(per_sample)} samples of seed {seed}, {normals} normals, "
-             f"{mask} mask",
+    lines = [f"# eval {category}: {len(per_sample)} samples of "
+             f"{f'seed {seed}' if seed is not None else data}, {normals} normals, {mask} mask",
              "", "| stage | CD x 10^3 | IoU |", "|---|---|---|"]
     lines += [f"| {name} | {result[name]['cd_x1e3']:.4f} | {result[name]['iou']:.4f} |"
               for name in rows_kept]
+    for label, got in result.get("by_design", {}).items():
+        lines += ["", f"{label} ({got['count']}): " + ", ".join(
+            f"{name} {got[name]['cd_x1e3']:.4f} / {got[name]['iou']:.4f}" for name in rows_kept)]
     with atomic_path(out / "eval.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
     pictures.sort(key=lambda p: p[0])

@@ -181,19 +181,24 @@ WIDE_GORES = {"skirt": (2, 2, 4, 6, 8), "dress": (2, 2, 2, 4, 6, 8)}
 """Panel counts a widened design of a skirt or a dress is drawn from (equally likely entries)."""
 
 
-def _pattern(config: SynthConfig, canonical, seed: int, template: str | None):
+def garment_pattern(category: str, source: str, canonical, seed: int, template=None):
+    """The pattern of a garment the factory draws by ``seed``: from the project's generator in
+    its standard ranges (``source`` "own") or its widened ones ("wide", skirts and dresses also
+    gored, :data:`WIDE_GORES`), or from the GarmentCode-format ``template`` file ("template":
+    varied within its own ranges, graded to the canonical body)."""
     from ..body.measure import measure
     from ..pattern import make_pattern
     from ..pattern.grading import spec_pattern
     from ..pattern.spec import read_spec
 
-    if template is None and config.designs == "own":
-        return make_pattern(config.category, measure(canonical), seed=seed)
-    if template is None:
-        gores = WIDE_GORES.get(config.category, (2,))
+    if source == "own":
+        return make_pattern(category, measure(canonical), seed=seed)
+    if source == "wide":
+        gores = WIDE_GORES.get(category, (2,))
         panels = gores[int(np.random.default_rng([seed, 1]).integers(len(gores)))]
-        return make_pattern(config.category, measure(canonical), seed=seed, panels=panels,
-                            wide=True)
+        return make_pattern(category, measure(canonical), seed=seed, panels=panels, wide=True)
+    if source != "template" or template is None:
+        raise ValueError(f"design source {source!r}: expected own, wide, or template with a file")
     spec = read_spec(template)
     if spec.parameters:
         spec = spec.varied(seed)
@@ -201,12 +206,20 @@ def _pattern(config: SynthConfig, canonical, seed: int, template: str | None):
     return pattern
 
 
+def _pattern(config: SynthConfig, canonical, seed: int, template: str | None):
+    source = "template" if template is not None else ("own" if config.designs == "own"
+                                                      else "wide")
+    return garment_pattern(config.category, source, canonical, seed, template)
+
+
 def _drape(config: SynthConfig, index: int, canonical):
     """The rest garment (first attempt whose drape passes :func:`check_drape`), cut into the
     category's canonical panels where its pattern is not already them
     (:func:`warpgarment.isp.canonical.cut`), or (None, reasons): (garment, seed, reasons,
     canonical cut or None, template file or None)."""
-    from ..garment import drape
+    from dataclasses import replace
+
+    from ..garment import drape, settle_again
     from ..isp.canonical import cut, is_canonical
 
     template = design_source(config, index)
@@ -219,8 +232,12 @@ def _drape(config: SynthConfig, index: int, canonical):
             why = check_drape(garment, canonical)
             canon = None
             if not why and not is_canonical(garment.pattern):
+                # the cut mesh's new triangles and hinges hold the drape a little out of
+                # equilibrium: it is settled again (up to centimetres) and checked again
                 canon = cut(garment, canonical, config.category)
-                garment = canon.garment
+                garment = settle_again(canon.garment, canonical)
+                canon = replace(canon, garment=garment)
+                why = check_drape(garment, canonical)
         except ValueError as exc:  # a pattern that cannot be sewn or cut
             why = str(exc)
         if not why:
@@ -372,6 +389,8 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
         }
         if canon is not None:
             arrays.update(canonical_arrays(canon))
+            if garment.face_stiffness is not None:
+                arrays["face_stiffness"] = np.asarray(garment.face_stiffness, np.float32)
         body_json = {"backend": "anny", "shape": shape_full,
                      "pose": {j: [float(v) for v in pose[j]] for j in joints},
                      "offset": [float(v) for v in offsets[k]], "camera": camera.to_dict()}

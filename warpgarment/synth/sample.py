@@ -69,10 +69,16 @@ SAMPLE_KEYS: dict[str, str] = {
                      "counter-clockwise in the front view",
     "canon_outline_panel": "(K,) int32: panel of each outline point",
     "canon_outline_labels": "(K,) str: label of the segment from each outline point to the next",
+    "face_stiffness": "(F,) float32: each face's stiffness multiplier (its waistband's above 1), "
+                      "only for a garment cut into canonical panels that has a waistband (the "
+                      "cut's faces inherit their source faces')",
 }
 """Every array in ``sample.npz``, with shape, type and units (the ``canon_*`` ones only where
-the garment's pattern is not its category's canonical panels: :data:`CANONICAL_KEYS`)."""
+the garment's pattern is not its category's canonical panels: :data:`CANONICAL_KEYS`;
+``face_stiffness`` only where such a garment has a waistband)."""
 CANONICAL_KEYS = frozenset(k for k in SAMPLE_KEYS if k.startswith("canon_"))
+OPTIONAL_KEYS = CANONICAL_KEYS | {"face_stiffness"}
+"""The arrays not every sample has."""
 
 
 def _npz_bytes(arrays: dict) -> bytes:
@@ -100,7 +106,7 @@ def png_bytes(image: np.ndarray) -> bytes:
 def sample_files(*, arrays: dict, body_json: dict, normal_png: np.ndarray,
                  mask_png: np.ndarray) -> dict[str, bytes]:
     """One sample's files: name -> bytes."""
-    missing = sorted(set(SAMPLE_KEYS) - CANONICAL_KEYS - set(arrays))
+    missing = sorted(set(SAMPLE_KEYS) - OPTIONAL_KEYS - set(arrays))
     if missing:
         raise ValueError(f"sample: missing array(s) {missing}")
     return {"normal.png": png_bytes(normal_png), "mask.png": png_bytes(mask_png),
