@@ -389,8 +389,6 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
         }
         if canon is not None:
             arrays.update(canonical_arrays(canon))
-            if garment.face_stiffness is not None:
-                arrays["face_stiffness"] = np.asarray(garment.face_stiffness, np.float32)
         body_json = {"backend": "anny", "shape": shape_full,
                      "pose": {j: [float(v) for v in pose[j]] for j in joints},
                      "offset": [float(v) for v in offsets[k]], "camera": camera.to_dict()}
@@ -404,10 +402,10 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
 
 
 def canonical_arrays(canon) -> dict:
-    """The ``canon_*`` arrays of a sample whose garment was cut into canonical panels
-    (:data:`~warpgarment.synth.sample.SAMPLE_KEYS`)."""
+    """The ``canon_*`` arrays of a sample whose garment was cut into canonical panels, and its
+    ``face_stiffness`` where it has a waistband (:data:`~warpgarment.synth.sample.SAMPLE_KEYS`)."""
     panels = canon.pattern.panels
-    return {
+    out = {
         "canon_face_uv": canon.face_uv.astype(np.float32),
         "canon_panel_ids": canon.panel_ids.astype(np.int32),
         "canon_panel_names": np.array([p.name for p in panels]),
@@ -417,6 +415,9 @@ def canonical_arrays(canon) -> dict:
                                                for k, p in enumerate(panels)]),
         "canon_outline_labels": np.array([lab for p in panels for lab in p.labels]),
     }
+    if canon.garment.face_stiffness is not None:  # the waistband it is simulated with
+        out["face_stiffness"] = np.asarray(canon.garment.face_stiffness, np.float32)
+    return out
 
 
 def canonical_pattern(sample, category: str):
