@@ -15,7 +15,7 @@ from warpgarment.cli import main
 from warpgarment.pattern import CATEGORIES
 from warpgarment.synth import (SAMPLE_KEYS, SynthConfig, check_drape, corrupt_normals,
                                read_manifest, read_sample, synthesize)
-from warpgarment.synth.sample import CANONICAL_KEYS
+from warpgarment.synth.sample import CANONICAL_KEYS, OPTIONAL_KEYS
 
 TINY = dict(category="skirt", count=2, seed=5, samples_per_garment=2, size=64, spacing=0.05)
 
@@ -44,7 +44,7 @@ def test_tiny_dataset_layout(tiny):
                                                              "sample.npz"]
         assert stat.S_IMODE(os.stat(folder / "sample.npz").st_mode) & 0o044  # readable by others
         s = read_sample(folder)
-        assert set(SAMPLE_KEYS) - CANONICAL_KEYS <= set(s)
+        assert set(SAMPLE_KEYS) - OPTIONAL_KEYS <= set(s)
         v, f = s["positions"], s["faces"]
         assert v.shape == s["rest_positions"].shape and f.max() < len(v)
         assert s["face_uv"].shape == (len(f), 3, 2) and s["uv"].shape == (len(v), 2)
