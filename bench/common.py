@@ -1,5 +1,7 @@
 """Shared helpers for the benchmark scripts: timing and the synthetic garment-on-body scene."""
 
+import argparse
+import hashlib
 import os
 import statistics
 import sys
@@ -60,3 +62,39 @@ def garment_on_body(triangles: int = 20000, body_vertices: int = 10000, seed: in
     x[:, [0, 2]] *= (1.0 + (wrinkle - 0.004) / 0.158)[:, None]
     x[:, 1] *= 0.99
     return np.asarray(body.vertices), np.asarray(body.faces), rest, faces, x
+
+
+def timing_parser(doc: str, repeats: int = 15) -> argparse.ArgumentParser:
+    """A parser for a timing bench: --repeats (timed calls per figure, their median reported)."""
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=repeats)
+    return p
+
+
+def samples_parser(doc: str) -> argparse.ArgumentParser:
+    """A parser for a bench that fits samples of a synth folder: --data, the sample ids,
+    --category and --threads."""
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--data", required=True)
+    p.add_argument("ids", nargs="+")
+    p.add_argument("--category", default="shirt")
+    p.add_argument("--threads", type=int, default=2)
+    return p
+
+
+def observed_sample(data, sid: str):
+    """(sample, Observation, truth) of sample ``sid`` of the folder ``data``: estimated-style
+    normals (the corruption seeded by the id), the sample's body and camera; ``truth`` holds
+    the true positions, faces and mask for :func:`warpgarment.fit.run.metrics`."""
+    from warpgarment.deform.data import sample_body
+    from warpgarment.fit import Observation
+    from warpgarment.render import Camera
+    from warpgarment.synth.corrupt import corrupt_normals
+    from warpgarment.synth.sample import read_sample
+
+    s = read_sample(Path(data) / sid)
+    rng = np.random.default_rng(int(hashlib.sha256(sid.encode()).hexdigest()[:8], 16) + 1)
+    n, m = corrupt_normals(s["normals"], s["mask"], rng, boundary=False)
+    obs = Observation(n, m, sample_body(s), Camera.from_dict(s["camera"]))
+    truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
+    return s, obs, truth

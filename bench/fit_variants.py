@@ -23,23 +23,16 @@ JSON line per sample and variant.
 
 from __future__ import annotations
 
-import argparse
-import hashlib
 import json
 import time
-from pathlib import Path
 
-import common  # noqa: F401  (kernel cache)
+import common  # the kernel cache too
 import numpy as np
 import torch
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--data", required=True)
-    p.add_argument("ids", nargs="+")
-    p.add_argument("--category", default="shirt")
-    p.add_argument("--threads", type=int, default=2)
+    p = common.samples_parser(__doc__)
     p.add_argument("--settle-damping", type=float, default=None,
                    help="settling's damping [1/s] (default: the fitter's)")
     p.add_argument("--settle-frames", type=int, default=None,
@@ -50,12 +43,8 @@ def main() -> None:
 
     import sim
     from warpgarment.deform import DeformationModel
-    from warpgarment.deform.data import sample_body
-    from warpgarment.fit import STAGE_B, FitSettings, Observation, fit
+    from warpgarment.fit import STAGE_B, FitSettings, fit
     from warpgarment.fit.run import metrics
-    from warpgarment.render import Camera
-    from warpgarment.synth.corrupt import corrupt_normals
-    from warpgarment.synth.sample import read_sample
 
     settle = {k: v for k, v in (("settle.damping", args.settle_damping),
                                 ("settle.frames", args.settle_frames)) if v is not None}
@@ -85,11 +74,7 @@ def main() -> None:
         p.error(f"--variants: unknown {sorted(unknown)}; expected some of {sorted(variants)}")
     variants = {k: variants[k] for k in args.variants.split(",")}
     for sid in args.ids:
-        s = read_sample(Path(args.data) / sid)
-        rng = np.random.default_rng(int(hashlib.sha256(sid.encode()).hexdigest()[:8], 16) + 1)
-        n, m = corrupt_normals(s["normals"], s["mask"], rng, boundary=False)
-        obs = Observation(n, m, sample_body(s), Camera.from_dict(s["camera"]))
-        truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
+        s, obs, truth = common.observed_sample(args.data, sid)
         for name, overrides in variants.items():
             t = time.perf_counter()
             r = fit(obs, model, FitSettings.for_category(args.category, {**overrides, **settle}),

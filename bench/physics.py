@@ -8,13 +8,12 @@ Also measures the compute limit: the same arithmetic as the kernels, on register
 gathers, scatters or launches), in a plain Warp kernel on one core.
 """
 
-import argparse
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import torch
 import warp as wp
-from common import garment_on_body, median_time
+from common import garment_on_body, median_time, timing_parser
 
 import reference_physics as ref
 import sim
@@ -202,9 +201,7 @@ def main(*, repeats: int = 15, triangles: int = 20000, threads: int = 2) -> dict
 
 
 if __name__ == "__main__":
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--repeats", type=int, default=15)
+    p = timing_parser(__doc__)
     p.add_argument("--triangles", type=int, default=20000)
     p.add_argument("--threads", type=int, default=2)
-    a = p.parse_args()
-    main(repeats=a.repeats, triangles=a.triangles, threads=a.threads)
+    main(**vars(p.parse_args()))

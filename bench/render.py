@@ -9,7 +9,6 @@ ways of finding the front two layers are timed in the same run: the Warp triangl
 garment move every iteration). Warp runs a CPU launch on one thread; numpy and torch use one.
 """
 
-import argparse
 import json
 import os
 import sys
@@ -79,7 +78,8 @@ def main(*, size: int = 256, repeats: int = 15) -> dict:
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from common import timing_parser
+
+    ap = timing_parser(__doc__)
     ap.add_argument("--size", type=int, default=256)
-    ap.add_argument("--repeats", type=int, default=15)
     main(**vars(ap.parse_args()))

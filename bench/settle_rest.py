@@ -40,24 +40,18 @@ the true mask, as ``warpgarment eval`` uses them. One JSON line per sample; a su
 
 from __future__ import annotations
 
-import argparse
 import contextlib
-import hashlib
 import json
 import time
 from pathlib import Path
 
-import common  # noqa: F401  (kernel cache)
+import common  # the kernel cache too
 import numpy as np
 import torch
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--data", required=True)
-    p.add_argument("ids", nargs="+")
-    p.add_argument("--category", default="shirt")
-    p.add_argument("--threads", type=int, default=2)
+    p = common.samples_parser(__doc__)
     p.add_argument("--modes", default="pattern,rescale,flatten,corrected")
     p.add_argument("--cache", default=None,
                    help="folder for each sample's fitted state (ID.npz): a later run with the "
@@ -79,15 +73,11 @@ def main() -> None:
 
     import sim
     from warpgarment.deform import DeformationModel
-    from warpgarment.deform.data import sample_body
-    from warpgarment.fit import FitSettings, Observation, fit, parse_overrides
+    from warpgarment.fit import FitSettings, fit, parse_overrides
     from warpgarment.fit.flatten import collapsed_faces
     from warpgarment.fit.run import metrics
     from warpgarment.fit.settings import STRAIN_CORRECTIONS
     from warpgarment.fit.settle import mask_score
-    from warpgarment.render import Camera
-    from warpgarment.synth.corrupt import corrupt_normals
-    from warpgarment.synth.sample import read_sample
 
     settings = FitSettings.for_category(args.category, {**parse_overrides(args.set),
                                                         "settle.frames": 0})
@@ -95,15 +85,11 @@ def main() -> None:
     modes = args.modes.split(",")
     rows = []
     for sid in args.ids:
-        s = read_sample(Path(args.data) / sid)
-        rng = np.random.default_rng(int(hashlib.sha256(sid.encode()).hexdigest()[:8], 16) + 1)
-        n, m = corrupt_normals(s["normals"], s["mask"], rng, boundary=False)
-        obs = Observation(n, m, sample_body(s), Camera.from_dict(s["camera"]))
-        truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
+        s, obs, truth = common.observed_sample(args.data, sid)
         cached = Path(args.cache) / f"{sid}.npz" if args.cache else None
         if cached is not None and cached.is_file():
             # the prediction is deterministic: its garment (ISP's pattern) is made again
-            garment = model.predict(n, m, obs.body, obs.camera).garment
+            garment = model.predict(obs.normal_map, obs.mask, obs.body, obs.camera).garment
             x = np.load(cached)["x"]
         else:
             r = fit(obs, model, settings, progress=False)

@@ -19,6 +19,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from figures import save_figure  # noqa: E402
 
 GARMENTS = (("own", "skirt", 4), ("own", "skirt", 6), ("own", "skirt", 8),
             ("spec", "skirt_8_panels", None), ("spec", "tee", None),
@@ -84,7 +85,6 @@ def draw(axes, canon, title):
 
 
 def main(argv=None):
-    from warpgarment.io import atomic_path
     from warpgarment.isp.canonical import cut
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -100,9 +100,7 @@ def main(argv=None):
         draw(ax, canon, title)
         print(title, {k: v for k, v in canon.report.items() if k != "placement"})
     fig.tight_layout()
-    with atomic_path(args.out) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    print(args.out)
+    save_figure(fig, args.out, dpi=110)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,6 @@ Run: ``python docs/deform_pictures.py --category shirt --data /work/data/synth_s
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 
@@ -16,18 +15,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from figures import pictures_parser, save_figure
 
 
 def main() -> None:
     os.environ.setdefault("WARPGARMENT_KERNEL_CACHE",
                           str(Path(__file__).resolve().parents[1] / ".cache" / "warp"))
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--category", required=True)
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--weights", default=None)
-    ap.add_argument("--count", type=int, default=3)
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent))
-    args = ap.parse_args()
+    args = pictures_parser(__doc__).parse_args()
     import torch
 
     torch.set_num_threads(2)
@@ -79,9 +73,7 @@ def main() -> None:
             a.set_xticks([])
             a.set_yticks([])
     fig.tight_layout()
-    out = Path(args.out) / f"deform_{args.category}.png"
-    fig.savefig(out)
-    print(f"wrote {out}")
+    save_figure(fig, Path(args.out) / f"deform_{args.category}.png")
 
 
 if __name__ == "__main__":

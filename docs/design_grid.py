@@ -17,6 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from figures import save_figure  # noqa: E402
 
 SHOWN = {"length": "len", "flare": "flare", "hilo": "hilo", "slant": "slant", "sleeve": "sleeve",
          "neck_width": "neck", "leg": "leg", "width": "width", "panels": "panels"}
@@ -29,7 +30,6 @@ def main(argv=None) -> None:
     from warpgarment.body import body_model
     from warpgarment.body.measure import measure
     from warpgarment.garment import drape
-    from warpgarment.io import atomic_path
     from warpgarment.pattern import CATEGORIES, make_pattern
     from warpgarment.synth.factory import WIDE_GORES
 
@@ -63,9 +63,7 @@ def main(argv=None) -> None:
             ax.axis("off")
         print(category, flush=True)
     fig.tight_layout()
-    with atomic_path(args.out) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
-    print(args.out)
+    save_figure(fig, args.out, dpi=100)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ Run: ``python docs/isp_pictures.py --category shirt --data /work/data/synth [--w
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import matplotlib
@@ -19,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from figures import pictures_parser, save_figure
 
 
 def _outline(ax, panel, colors, lw=1.5, alpha=1.0):
@@ -28,13 +28,7 @@ def _outline(ax, panel, colors, lw=1.5, alpha=1.0):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--category", required=True)
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--weights", default=None)
-    ap.add_argument("--count", type=int, default=3)
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent))
-    args = ap.parse_args()
+    args = pictures_parser(__doc__).parse_args()
 
     from warpgarment.body import body_model
     from warpgarment.isp import ShapePrior
@@ -73,8 +67,7 @@ def main() -> None:
     fig.legend(handles=handles, loc="lower center", ncol=min(6, len(handles)), fontsize=7)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     out = Path(args.out)
-    fig.savefig(out / f"isp_{args.category}_panels.png")
-    plt.close(fig)
+    save_figure(fig, out / f"isp_{args.category}_panels.png")
 
     # a latent walk from the first training garment's code to the code farthest from it
     codes = prior.latents
@@ -93,9 +86,7 @@ def main() -> None:
             ax.axis("off")
             ax.set_title(f"t = {t:.1f} {'front' if side > 0 else 'back'}", fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / f"isp_{args.category}_walk.png")
-    plt.close(fig)
-    print("wrote", out / f"isp_{args.category}_panels.png", out / f"isp_{args.category}_walk.png")
+    save_figure(fig, out / f"isp_{args.category}_walk.png")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from figures import save_figure  # noqa: E402
 
 from warpgarment.pattern.spec import read_spec  # noqa: E402
 
@@ -62,8 +63,7 @@ def main() -> None:
             v = spec.varied(k)
             draw(row[k + 1], v, f"seed {k} ({v.area:.2f} m^2)")
     fig.tight_layout()
-    fig.savefig(args.out)
-    print(f"wrote {args.out}")
+    save_figure(fig, args.out)
 
 
 if __name__ == "__main__":

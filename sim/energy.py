@@ -87,13 +87,13 @@ class _Workspace:
         self.grad = [buf(V, 3) for _ in range(parts)]
         self.hess = [buf(V, 3, 3) for _ in range(parts)]
         xw = warp_view(t["x"], vec3)
-        params = [s(m.mu), s(m.lam), s(m.thickness), s(GRAVITY * m.area_density)]
         mat22 = wp.types.matrix((2, 2), s)
         contact = None
         if collider is not None:
-            contact = [collider.points(dtype)[0], collider.faces_wp,
-                       warp_view(t["face"], wp.int32), warp_view(t["sign"], s), s(margin),
-                       s(stiffness)]
+            contact = ck.Contact()
+            contact.body, contact.body_faces = collider.points(dtype)[0], collider.faces_wp
+            contact.face, contact.sign = warp_view(t["face"], wp.int32), warp_view(t["sign"], s)
+            contact.margin = s(margin)
 
         def rec(kernel, dim, inputs, outputs, adj_inputs=None, adj_outputs=None):
             if dim == 0:
@@ -107,8 +107,13 @@ class _Workspace:
         self.queries = []
         for i, (fs, hs, vs) in enumerate(zip(_halves(F, parts), _halves(H, parts),
                                              _halves(V, parts))):
-            tri = [xw, warp_view(t["faces"][fs], wp.int32), warp_view(t["dm_inv"][fs], mat22),
-                   warp_view(t["rest_area"][fs], s), warp_view(t["weight_area"][fs], s), *params]
+            tri = tk.Triangles()
+            tri.faces, tri.dm_inv = (warp_view(t["faces"][fs], wp.int32),
+                                     warp_view(t["dm_inv"][fs], mat22))
+            tri.rest_area = warp_view(t["rest_area"][fs], s)
+            tri.weight_area = warp_view(t["weight_area"][fs], s)
+            tri.weight_density = s(GRAVITY * m.area_density)
+            tri.mu, tri.lam, tri.thickness = s(m.mu), s(m.lam), s(m.thickness)
             hinge = [xw, warp_view(t["hinges"][hs], wp.int32), warp_view(t["rest_angle"][hs], s),
                      warp_view(t["stiffness"][hs], s)]
             view = {k: warp_view(t[k][sl], s) for k, sl in (
@@ -116,31 +121,32 @@ class _Workspace:
                 ("seed_gravity", fs), ("seed_bend", hs), ("scratch_f", fs), ("scratch_h", hs))}
             adj_x, grad = warp_view(self.adj_x[i], vec3), warp_view(self.grad[i], vec3)
             hess = warp_view(self.hess[i], mat33)
-            fwd = [rec(tk.triangle_energy, _size(fs), tri, [view["strain"], view["gravity"]]),
+            fwd = [rec(tk.triangle_energy, _size(fs), [xw, tri], [view["strain"], view["gravity"]]),
                    rec(hk.hinge_energy, _size(hs), hinge, [view["bend"]])]
-            bwd = [rec(tk.triangle_energy, _size(fs), tri, [view["scratch_f"]] * 2,
-                       [adj_x] + [None] * (len(tri) - 1),
+            bwd = [rec(tk.triangle_energy, _size(fs), [xw, tri], [view["scratch_f"]] * 2,
+                       [adj_x, tk.Triangles()],  # no adjoint but x's
                        [view["seed_strain"], view["seed_gravity"]]),
                    rec(hk.hinge_energy, _size(hs), hinge, [view["scratch_h"]],
                        [adj_x] + [None] * (len(hinge) - 1), [view["seed_bend"]])]
-            grd = [rec(tk.triangle_gradient_hessian, _size(fs), tri + [s(1.0), s(1.0), 1],
+            grd = [rec(tk.triangle_gradient_hessian, _size(fs), [xw, tri, s(1.0), s(1.0), 1],
                        [grad, hess]),
                    rec(hk.hinge_gradient_hessian_kernel, _size(hs), hinge + [s(1.0), 1],
                        [grad, hess])]
             if contact is not None:
-                vin = [xw, vs.start, *contact]
+                vin = [xw, vs.start, contact, s(stiffness)]
                 query = rec(ck.closest_face, _size(vs),
                             [xw, vs.start, collider.mesh_id, collider.points(torch.float32)[0],
                              collider.faces_wp, collider.query_radius, float(margin), 0.0,
                              warp_view(t["known_x"], wp.vec3f),
                              warp_view(t["known_distance"], wp.float32),
                              warp_view(t["known_drift"], wp.float32),
-                             warp_view(t["known_face"], wp.int32)], contact[2:4])
+                             warp_view(t["known_face"], wp.int32)], [contact.face, contact.sign])
                 self.queries.append(query)
                 fwd += [query, rec(ck.collision_energy, _size(vs), vin,
                                    [warp_view(t["collision"], s)])]
                 bwd.append(rec(ck.collision_energy, _size(vs), vin,
-                               [warp_view(t["scratch_v"], s)], [adj_x] + [None] * (len(vin) - 1),
+                               [warp_view(t["scratch_v"], s)],
+                               [adj_x, None, ck.Contact(), None],  # no adjoint but x's
                                [warp_view(t["seed_collision"], s)]))
                 grd += [query, rec(ck.collision_gradient_hessian, _size(vs), vin + [1],
                                    [grad, hess, warp_view(t["distance"], s)])]
@@ -178,15 +184,15 @@ class _Workspace:
             for c in cmds:
                 key = c.kernel.key
                 if "triangle_gradient_hessian" in key:
-                    c.set_param_at_index(9, s(w["strain"]))
-                    c.set_param_at_index(10, s(w["gravity"]))
-                    c.set_param_at_index(11, int(project))
+                    c.set_param_at_index(2, s(w["strain"]))
+                    c.set_param_at_index(3, s(w["gravity"]))
+                    c.set_param_at_index(4, int(project))
                 elif "hinge_gradient_hessian" in key:
                     c.set_param_at_index(4, s(w["bend"]))
                     c.set_param_at_index(5, int(project))
                 elif "collision_gradient_hessian" in key:
-                    c.set_param_at_index(7, s(self.stiffness * w["collision"]))
-                    c.set_param_at_index(8, int(project))
+                    c.set_param_at_index(3, s(self.stiffness * w["collision"]))
+                    c.set_param_at_index(4, int(project))
 
 
 def _workspace(cloth: Cloth, collider, dtype, margin, stiffness) -> _Workspace:

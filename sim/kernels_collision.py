@@ -155,25 +155,33 @@ def collision_kernels(scalar) -> SimpleNamespace:
             known_face[v] = -1
             known_distance[v] = radius
 
+    @wp.struct
+    class Contact:
+        """The body's surface and what the last query found of each cloth vertex: the body's
+        vertices and faces, each vertex's contact face (-1: none) and side, the margin [m]."""
+
+        body: wp.array(dtype=vec3)
+        body_faces: wp.array2d(dtype=wp.int32)
+        face: wp.array(dtype=wp.int32)
+        sign: wp.array(dtype=scalar)
+        margin: scalar
+
     @wp.kernel(module="unique")
     def collision_energy(
         x: wp.array(dtype=vec3),
         offset: int,
-        body: wp.array(dtype=vec3),
-        body_faces: wp.array2d(dtype=wp.int32),
-        face: wp.array(dtype=wp.int32),
-        sign: wp.array(dtype=scalar),
-        margin: scalar,
+        contact: Contact,
         stiffness: scalar,
         energy: wp.array(dtype=scalar),
     ):
         """Penalty stiffness * relu(margin - d)^3 [J] of vertex offset + tid."""
         v = wp.tid() + offset
-        f = face[v]
+        f = contact.face[v]
         if f >= 0:
+            body, body_faces = contact.body, contact.body_faces
             d = penetration_distance(x[v], body[body_faces[f, 0]], body[body_faces[f, 1]],
-                                     body[body_faces[f, 2]], sign[v])
-            r = margin - d
+                                     body[body_faces[f, 2]], contact.sign[v])
+            r = contact.margin - d
             if r > scalar(0.0):
                 energy[v] = stiffness * r * r * r
 
@@ -181,11 +189,7 @@ def collision_kernels(scalar) -> SimpleNamespace:
     def collision_gradient_hessian(
         x: wp.array(dtype=vec3),
         offset: int,
-        body: wp.array(dtype=vec3),
-        body_faces: wp.array2d(dtype=wp.int32),
-        face: wp.array(dtype=wp.int32),
-        sign: wp.array(dtype=scalar),
-        margin: scalar,
+        contact: Contact,
         stiffness: scalar,
         project: int,
         grad: wp.array(dtype=vec3),
@@ -195,12 +199,13 @@ def collision_kernels(scalar) -> SimpleNamespace:
         """Accumulate the penalty gradient and Hessian block of vertex offset + tid; write its
         signed distance."""
         v = wp.tid() + offset
-        f = face[v]
+        f = contact.face[v]
         if f >= 0:
+            body, body_faces = contact.body, contact.body_faces
             d, n, curv = signed_distance(x[v], body[body_faces[f, 0]], body[body_faces[f, 1]],
-                                         body[body_faces[f, 2]], sign[v])
+                                         body[body_faces[f, 2]], contact.sign[v])
             distance[v] = d
-            r = margin - d
+            r = contact.margin - d
             if r > scalar(0.0):
                 k3 = scalar(3.0) * stiffness * r * r
                 nn = wp.outer(n, n)
@@ -214,7 +219,7 @@ def collision_kernels(scalar) -> SimpleNamespace:
     return SimpleNamespace(closest_point_triangle=closest_point_triangle,
                            signed_distance=signed_distance,
                            penetration_distance=penetration_distance, closest_face=closest_face,
-                           collision_energy=collision_energy,
+                           Contact=Contact, collision_energy=collision_energy,
                            collision_gradient_hessian=collision_gradient_hessian)
 
 

@@ -56,43 +56,42 @@ def triangle_kernels(scalar) -> SimpleNamespace:
         h = h + (f @ wp.transpose(f)) * (mu * wp.dot(b, b)) + wp.outer(g, g) * (mu + lam)
         return h * scale
 
+    @wp.struct
+    class Triangles:
+        """The strain elements and their weight: faces, inverse rest matrices, the areas that
+        weigh the strain (rest area times the face's stiffness multiplier) and the weight (times
+        its density multiplier), g rho h [N/m^3 m], the Lame parameters and the thickness."""
+
+        faces: wp.array2d(dtype=wp.int32)
+        dm_inv: wp.array(dtype=mat22)
+        rest_area: wp.array(dtype=scalar)
+        weight_area: wp.array(dtype=scalar)
+        weight_density: scalar
+        mu: scalar
+        lam: scalar
+        thickness: scalar
+
     @wp.kernel(module="unique")
     def triangle_energy(
         x: wp.array(dtype=vec3),
-        faces: wp.array2d(dtype=wp.int32),
-        dm_inv: wp.array(dtype=mat22),
-        rest_area: wp.array(dtype=scalar),
-        weight_area: wp.array(dtype=scalar),
-        mu: scalar,
-        lam: scalar,
-        thickness: scalar,
-        weight_density: scalar,
+        tri: Triangles,
         strain: wp.array(dtype=scalar),
         gravity: wp.array(dtype=scalar),
     ):
-        """Per-face strain energy [J] and gravitational potential [J]; weight_density = g rho h.
-        ``rest_area`` weighs the strain (the rest area times the face's stiffness multiplier),
-        ``weight_area`` the weight (times its density multiplier)."""
+        """Per-face strain energy [J] and gravitational potential [J]."""
         f = wp.tid()
-        x0 = x[faces[f, 0]]
-        x1 = x[faces[f, 1]]
-        x2 = x[faces[f, 2]]
-        area = rest_area[f]
-        strain[f] = area * thickness * stvk_density(deformation_gradient(x0, x1, x2, dm_inv[f]),
-                                                    mu, lam)
-        gravity[f] = weight_density * weight_area[f] / scalar(3.0) * (x0[1] + x1[1] + x2[1])
+        x0 = x[tri.faces[f, 0]]
+        x1 = x[tri.faces[f, 1]]
+        x2 = x[tri.faces[f, 2]]
+        area = tri.rest_area[f]
+        strain[f] = area * tri.thickness * stvk_density(
+            deformation_gradient(x0, x1, x2, tri.dm_inv[f]), tri.mu, tri.lam)
+        gravity[f] = tri.weight_density * tri.weight_area[f] / scalar(3.0) * (x0[1] + x1[1] + x2[1])
 
     @wp.kernel(module="unique", enable_backward=False)
     def triangle_gradient_hessian(
         x: wp.array(dtype=vec3),
-        faces: wp.array2d(dtype=wp.int32),
-        dm_inv: wp.array(dtype=mat22),
-        rest_area: wp.array(dtype=scalar),
-        weight_area: wp.array(dtype=scalar),
-        mu: scalar,
-        lam: scalar,
-        thickness: scalar,
-        weight_density: scalar,
+        tri: Triangles,
         strain_weight: scalar,
         gravity_weight: scalar,
         project: int,
@@ -101,20 +100,21 @@ def triangle_kernels(scalar) -> SimpleNamespace:
     ):
         """Accumulate weighted strain + gravity gradients and strain Hessian blocks per vertex."""
         f = wp.tid()
-        i0 = faces[f, 0]
-        i1 = faces[f, 1]
-        i2 = faces[f, 2]
-        dmi = dm_inv[f]
-        area = rest_area[f]
+        i0 = tri.faces[f, 0]
+        i1 = tri.faces[f, 1]
+        i2 = tri.faces[f, 2]
+        dmi = tri.dm_inv[f]
+        area = tri.rest_area[f]
+        mu, lam = tri.mu, tri.lam
         deform = deformation_gradient(x[i0], x[i1], x[i2], dmi)
         stress = stvk_stress(deform, mu, lam)
         first_piola = deform @ stress
-        scale = area * thickness * strain_weight
+        scale = area * tri.thickness * strain_weight
         b1 = vec2(dmi[0, 0], dmi[0, 1])
         b2 = vec2(dmi[1, 0], dmi[1, 1])
         b0 = -(b1 + b2)
-        up = vec3(scalar(0.0), weight_density * weight_area[f] / scalar(3.0) * gravity_weight,
-                  scalar(0.0))
+        up = vec3(scalar(0.0), tri.weight_density * tri.weight_area[f] / scalar(3.0) *
+                  gravity_weight, scalar(0.0))
         wp.atomic_add(grad, i0, first_piola @ b0 * scale + up)
         wp.atomic_add(grad, i1, first_piola @ b1 * scale + up)
         wp.atomic_add(grad, i2, first_piola @ b2 * scale + up)
@@ -135,5 +135,5 @@ def triangle_kernels(scalar) -> SimpleNamespace:
 
     return SimpleNamespace(deformation_gradient=deformation_gradient, stvk_stress=stvk_stress,
                            stvk_density=stvk_density, stvk_vertex_hessian=stvk_vertex_hessian,
-                           triangle_energy=triangle_energy,
+                           Triangles=Triangles, triangle_energy=triangle_energy,
                            triangle_gradient_hessian=triangle_gradient_hessian)

@@ -112,7 +112,7 @@ def test_weights_round_trip(tiny_prior, tmp_path):
     assert np.array_equal(back.latents, tiny_prior.latents)
     assert np.allclose(back.panels(z, 32).sdf, tiny_prior.panels(z, 32).sdf)
     assert back.labels == tiny_prior.labels and np.allclose(back.domain, tiny_prior.domain)
-    with pytest.raises(ValueError, match="holds the 'skirt' prior"):
+    with pytest.raises(ValueError, match="holds the 'skirt' ISP prior"):
         ShapePrior.load("shirt", path)
     with pytest.raises(FileNotFoundError, match="train-isp"):
         ShapePrior.load("skirt", tmp_path / "missing.safetensors")

@@ -131,6 +131,34 @@ def record_card_eval(weights_dir: Path, category: str, weights, result: dict,
     write_json(path, card)
 
 
+def read_weights(path, *, weights_dir: Path, category: str, kind: str, what: str,
+                 command: str) -> tuple[dict, dict, dict]:
+    """(tensors, metadata, card) of a safetensors weights file: ``path`` or the shipped
+    ``weights_dir/<category>.safetensors``. ``kind`` is the metadata key the file's writer
+    stores its JSON under, ``what`` names the model in errors ("ISP prior"), ``command`` the
+    command that trains it; the card is the JSON beside the weights (empty if none). Raises
+    FileNotFoundError for a missing file and ValueError for one of another kind or category."""
+    import json
+
+    from safetensors import safe_open
+    from safetensors.torch import load_file
+
+    path = Path(path) if path is not None else Path(weights_dir) / f"{category}.safetensors"
+    if not path.is_file():
+        shipped = sorted(p.stem for p in Path(weights_dir).glob("*.safetensors"))
+        raise FileNotFoundError(f"{what} weights for {category!r}: {path} does not exist "
+                                f"(shipped: {shipped}; train them with warpgarment {command})")
+    with safe_open(str(path), framework="pt") as f:
+        meta = json.loads((f.metadata() or {}).get(kind, "null"))
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: not {what} weights (no {kind!r} metadata)")
+    if meta["category"] != category:
+        raise ValueError(f"{path}: holds the {meta['category']!r} {what}, not {category!r}")
+    card_path = path.with_suffix(".json")
+    card = json.loads(card_path.read_text()) if card_path.is_file() else {}
+    return load_file(str(path)), meta, card
+
+
 def _numpy_safe_globals() -> list:
     """What a torch file's pickle needs to rebuild numpy arrays and scalars, nothing else."""
     found = [np.ndarray, np.dtype, np.zeros(1).__reduce__()[0], np.float64(1).__reduce__()[0]]

@@ -77,22 +77,29 @@ def _folder(path) -> Path:
     return data
 
 
-def add_train_isp(sub, shared) -> None:
+def _training_parser(sub, shared, name: str, room: str, what: str, epochs: int):
+    """A training subcommand's parser with the flags every training takes: the category, the
+    data, epochs, seed, threads, resuming, the weights written and the working folder."""
     from ..pattern import CATEGORIES
 
-    t = sub.add_parser("train-isp", parents=[shared["quiet"]],
-                       help="train a category's ISP shape prior on a synth folder")
+    t = sub.add_parser(name, parents=[shared["quiet"]],
+                       help=f"train a category's {what} on a synth folder")
     t.add_argument("--category", required=True, choices=CATEGORIES)
     t.add_argument("--data", required=True, help="a folder made by 'warpgarment synth'")
-    t.add_argument("--epochs", type=int, default=400)
-    t.add_argument("--width", type=int, default=128, help="MLP width (default 128)")
+    t.add_argument("--epochs", type=int, default=epochs)
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     t.add_argument("--out", default=None,
-                   help="weights to write (default: the package's isp/weights/C.safetensors)")
+                   help=f"weights to write (default: the package's {room}/weights/C.safetensors)")
     t.add_argument("--workdir", default=None,
-                   help="checkpoints and the sample table (default DATA/isp_C)")
+                   help=f"checkpoints and the sample table (default DATA/{room}_C)")
+    return t
+
+
+def add_train_isp(sub, shared) -> None:
+    t = _training_parser(sub, shared, "train-isp", "isp", "ISP shape prior", 400)
+    t.add_argument("--width", type=int, default=128, help="MLP width (default 128)")
     t.set_defaults(run=train_isp)
 
 
@@ -148,14 +155,9 @@ def eval_isp(args) -> int:
 
 def add_train_deform(sub, shared) -> None:
     from ..deform.convnext import ARCHITECTURES
-    from ..pattern import CATEGORIES
 
     encoders = sorted(ARCHITECTURES)
-    t = sub.add_parser("train-deform", parents=[shared["quiet"]],
-                       help="train a category's deformation model D on a synth folder")
-    t.add_argument("--category", required=True, choices=CATEGORIES)
-    t.add_argument("--data", required=True, help="a folder made by 'warpgarment synth'")
-    t.add_argument("--epochs", type=int, default=12)
+    t = _training_parser(sub, shared, "train-deform", "deform", "deformation model D", 12)
     t.add_argument("--batch", type=int, default=8)
     t.add_argument("--encoder", default="convnext_atto", choices=encoders,
                    help="normal-map encoder (default convnext_atto)")
@@ -163,18 +165,11 @@ def add_train_deform(sub, shared) -> None:
                    help="body-map encoder (default convnext_zepto_rms)")
     t.add_argument("--width", type=int, default=256, help="point MLP width (default 256)")
     t.add_argument("--isp", default=None, help="ISP weights (default: the shipped prior)")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     t.add_argument("--limit", type=int, default=None, help="use the first N samples only")
-    t.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     t.add_argument("--lr", type=float, default=5e-4,
                    help="Adam's starting learning rate, cosine-decayed (default 5e-4)")
     t.add_argument("--init", default=None,
                    help="start from these D weights (a warm restart; the card records them)")
-    t.add_argument("--out", default=None,
-                   help="weights to write (default: the package's deform/weights/C.safetensors)")
-    t.add_argument("--workdir", default=None,
-                   help="checkpoints and the sample table (default DATA/deform_C)")
     t.set_defaults(run=train_deform)
 
 

@@ -112,31 +112,16 @@ class DeformationModel:
     def load(cls, category: str, path=None, *, prior=None) -> DeformationModel:
         """The shipped D of ``category`` (or the weights at ``path``) with the category's shipped
         shape prior (or ``prior``)."""
-        from safetensors import safe_open
-        from safetensors.torch import load_file
-
+        from ..io import read_weights
         from ..isp import ShapePrior
 
-        path = Path(path) if path is not None else WEIGHTS_DIR / f"{category}.safetensors"
-        if not path.is_file():
-            shipped = sorted(p.stem for p in WEIGHTS_DIR.glob("*.safetensors"))
-            raise FileNotFoundError(f"D weights for {category!r}: {path} does not exist "
-                                    f"(shipped: {shipped}; train them with warpgarment "
-                                    "train-deform)")
-        with safe_open(str(path), framework="pt") as f:
-            meta = json.loads((f.metadata() or {}).get("deform", "null"))
-        if not isinstance(meta, dict):
-            raise ValueError(f"{path}: not a D weights file (no 'deform' metadata)")
-        if meta["category"] != category:
-            raise ValueError(f"{path}: holds the {meta['category']!r} model, not {category!r}")
+        tensors, meta, card = read_weights(path, weights_dir=WEIGHTS_DIR, category=category,
+                                           kind="deform", what="D model", command="train-deform")
         net = DeformNet(DeformConfig(**meta["config"]))
-        tensors = load_file(str(path))
         maps = tensors.pop(PROTOTYPE_KEY, None)
         prototype = None if maps is None else Prototype(
             maps.double().numpy(), np.asarray(meta["prototype_domain"], np.float64))
         net.load_state_dict({k: v.float() for k, v in tensors.items()})
-        card_path = path.with_suffix(".json")
-        card = json.loads(card_path.read_text()) if card_path.is_file() else {}
         return cls(category, net, prior if prior is not None else ShapePrior.load(category), card,
                    prototype)
 

@@ -24,6 +24,7 @@ import torch
 import torch.nn.functional as F
 
 from ..isp.data import SIDES
+from ..training import plot_curves, save_checkpoint
 from .data import build_table
 from .model import DeformConfig, DeformNet
 from .predict import CLEARANCE, WEIGHTS_DIR, DeformationModel, Prototype, save_weights
@@ -188,10 +189,11 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
         history.append(row)
         if best is None or row["val_error_mm"] < best["val_error_mm"]:
             best = {"epoch": epoch + 1, "val_error_mm": row["val_error_mm"]}
-            _save(best_path, {"net": net.state_dict()})
-        _save(ckpt, {"net": net.state_dict(), "opt": opt.state_dict(),
-                     "sched": sched.state_dict(), "history": history, "epoch": epoch + 1,
-                     "best": best, "config": config.to_dict(), "samples": samples})
+            save_checkpoint(best_path, {"net": net.state_dict()})
+        save_checkpoint(ckpt, {"net": net.state_dict(), "opt": opt.state_dict(),
+                                "sched": sched.state_dict(), "history": history,
+                                "epoch": epoch + 1, "best": best, "config": config.to_dict(),
+                                "samples": samples})
         log(f"train-deform {category}: epoch {epoch + 1} train {row['error_mm']:.1f} mm, "
             f"val {row['val_error_mm']:.1f} mm, val occupancy {row['val_occupancy_acc']:.3f} "
             f"({row['seconds']:.0f} s)")
@@ -348,39 +350,13 @@ def plot_history(history: list[dict], path: Path, title: str, before: list[dict]
     ``before``: the history of the weights a warm restart began from (from their card, or the
     shipped one for a copy of the shipped weights: :func:`_init_card`), drawn first (its epochs
     numbered before this run's, a dotted line where the restart begins)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..io import atomic_path
-
-    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
     offset = len(before)
     history = list(before) + [{**h, "epoch": h["epoch"] + offset} for h in history]
-    if offset:
-        ax.axvline(offset + 0.5, color="grey", linestyle=":", label="warm restart")
-    ep = [h["epoch"] for h in history]
-    ax.semilogy(ep, [h["error_mm"] for h in history], label="train position error [mm]")
-    ax.semilogy(ep, [h["val_error_mm"] for h in history], label="val position error [mm]")
-    ax.semilogy(ep, [100 * (1 - h["val_occupancy_acc"]) for h in history],
-                label="val occupancy error [%]")
-    ax.set_xlabel("epoch")
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-
-
-def _save(path: Path, state: dict) -> None:
-    from ..io import atomic_path
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        torch.save(state, tmp)
+    plot_curves(path, title, [h["epoch"] for h in history], {
+        "train position error [mm]": [h["error_mm"] for h in history],
+        "val position error [mm]": [h["val_error_mm"] for h in history],
+        "val occupancy error [%]": [100 * (1 - h["val_occupancy_acc"]) for h in history],
+    }, restart=offset)
 
 
 def _load(table):

@@ -63,26 +63,12 @@ class ShapePrior:
     @classmethod
     def load(cls, category: str, path=None) -> ShapePrior:
         """The shipped prior of ``category`` (or the weights file at ``path``)."""
-        from safetensors import safe_open
-        from safetensors.torch import load_file
+        from ..io import read_weights
 
-        path = Path(path) if path is not None else WEIGHTS_DIR / f"{category}.safetensors"
-        if not path.is_file():
-            shipped = sorted(p.stem for p in WEIGHTS_DIR.glob("*.safetensors"))
-            raise FileNotFoundError(f"ISP weights for {category!r}: {path} does not exist "
-                                    f"(shipped: {shipped}; train them with warpgarment "
-                                    "train-isp)")
-        tensors = load_file(str(path))
-        with safe_open(str(path), framework="pt") as f:
-            meta = json.loads((f.metadata() or {}).get("isp", "null"))
-        if not isinstance(meta, dict):
-            raise ValueError(f"{path}: not an ISP weights file (no 'isp' metadata)")
-        if meta["category"] != category:
-            raise ValueError(f"{path}: holds the {meta['category']!r} prior, not {category!r}")
+        tensors, meta, card = read_weights(path, weights_dir=WEIGHTS_DIR, category=category,
+                                           kind="isp", what="ISP prior", command="train-isp")
         net = ISPNet(ISPConfig(**meta["config"]), len(meta["labels"]))
         net.load_state_dict({k[4:]: v.float() for k, v in tensors.items() if k.startswith("net.")})
-        card_path = path.with_suffix(".json")
-        card = json.loads(card_path.read_text()) if card_path.is_file() else {}
         return cls(category, net, tensors["latents"].float(), meta["labels"], meta["domain"],
                    tensors["prototype"].float().numpy(), tensors["coverage"].numpy(), card)
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..training import plot_curves, save_checkpoint
 from .data import OPEN_FRONT, SIDES, build_table, coverage_maps, labels_of, read_garments
 from .model import ISPConfig, ISPNet
 from .prior import WEIGHTS_DIR, ShapePrior
@@ -204,34 +205,18 @@ def _step(net, latents, t, batch, s: TrainSettings, gen) -> dict:
 
 
 def _save_checkpoint(path, net, latents, opt, history, epoch, table, config) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({"net": net.state_dict(), "latents": latents.detach(), "opt": opt.state_dict(),
-                "history": history, "epoch": epoch, "ids": list(table.ids),
-                "config": config.to_dict()}, tmp)
-    tmp.replace(path)
+    save_checkpoint(path, {"net": net.state_dict(), "latents": latents.detach(),
+                           "opt": opt.state_dict(), "history": history, "epoch": epoch,
+                           "ids": list(table.ids), "config": config.to_dict()})
 
 
 def plot_history(history: list[dict], path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..io import atomic_path
-
-    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
-    ep = [h["epoch"] for h in history]
-    ax.semilogy(ep, [h["sdf"] * 1e3 for h in history], label="signed distance L1 [mm]")
-    ax.semilogy(ep, [h["atlas"] * 1e3 for h in history], label="rest position L1 [mm]")
-    ax.semilogy(ep, [max(h["label"], 1e-6) for h in history], label="seam label CE")
-    ax.set_xlabel("epoch")
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    """Signed distance, rest position and seam label losses per epoch."""
+    plot_curves(path, title, [h["epoch"] for h in history], {
+        "signed distance L1 [mm]": [h["sdf"] * 1e3 for h in history],
+        "rest position L1 [mm]": [h["atlas"] * 1e3 for h in history],
+        "seam label CE": [max(h["label"], 1e-6) for h in history],
+    })
 
 
 # -- evaluation --------------------------------------------------------------------------------

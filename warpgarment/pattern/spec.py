@@ -42,16 +42,8 @@ import numpy as np
 from ..geometry import polygon_area
 from ..io import read_json_file
 from .pattern import Panel, Pattern, Stitch
-from .spec_edges import (
-    CURVES,
-    Edge,
-    absolute_control,
-    bezier,
-    circular_arc,
-    cubic,
-    euler_xyz,
-    relative_control,
-)
+from .spec_edges import (CURVES, Edge, absolute_control, bezier, circular_arc, cubic, euler_xyz,
+                         relative_control)
 
 STITCH_MAX_RATIO = 4.0
 """Largest ratio of the lengths of two stitched sides (longest / shortest); a larger one is

@@ -8,17 +8,8 @@ Normal maps are camera-frame unit normals (x right, y up, z toward the viewer); 
 from .camera import Camera, reframe
 from .preview import PreviewMesh, contact_sheet, preview, save_png
 from .raster import Fragments, rasterize, raycast
-from .render import (
-                     GARMENT_DEPTH_OFFSET,
-                     BodyMaps,
-                     Render,
-                     body_maps,
-                     decode_normals,
-                     encode_normals,
-                     render,
-                     vertex_normals,
-                     visible_faces,
-)
+from .render import (GARMENT_DEPTH_OFFSET, BodyMaps, Render, body_maps, decode_normals,
+                     encode_normals, render, vertex_normals, visible_faces)
 
 __all__ = ["GARMENT_DEPTH_OFFSET", "BodyMaps", "Camera", "Fragments", "PreviewMesh", "Render",
            "body_maps", "contact_sheet", "decode_normals", "encode_normals", "preview",
