@@ -14,7 +14,10 @@ from warpgarment.render import contact_sheet, encode_normals, save_png
 from warpgarment.synth import corrupt_normals, read_sample
 
 
-def main(folder, ids):
+def normal_sheet(folder, ids, columns, out) -> None:
+    """A PNG at ``out``: a row per sample of ``folder`` (``ids``, default its first three), a
+    column per ``(label, make)`` of ``columns``, ``make(normals, mask) -> (normals, mask)``,
+    each cropped to the garment and enlarged three times."""
     folder = Path(folder)
     if not ids:
         ids = sorted(p.name for p in folder.iterdir() if (p / "sample.npz").is_file())[:3]
@@ -26,13 +29,11 @@ def main(folder, ids):
         box = (slice(max(rows.min() - pad, 0), rows.max() + pad),
                slice(max(cols.min() - pad, 0), cols.max() + pad))
         row = []
-        for strength in (0.0, 0.5, 1.0, 2.0):
-            n, m = corrupt_normals(s["normals"], s["mask"], np.random.default_rng(0),
-                                   strength=strength)
-            img = encode_normals(n, m)[box]
+        for label, make in columns:
+            n, m = make(s["normals"], s["mask"])
+            img = np.ascontiguousarray(encode_normals(n, m)[box])
             img = cv2.resize(img, (img.shape[1] * 3, img.shape[0] * 3),
                              interpolation=cv2.INTER_NEAREST)
-            label = "ground truth" if strength == 0 else f"strength {strength:g}"
             cv2.putText(img, label, (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1,
                         cv2.LINE_AA)
             row.append(img)
@@ -41,7 +42,16 @@ def main(folder, ids):
     tiles = [np.pad(t, ((0, 0), (0, width - t.shape[1]), (0, 0))) for t in tiles]
     height = max(t.shape[0] for t in tiles)
     tiles = [np.pad(t, ((0, height - t.shape[0]), (0, 0), (0, 0))) for t in tiles]
-    save_png(Path(__file__).with_name("corrupt_normals.png"), contact_sheet(tiles, columns=1))
+    save_png(out, contact_sheet(tiles, columns=1))
+
+
+def main(folder, ids):
+    def strength(k):
+        return lambda n, m: corrupt_normals(n, m, np.random.default_rng(0), strength=k)
+
+    columns = [("ground truth", lambda n, m: (n, m))]
+    columns += [(f"strength {k:g}", strength(k)) for k in (0.5, 1.0, 2.0)]
+    normal_sheet(folder, ids, columns, Path(__file__).with_name("corrupt_normals.png"))
 
 
 if __name__ == "__main__":

@@ -82,6 +82,16 @@ def test_a_grown_dataset_reuses_the_rows_of_an_earlier_table(tiny_table, shirts,
     data.build_table(shirts, "shirt", shirt_prior, work, grid=GRID + 2, image_size=64,
                      limit=2, progress=False)
     assert len(built) == 2
+    # another family of estimated-normal errors shares no rows, and only its estimated images
+    # differ
+    built.clear()
+    wide = data.build_table(shirts, "shirt", shirt_prior, work, grid=GRID, image_size=64,
+                            limit=2, errors="wide", progress=False)
+    assert len(built) == 2
+    np.testing.assert_array_equal(wide.images, tiny_table.images[:2])
+    assert not np.array_equal(wide.estimated, tiny_table.estimated[:2])
+    with pytest.raises(ValueError, match="errors 'none'"):
+        data.build_table(shirts, "shirt", shirt_prior, work, errors="none", progress=False)
 
 
 def test_body_of_a_sample_is_its_body(shirts):

@@ -163,6 +163,41 @@ def test_corrupt_normals():
         corrupt_normals(n, mask[:10], np.random.default_rng(0))
 
 
+def test_error_families():
+    from warpgarment.synth.corrupt import ERRORS, estimated_normals
+
+    n, mask = _sphere_normals()
+    spread = {}
+    for errors in ERRORS:
+        angles, ious = [], []
+        for seed in range(16):
+            a, ma = estimated_normals(n, mask, np.random.default_rng(seed), errors=errors)
+            b, mb = estimated_normals(n, mask, np.random.default_rng(seed), errors=errors)
+            assert np.array_equal(a, b) and np.array_equal(ma, mb)          # seeded
+            assert np.allclose(np.linalg.norm(a[ma], axis=-1), 1, atol=1e-4)
+            assert (a[~ma] == 0).all()
+            both = ma & mask
+            angles.append(np.degrees(np.arccos(np.clip((a[both] * n[both]).sum(-1), -1,
+                                                       1))).mean())
+            ious.append((ma & mask).sum() / (ma | mask).sum())
+        assert 1.0 < min(angles) and max(angles) < 15.0                     # off, not wildly
+        assert 0.8 < min(ious) and max(ious) < 1.0                          # the boundary moved
+        spread[errors] = (np.ptp(angles), np.ptp(ious))
+        # only the normals are estimated: the given mask is kept
+        _, kept = estimated_normals(n, mask, np.random.default_rng(0), errors=errors,
+                                    boundary=False)
+        assert np.array_equal(kept, mask)
+    # the wide family spans more than the estimator's, in the normals and at the boundary
+    assert spread["wide"][0] > spread["estimator"][0]
+    assert spread["wide"][1] > spread["estimator"][1]
+    # the default family is the estimator imitation itself
+    a, ma = estimated_normals(n, mask, np.random.default_rng(5))
+    b, mb = corrupt_normals(n, mask, np.random.default_rng(5))
+    assert np.array_equal(a, b) and np.array_equal(ma, mb)
+    with pytest.raises(ValueError, match="errors 'sapiens'"):
+        estimated_normals(n, mask, np.random.default_rng(0), errors="sapiens")
+
+
 def test_split_is_a_function_of_the_garment_seed():
     from warpgarment.synth import split_of
 

@@ -14,8 +14,8 @@ class Parser(argparse.ArgumentParser):
 
 
 def parents() -> dict:
-    """The shared flags, one parent parser each: ``quiet`` (no progress bars) and ``workers``
-    (local processes or a Ray cluster)."""
+    """The shared flags, one parent parser each: ``quiet`` (no progress bars), ``workers``
+    (local processes or a Ray cluster) and ``errors`` (the estimated normals' errors)."""
     from ..parallel import EXECUTORS
 
     quiet = argparse.ArgumentParser(add_help=False)
@@ -27,7 +27,14 @@ def parents() -> dict:
                          help="where the tasks run: local processes or a Ray cluster")
     workers.add_argument("--ray-address", default=None,
                          help="Ray cluster address (default $RAY_ADDRESS, else a local Ray)")
-    return {"quiet": quiet, "workers": workers}
+    from ..synth.corrupt import ERRORS
+
+    errors = argparse.ArgumentParser(add_help=False)
+    errors.add_argument("--errors", default="estimator", choices=ERRORS,
+                        help="the family of the estimated normals' errors: estimator (the "
+                             "default, what the shipped D learnt), wide (wider, with a "
+                             "segmenter's boundary errors) or other (held out, for measuring)")
+    return {"quiet": quiet, "workers": workers, "errors": errors}
 
 
 def key_values(items, name) -> dict:

@@ -77,12 +77,13 @@ def _folder(path) -> Path:
     return data
 
 
-def _training_parser(sub, shared, name: str, room: str, what: str, epochs: int):
+def _training_parser(sub, shared, name: str, room: str, what: str, epochs: int,
+                     parents=("quiet",)):
     """A training subcommand's parser with the flags every training takes: the category, the
     data, epochs, seed, threads, resuming, the weights written and the working folder."""
     from ..pattern import CATEGORIES
 
-    t = sub.add_parser(name, parents=[shared["quiet"]],
+    t = sub.add_parser(name, parents=[shared[p] for p in parents],
                        help=f"train a category's {what} on a synth folder")
     t.add_argument("--category", required=True, choices=CATEGORIES)
     t.add_argument("--data", required=True, help="a folder made by 'warpgarment synth'")
@@ -157,7 +158,8 @@ def add_train_deform(sub, shared) -> None:
     from ..deform.convnext import ARCHITECTURES
 
     encoders = sorted(ARCHITECTURES)
-    t = _training_parser(sub, shared, "train-deform", "deform", "deformation model D", 12)
+    t = _training_parser(sub, shared, "train-deform", "deform", "deformation model D", 12,
+                         parents=("quiet", "errors"))
     t.add_argument("--batch", type=int, default=8)
     t.add_argument("--encoder", default="convnext_atto", choices=encoders,
                    help="normal-map encoder (default convnext_atto)")
@@ -183,7 +185,8 @@ def train_deform(args) -> int:
     if not args.lr > 0:
         raise ValueError(f"--lr {args.lr!r}: expected a positive learning rate")
     settings = DeformSettings(epochs=args.epochs, seed=args.seed, threads=args.threads,
-                              batch=args.batch, limit=args.limit, lr=args.lr)
+                              batch=args.batch, limit=args.limit, lr=args.lr,
+                              errors=args.errors)
     config = DeformConfig(normal_encoder=args.encoder, body_encoder=args.body_encoder,
                           width=args.width)
     card = train_deform(args.category, data, out=args.out, workdir=args.workdir,
@@ -199,7 +202,7 @@ def train_deform(args) -> int:
 def add_eval_deform(sub, shared) -> None:
     from ..pattern import CATEGORIES
 
-    e = sub.add_parser("eval-deform", parents=[shared["quiet"]],
+    e = sub.add_parser("eval-deform", parents=[shared["quiet"], shared["errors"]],
                        help="raw inference of D (IoU, Chamfer, seconds per image, with true and "
                             "estimated normals); one JSON line")
     e.add_argument("--category", required=True, choices=CATEGORIES)
@@ -229,7 +232,8 @@ def eval_deform(args) -> int:
                                   prior=prior(args.category, args.isp))
     clearance = {} if args.clearance is None else {"clearance": args.clearance}
     result = eval_deform(args.category, data, split=args.split, limit=args.limit,
-                         progress=not args.quiet, model=model, **clearance)
+                         progress=not args.quiet, model=model, errors=args.errors,
+                         **clearance)
     if args.card:
         from ..deform.train import record_eval
 

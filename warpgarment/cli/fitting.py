@@ -156,7 +156,7 @@ def add_eval(sub, shared) -> None:
     from ..pattern import CATEGORIES
     from ..synth.factory import DESIGNS
 
-    v = sub.add_parser("eval", parents=[shared["workers"], shared["quiet"]],
+    v = sub.add_parser("eval", parents=[shared["workers"], shared["quiet"], shared["errors"]],
                        help="synthesise unseen test samples, fit each, report the paper's "
                             "Table 2 rows; one JSON line")
     v.add_argument("--category", required=True, choices=CATEGORIES)
@@ -201,7 +201,7 @@ def evaluate(args) -> int:
                       templates=tuple(args.template or ()), holdout=tuple(args.holdout or ()),
                       data=args.data, split=args.split, workers=args.workers,
                       executor=args.executor, ray_address=args.ray_address,
-                      progress=not args.quiet)
+                      errors=args.errors, progress=not args.quiet)
     print(json.dumps(result))
     return 0
 

@@ -124,10 +124,12 @@ _ARRAYS = ("images", "estimated", "skin", "pix_front", "pix_back", "occupied", "
 
 
 def sample_targets(sample: dict, prior, body, grid: int = GRID, binding=None, *,
-                   corrupt_seed: int | None = None, image_size: int = IMAGE_SIZE):
-    """One sample's row of the table (a dict of the :class:`Table` arrays without N)."""
+                   corrupt_seed: int | None = None, image_size: int = IMAGE_SIZE,
+                   errors: str = "estimator"):
+    """One sample's row of the table (a dict of the :class:`Table` arrays without N); its
+    estimated normals drawn with ``corrupt_seed`` from the family ``errors``."""
     from ..render import Camera, body_maps
-    from ..synth.corrupt import corrupt_normals
+    from ..synth.corrupt import estimated_normals
 
     camera = Camera.from_dict(sample["camera"])
     uv = prior.lattice(grid).reshape(-1, 2)
@@ -143,8 +145,8 @@ def sample_targets(sample: dict, prior, body, grid: int = GRID, binding=None, *,
         maps = body_maps(body, camera).stacked()
     row = {"images": input_images(sample["normals"], sample["mask"], maps, image_size)}
     if corrupt_seed is not None:
-        est_n, est_m = corrupt_normals(sample["normals"], sample["mask"],
-                                       np.random.default_rng(corrupt_seed))
+        est_n, est_m = estimated_normals(sample["normals"], sample["mask"],
+                                         np.random.default_rng(corrupt_seed), errors=errors)
         row["estimated"] = input_images(est_n, est_m, maps, image_size)[:4]
     back = camera.turned()
     row["skin"] = np.stack([camera.to_camera(p) for p in posed]).astype(np.float32)
@@ -192,23 +194,32 @@ def prototype_binding(prior, grid: int = GRID, prototype=None):
     return canonical_field().bind(pts)
 
 
+def _identity(category: str, prior, grid: int, image_size: int, errors: str) -> list:
+    """What every row of a table depends on besides its sample (the errors' family only where
+    it is not the default, so that a table of it keeps its key)."""
+    out = [category, grid, image_size, prior.domain.tolist()]
+    return out if errors == "estimator" else out + [errors]
+
+
 def table_key(rows: list[dict], category: str, prior, grid: int,
-              image_size: int = IMAGE_SIZE) -> str:
-    """What the table depends on: the samples' manifest rows, the prior's prototype, the lattice
-    and the image size (other categories' samples in the same folder do not change it)."""
+              image_size: int = IMAGE_SIZE, errors: str = "estimator") -> str:
+    """What the table depends on: the samples' manifest rows, the prior's prototype, the
+    lattice, the image size and the family of the estimated normals' errors (other categories'
+    samples in the same folder do not change it)."""
     h = hashlib.sha256()
     h.update(json.dumps(rows, sort_keys=True).encode())
     h.update(np.ascontiguousarray(prior.prototype()[0]).tobytes())
-    h.update(json.dumps([category, grid, image_size, prior.domain.tolist()]).encode())
+    h.update(json.dumps(_identity(category, prior, grid, image_size, errors)).encode())
     return h.hexdigest()[:16]
 
 
-def _row_keys(rows: list[dict], category: str, prior, grid: int, image_size: int) -> list[str]:
+def _row_keys(rows: list[dict], category: str, prior, grid: int, image_size: int,
+              errors: str) -> list[str]:
     """One key per row: what its table row depends on (the row, the prior's prototype, the
-    lattice and the image size)."""
+    lattice, the image size and the errors' family)."""
     common = hashlib.sha256()
     common.update(np.ascontiguousarray(prior.prototype()[0]).tobytes())
-    common.update(json.dumps([category, grid, image_size, prior.domain.tolist()]).encode())
+    common.update(json.dumps(_identity(category, prior, grid, image_size, errors)).encode())
     out = []
     for r in rows:
         h = common.copy()
@@ -218,7 +229,8 @@ def _row_keys(rows: list[dict], category: str, prior, grid: int, image_size: int
 
 
 def _reuse_rows(folder: Path, rows: list[dict], keys: list[str], arrays: dict,
-                done: np.ndarray, category: str, prior, grid: int, image_size: int) -> int:
+                done: np.ndarray, category: str, prior, grid: int, image_size: int,
+                errors: str) -> int:
     """Copy into the table being built (``arrays``, ``done``) the rows that another finished
     or partial table of the same workdir already holds for the same samples, prior, lattice and
     image size (and of the workdirs beside it: ``DATA/deform_*``), so that a dataset grown by a
@@ -240,7 +252,7 @@ def _reuse_rows(folder: Path, rows: list[dict], keys: list[str], arrays: dict,
             n = int(other.name.rsplit("-", 1)[-1]) if other.name.rsplit("-", 1)[-1].isdigit() \
                 else -1
             if not 0 < n <= len(rows) or other.name != (
-                    f"table-{table_key(rows[:n], category, prior, grid, image_size)}-{n}"):
+                    f"table-{table_key(rows[:n], category, prior, grid, image_size, errors)}-{n}"):
                 continue
             theirs = keys[:n]
         their_done = np.load(other / "done.npy")
@@ -270,9 +282,10 @@ def sample_rows(data: Path, category: str, splits=None) -> list[dict]:
 
 def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
                 image_size: int = IMAGE_SIZE, splits=None, limit: int | None = None,
-                progress: bool = True) -> Table:
+                errors: str = "estimator", progress: bool = True) -> Table:
     """D's table of the category's samples in ``data`` (cached in ``workdir``; resumes an
-    interrupted build)."""
+    interrupted build); each sample's estimated normals carry the errors of the family
+    ``errors`` (:data:`~warpgarment.synth.corrupt.ERRORS`)."""
     from tqdm import tqdm
 
     from ..io import atomic_path
@@ -285,7 +298,11 @@ def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
     if not rows:
         raise ValueError(f"--data {data}: no {category} samples" +
                          (f" in the {'/'.join(splits)} split" if splits else ""))
-    key = table_key(rows, category, prior, grid, image_size) + f"-{len(rows)}"
+    from ..synth.corrupt import ERRORS
+
+    if errors not in ERRORS:
+        raise ValueError(f"errors {errors!r}: expected one of {', '.join(ERRORS)}")
+    key = table_key(rows, category, prior, grid, image_size, errors) + f"-{len(rows)}"
     folder = workdir / f"table-{key}"
     folder.mkdir(parents=True, exist_ok=True)
     n, q = len(rows), grid * grid
@@ -301,12 +318,12 @@ def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
         mode = "r+" if path.is_file() else "w+"
         arrays[name] = np.lib.format.open_memmap(path, mode=mode, dtype=dtype, shape=shape)
     done = np.load(done_path) if done_path.is_file() else np.zeros(n, bool)
-    keys = _row_keys(rows, category, prior, grid, image_size)
+    keys = _row_keys(rows, category, prior, grid, image_size, errors)
     if not (folder / "rows.json").is_file():
         with atomic_path(folder / "rows.json") as tmp:
             Path(tmp).write_text(json.dumps(keys))
     if not done.all() and _reuse_rows(folder, rows, keys, arrays, done, category, prior, grid,
-                                      image_size):
+                                      image_size, errors):
         for a in arrays.values():
             a.flush()
         with atomic_path(done_path) as tmp, open(tmp, "wb") as f:
@@ -320,7 +337,7 @@ def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
             row = sample_targets(sample, prior, sample_body(sample), grid, binding,
                                  corrupt_seed=int(hashlib.sha256(rows[i]["id"].encode())
                                                   .hexdigest()[:8], 16),
-                                 image_size=image_size)
+                                 image_size=image_size, errors=errors)
             for name in shapes:
                 arrays[name][i] = row[name]
             done[i] = True

@@ -48,6 +48,9 @@ class DeformSettings:
     val_samples: int = 48
     limit: int | None = None
     """Use only the first samples of the folder (tests)."""
+    errors: str = "estimator"
+    """The family of the estimated normals' errors (:data:`~warpgarment.synth.corrupt.ERRORS`)
+    trained on."""
 
 
 def _augment(images, pix_f, pix_b, rng: np.random.Generator, s: DeformSettings):
@@ -151,7 +154,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
         start_model, config = _init_model(category, init, prior, config)
     t0 = time.perf_counter()
     table = build_table(data, category, prior, workdir, limit=settings.limit,
-                        image_size=config.image_size, progress=progress)
+                        image_size=config.image_size, errors=settings.errors, progress=progress)
     table_seconds = time.perf_counter() - t0
     train = np.flatnonzero(table.splits == "train")
     val = np.flatnonzero(table.splits == "val")
@@ -385,10 +388,13 @@ def _validate(net, table, val, s: DeformSettings, seed: int) -> dict:
 
 
 def eval_deform(category: str, data, *, weights=None, split: str = "test", limit: int | None = None,
-                progress: bool = True, model=None, clearance: float = CLEARANCE) -> dict:
+                progress: bool = True, model=None, clearance: float = CLEARANCE,
+                errors: str = "estimator") -> dict:
     """Raw inference (no fitting) on a synth folder's samples of ``split`` ("test", "val" or
     "all"; a folder without a train split, made with a new ``--seed``, is evaluated whole), with
-    ground-truth normals and with ``corrupt_normals`` input (seeded by the sample id): IoU of the
+    ground-truth normals and with estimated-looking input
+    (:func:`~warpgarment.synth.corrupt.estimated_normals` of the family ``errors``, seeded by the
+    sample id): IoU of the
     true mask against the rendered mask of the predicted garment (with the body in front of
     it where it is), and the Chamfer distance x 10^3 between the predicted and the true deformed
     meshes. The predictions are moved ``clearance`` [m] out of the body (0: as D puts them;
@@ -400,9 +406,12 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
 
     from ..isp.train import chamfer_x1e3
     from ..render import GARMENT_DEPTH_OFFSET, Camera, render
-    from ..synth.corrupt import corrupt_normals
+    from ..synth.corrupt import ERRORS, estimated_normals
     from ..synth.sample import read_sample
     from .data import sample_body, sample_rows
+
+    if errors not in ERRORS:
+        raise ValueError(f"--errors {errors!r}: expected one of {', '.join(ERRORS)}")
 
     if split not in ("test", "val", "all"):
         raise ValueError(f"--split {split!r}: expected test, val or all")
@@ -424,8 +433,8 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
         camera = Camera.from_dict(sample["camera"])
         seed = int(hashlib.sha256(row["id"].encode()).hexdigest()[:8], 16) + 1
         inputs = {"gt": (sample["normals"], sample["mask"]),
-                  "estimated": corrupt_normals(sample["normals"], sample["mask"],
-                                               np.random.default_rng(seed))}
+                  "estimated": estimated_normals(sample["normals"], sample["mask"],
+                                                 np.random.default_rng(seed), errors=errors)}
         for kind, (normals, mask) in inputs.items():
             try:
                 pred = model.predict(normals, mask, body, camera,
@@ -444,6 +453,8 @@ def eval_deform(category: str, data, *, weights=None, split: str = "test", limit
                                                         sample["faces"]))
     out = {"category": category, "count": len(rows), "split": split if has_train else "all",
            "clearance": clearance}
+    if errors != "estimator":
+        out["errors"] = errors
     for kind in ("gt", "estimated"):
         out[kind] = {k: (round(float(np.mean(v)), 4) if v else None)
                      for k, v in result[kind].items()}

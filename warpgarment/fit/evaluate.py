@@ -78,14 +78,14 @@ def true_garment(sample: dict, row: dict | None = None, templates=()):
 
 
 def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
-                 settings: FitSettings, row: dict | None = None,
-                 templates=()) -> tuple[dict, np.ndarray, np.ndarray | None]:
+                 settings: FitSettings, row: dict | None = None, templates=(),
+                 errors: str = "estimator") -> tuple[dict, np.ndarray, np.ndarray | None]:
     """Fit one sample both ways; its row of metrics and the overlays of its fit (both stages)
     and of its settled result. ``settings.settle.frames``: the most frames settling the fit and
     the truth take (0: nothing settled, no settled rows, no overlay)."""
     from ..deform.data import sample_body
     from ..render import Camera
-    from ..synth.corrupt import corrupt_normals
+    from ..synth.corrupt import estimated_normals
     from ..synth.sample import read_sample
     from .fitter import fit
     from .observation import Observation
@@ -100,7 +100,7 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     n, m = s["normals"], s["mask"]
     if normals == "estimated":
         rng = np.random.default_rng(int(hashlib.sha256(sid.encode()).hexdigest()[:8], 16) + 1)
-        n, m = corrupt_normals(n, m, rng, boundary=mask == "estimated")
+        n, m = estimated_normals(n, m, rng, errors=errors, boundary=mask == "estimated")
     obs = Observation(n, m, body, camera)
     truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
     ts = time.perf_counter()
@@ -160,14 +160,15 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
              overrides: dict | None = None, size: int = 256, designs: str = "own",
              templates=(), holdout=(), data=None, split: str = "all", workers: int = 1,
              executor: str = "local", ray_address: str | None = None,
-             progress: bool = True) -> dict:
+             errors: str = "estimator", progress: bool = True) -> dict:
     """``warpgarment eval``: the rows of the module's docstring for ``count`` samples of the
     factory's ``seed`` (drawn from ``designs``: own, wide, templates or all, with ``templates``
     and ``holdout`` as ``synth`` takes them), or for the samples of a folder ``synth`` made
     (``data``: its ``split``, or all; the first ``count`` if given), fitted by the category's
     settings with ``overrides`` (dotted path -> value,
     :func:`~warpgarment.fit.settings.parse_overrides`) over them. With more than one design
-    source among the samples, ``by_design`` has the rows per source."""
+    source among the samples, ``by_design`` has the rows per source. Estimated normals carry
+    the errors of the family ``errors`` (:data:`~warpgarment.synth.corrupt.ERRORS`)."""
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
@@ -175,8 +176,11 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     from ..parallel import check_executor, run_tasks
     from ..render import save_png
     from ..synth import SynthConfig, synthesize
+    from ..synth.corrupt import ERRORS
     from .run import load_model
 
+    if errors not in ERRORS:
+        raise ValueError(f"--errors {errors!r}: expected one of {', '.join(ERRORS)}")
     if normals not in NORMALS:
         raise ValueError(f"--normals {normals!r}: expected one of {', '.join(NORMALS)}")
     if mask not in MASKS:
@@ -207,8 +211,8 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     if not rows:
         raise ValueError(f"--data {data}: no {category} samples"
                          + ("" if split == "all" else f" in the {split} split"))
-    calls = [(str(data / row["id"]), category, weights, normals, mask, settings, row, templates)
-             for row in rows]
+    calls = [(str(data / row["id"]), category, weights, normals, mask, settings, row, templates,
+              errors) for row in rows]
     per_sample, pictures = [], []
     t0 = time.perf_counter()
     bar = tqdm(total=len(calls), desc=f"eval {category}", unit="image", disable=not progress)
@@ -221,6 +225,8 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     per_sample.sort(key=lambda r: r["id"])
     result = {"category": category, "count": len(per_sample), "seed": seed, "normals": normals,
               "mask": mask, **settings.summary()}
+    if normals == "estimated" and errors != "estimator":
+        result["errors"] = errors
     for name in rows_kept:
         result[name] = _means(per_sample, name)
     labels = sorted({r["design"] for r in per_sample})
@@ -237,7 +243,8 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     with atomic_path(out / "samples.jsonl") as tmp:
         tmp.write_text("".join(json.dumps(r) + "\n" for r in per_sample))
     lines = [f"# eval {category}: {len(per_sample)} samples of "
-             f"{f'seed {seed}' if seed is not None else data}, {normals} normals, {mask} mask",
+             f"{f'seed {seed}' if seed is not None else data}, "
+             f"{normals}{f' ({errors})' if 'errors' in result else ''} normals, {mask} mask",
              "", "| stage | CD x 10^3 | IoU |", "|---|---|---|"]
     lines += [f"| {name} | {result[name]['cd_x1e3']:.4f} | {result[name]['iou']:.4f} |"
               for name in rows_kept]
