@@ -267,3 +267,28 @@ def test_a_template_garment_is_cut_into_canonical_panels(tmp_path):
         assert set(p.labels) == {"hem", "waist", "side_l", "side_r"}
     # the sample's own sewing coordinates stay the rest metric: four source panels
     assert len(s["panel_names"]) == 4
+
+
+@pytest.mark.slow
+def test_hands_hold_a_skirt_out():
+    """``hold_out``: a hand takes the skirt at its moment and the cloth moves out with it (the
+    hand, 11 cm out by the end, is still at the cloth, which reaches 5 cm further out than the
+    skirt at rest), with no vertex in the body."""
+    import io
+
+    from warpgarment.body import PART_NAMES, body_model, builtin_motion
+    from warpgarment.synth.factory import garment_task
+
+    assert [h.part for h in builtin_motion("hold_out").holds] == ["hand_l", "hand_r"]
+    config = SynthConfig(category="skirt", count=1, seed=3, samples_per_garment=2,
+                         motions=("hold_out",))
+    rows, files = garment_task(config, 0)
+    assert [r["motion"] for r in rows] == ["hold_out"] * 2
+    assert max(r["penetration_m"] for r in rows) < 1e-3
+    last = np.load(io.BytesIO(files[rows[-1]["id"]]["sample.npz"]))
+    body, x, rest_x = last["body_vertices"], last["positions"], last["rest_positions"]
+    parts = body_model("anny").body().parts
+    gaps = [np.linalg.norm(x - body[parts == PART_NAMES.index(h)].mean(0), axis=1).min()
+            for h in ("hand_l", "hand_r")]
+    assert min(gaps) < 0.025, gaps
+    assert np.abs(x[:, 0]).max() > np.abs(rest_x[:, 0]).max() + 0.05

@@ -60,16 +60,17 @@ def polyline_length(curve: np.ndarray) -> float:
 
 
 def rigid_fit(src: np.ndarray, dst: np.ndarray, weights=None, reflect: bool = False):
-    """The rotation R (2, 2) and translation t (2,) minimising sum w |R src + t - dst|^2
-    (``reflect``: R may be a reflection too): (R, t, weighted RMS residual)."""
+    """The rotation R (D, D) and translation t (D,) minimising sum w |R src + t - dst|^2 for
+    points (N, D) in 2D or 3D (``reflect``: R may be a reflection too): (R, t, weighted RMS
+    residual)."""
     w = np.ones(len(src)) if weights is None else np.asarray(weights, np.float64)
     w = w / max(w.sum(), 1e-300)
     ms, md = w @ src, w @ dst
     h = ((src - ms) * w[:, None]).T @ (dst - md)
     u, _, vt = np.linalg.svd(h)
-    d = np.eye(2)
+    d = np.eye(src.shape[1])
     if not reflect and np.linalg.det(vt.T @ u.T) < 0:
-        d[1, 1] = -1
+        d[-1, -1] = -1
     r = vt.T @ d @ u.T
     t = md - r @ ms
     res = float(np.sqrt(w @ ((src @ r.T + t - dst) ** 2).sum(1)))

@@ -6,15 +6,29 @@ pose's world axes (Y up, facing +Z), as :meth:`BodyModel.body` takes them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
-MotionName = Literal["still", "idle", "walk", "arm_raise", "twist", "sit", "twirl", "step_stop"]
+MotionName = Literal["still", "idle", "walk", "arm_raise", "twist", "sit", "twirl", "step_stop",
+                     "hold_out"]
 MOTIONS: tuple[str, ...] = ("still", "idle", "walk", "arm_raise", "twist", "sit", "twirl",
-                            "step_stop")
+                            "step_stop", "hold_out")
+
+
+@dataclass(frozen=True)
+class Hold:
+    """A hand taking hold of the garment: from ``time`` on, the cloth within ``radius`` of the
+    centre of the body part ``part`` moves with that centre."""
+
+    part: str
+    """A body part of :data:`~warpgarment.body.types.PART_NAMES` ("hand_l")."""
+    time: float
+    """When the hand closes [s from the motion's start]."""
+    radius: float = 0.05
+    """How far from the part's centre the cloth it takes lies [m]."""
 
 
 @dataclass(frozen=True)
@@ -32,6 +46,9 @@ class Motion:
     """Root offsets [m], (K, 3)."""
     loop: bool = False
     """Whether the motion repeats (its last keyframe then equals its first)."""
+    holds: tuple[Hold, ...] = ()
+    """Where the hands take hold of the garment (a motion with holds starts at its beginning:
+    the simulator pins the cloth they take)."""
 
     @property
     def duration(self) -> float:
@@ -132,8 +149,10 @@ def builtin_motion(name: str) -> Motion:
     loop), ``walk`` (in place, 1 s gait cycle), ``arm_raise`` (both arms up sideways and down, 3 s), ``twist`` (the torso turns left
     and right, 3 s loop), ``sit`` (down to a seat and hold, 2.5 s), ``twirl`` (the whole body
     turns about its up axis, a turn in :data:`TWIRL_PERIOD`, looping: a flared skirt's hem rises)
-    or ``step_stop`` (two strides forward, 0.6 m in 1.2 s, then a stop held for 1 s: the skirt
-    swings on)."""
+    ``step_stop`` (two strides forward, 0.6 m in 1.2 s, then a stop held for 1 s: the skirt
+    swings on) or ``hold_out`` (the arms come down, the hands take the garment beside the
+    thighs, 2 cm clear of them, at 0.5 s and hold it out, 11 cm out and 5 cm forward, by 1.4 s:
+    a skirt held out by the hands, as photographs show it)."""
     x, y, z = np.eye(3)
     if name == "still":
         return _keyed(name, [0, 1], [{"pelvis": 0 * x}, {"pelvis": 0 * x}], loop=True)
@@ -187,6 +206,13 @@ def builtin_motion(name: str) -> Motion:
         ahead = [0.6 * (t / 1.2 - np.sin(2 * np.pi * t / 1.2) / (2 * np.pi)) for t in
                  phases * 1.2] + [0.6, 0.6]  # forward fastest mid-stride, at rest at the stop
         return _keyed(name, times, keys, offsets=[[0, 0, d] for d in ahead])
+    if name == "hold_out":
+        def arms(out):
+            return {"elbow_l": 0.9 * x, "elbow_r": 0.9 * x,
+                    "shoulder_l": -(0.42 - 0.2 * out) * z - 0.1 * out * x,
+                    "shoulder_r": (0.42 - 0.2 * out) * z - 0.1 * out * x}
+        motion = _keyed(name, [0.0, 0.5, 1.4, 2.0], [arms(0), arms(0), arms(1), arms(1)])
+        return replace(motion, holds=(Hold("hand_l", 0.5), Hold("hand_r", 0.5)))
     raise ValueError(f"motion {name!r}: expected one of {list(MOTIONS)}")
 
 

@@ -24,9 +24,10 @@ height."""
 MOTION_CHOICES: tuple[str, ...] = ("walk", "idle", "arm_raise", "twist")
 """Built-in motions the factory drives the body through by default (equally likely): the data
 the shipped priors were trained and measured on."""
-WIDE_MOTIONS: tuple[str, ...] = MOTION_CHOICES + ("twirl", "step_stop")
+WIDE_MOTIONS: tuple[str, ...] = MOTION_CHOICES + ("twirl", "step_stop", "hold_out")
 """The default motions and those that show what photographs show: a twirl that lifts a flared
-hem, two strides that stop, the cloth swinging on (``synth --motions``)."""
+hem, two strides that stop, the cloth swinging on, the hands holding a skirt out
+(``synth --motions``)."""
 
 POSE_JITTER: dict[str, float] = {
     "spine_lower": 0.08, "spine_middle": 0.08, "spine_upper": 0.06, "neck": 0.1,
