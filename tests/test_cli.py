@@ -49,7 +49,7 @@ def test_render_draws_nearest_surface():
 def test_garment_then_simulate(tmp_path, capsys):
     out = tmp_path / "g"
     stage = tmp_path / "g" / "garment.usda"
-    assert main(["garment", "--category", "skirt", "--seed", "2", "--spacing", "0.04", "--out",
+    assert main(["garment", "--category", "skirt", "--seed", "3", "--spacing", "0.04", "--out",
                  str(out), "--usd", str(stage), "--quiet"]) == 0
     for name in ("garment.ply", "body.ply", "pattern.png", "drape.png", "garment.json"):
         assert (out / name).stat().st_size > 0
@@ -76,6 +76,17 @@ def test_garment_then_simulate(tmp_path, capsys):
     # the body moved and the skirt followed
     assert float(np.abs(b.points[-1] - b.points[0]).max()) > 0.02
     assert float(np.abs(g.points[-1] - g.points[0]).max()) > 0.005
+    # hold_out: the hands take the skirt and hold it out
+    held = tmp_path / "held.usda"
+    assert main(["simulate", "--stage", str(stage), "--motion", "hold_out", "--frames", "42",
+                 "--out", str(held), "--quiet"]) == 0
+    g, b = usd_export.read_stage(held)
+    from warpgarment.body import PART_NAMES, body_model
+
+    hands = [b.points[-1][body_model("anny").body().parts == PART_NAMES.index(h)].mean(0)
+             for h in ("hand_l", "hand_r")]
+    assert min(np.linalg.norm(g.points[-1] - c, axis=1).min() for c in hands) < 0.05  # radius
+    assert np.abs(g.points[-1][:, 0]).max() > np.abs(g.points[0][:, 0]).max() + 0.03
 
 
 @pytest.mark.slow

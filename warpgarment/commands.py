@@ -126,8 +126,11 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
     if data["backend"] != "anny":
         raise ValueError(f"{stage}: body backend {data['backend']!r} cannot be re-posed here "
                          "(only 'anny' bodies are built in)")
+    from .holding import Holding
+
     model = body_model("anny")
-    poses = builtin_motion(motion).poses(fps, frames)
+    moves = builtin_motion(motion)
+    poses = moves.poses(fps, frames)
     cloth = sim.Cloth.from_pattern(data["uv"], data["faces"], material=data["material"],
                                    face_uv=data["face_uv"], face_stiffness=data["face_stiffness"])
     start_pose, start_offset = data["pose"], data["offset"]
@@ -138,6 +141,7 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
     collider = rest_body.collider(query_radius=0.05)
     collider.update(rest_body.vertices + start_offset)
     s = sim.Simulator(cloth, first, collider, dt=1.0 / fps)
+    holding = Holding(moves.holds, rest_body.parts, fps)  # the hands of hold_out take the cloth
     ramp_frames = max(1, int(round(ramp * fps)))
     garment_frames, body_frames = [s.x.numpy().copy()], [rest_body.vertices + start_offset]
     rows = []
@@ -149,7 +153,7 @@ def simulate_command(stage: Path, out: Path, *, motion: str = "walk", frames: in
         body = model.body(shape=data["shape"],
                           pose=blend_between(start_pose, pose, (k + 1) / ramp_frames))
         verts = body.vertices + start_offset + offset * min(1.0, (k + 1) / ramp_frames)
-        stats = s.step(collider_vertices=verts)
+        s, stats = holding.step(s, k, verts)
         garment_frames.append(s.x.numpy().copy())
         body_frames.append(verts)
         rows.append({"frame": stats.frame, "substeps": stats.substeps,

@@ -332,8 +332,7 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
         a = k / ranges.MORPH_FRAMES
         a = a * a * (3 - 2 * a)  # smooth start and stop
         s.step(collider_vertices=(1 - a) * canonical.vertices + a * target_rest)
-    states, penetrations = _through_motion(s, garment, collider, bodies, set(picks), holds,
-                                           canonical.parts)
+    states, penetrations = _through_motion(s, bodies, set(picks), holds, canonical.parts)
     sim_seconds = time.perf_counter() - t0 - drape_seconds
     rows, files = [], {}
     split = ranges.split_of(seed)
@@ -400,55 +399,16 @@ def _garment_task(config: SynthConfig, index: int, skip: frozenset):
     return rows, files
 
 
-HOLD_CLEARANCE = 0.004
-"""Least distance [m] from the body of the cloth a hand takes: cloth pressed against the hand
-(or caught between it and the thigh) is left free, the contact keeps it out."""
+def _through_motion(s, bodies, picks: set, holds, parts):
+    """Step the simulator ``s`` through the motion's ``bodies`` and its ``holds``
+    (:class:`~warpgarment.holding.Holding`); (states, deepest penetrations) at the frames in
+    ``picks``."""
+    from ..holding import Holding
 
-
-def _through_motion(s, garment, collider, bodies, picks: set, holds, parts):
-    """Step the simulator ``s`` through the motion's ``bodies``; (states, deepest penetrations)
-    at the frames in ``picks``. A hold (:class:`~warpgarment.body.motion.Hold`) pins, at its
-    frame, the cloth within its radius of its body part's centre, which moves rigidly with the
-    part from then on (the simulator is made again with the pins, its state and velocity
-    kept)."""
-    import sim
-
-    from ..body.types import PART_NAMES
-    from ..geometry import rigid_fit
-
-    starts: dict[int, list] = {}
-    for h in holds:
-        starts.setdefault(int(round(h.time * ranges.FPS)), []).append(h)
-    held = {}  # vertex -> (its position when taken, the part, the part's vertices then)
-
-    def part_of(vertices, part):
-        return vertices[parts == PART_NAMES.index(part)]
-
+    holding = Holding(holds, parts, ranges.FPS)
     states, penetrations = {}, {}
     for k in range(len(bodies)):
-        if k in starts:
-            body_now = collider.vertices.numpy()
-            x = s.x.numpy()
-            outside = collider.signed_distance(x).numpy() > HOLD_CLEARANCE
-            for h in starts[k]:
-                grip = part_of(body_now, h.part)
-                near = outside & (np.linalg.norm(x - grip.mean(0), axis=1) < h.radius)
-                for v in np.flatnonzero(near):
-                    held.setdefault(int(v), (x[v].copy(), h.part, grip))
-            if held:
-                moving = sim.Simulator(garment.cloth(), x, collider, dt=s.dt,
-                                       pinned=sorted(held))
-                moving.v.copy_(s.v)
-                s = moving
-        targets = None
-        if held:  # each held vertex moves rigidly with its part
-            moves = {}
-            for x0, part, grip in held.values():
-                if part not in moves:
-                    moves[part] = rigid_fit(grip, part_of(bodies[k], part))[:2]
-            targets = np.array([moves[part][0] @ x0 + moves[part][1]
-                                for x0, part, _ in (held[v] for v in sorted(held))])
-        stats = s.step(collider_vertices=bodies[k], pinned_positions=targets)
+        s, stats = holding.step(s, k, bodies[k])
         if k in picks:
             states[k] = s.x.numpy().astype(np.float32).copy()
             penetrations[k] = stats.max_penetration
