@@ -56,6 +56,7 @@ def test_garment_then_simulate(tmp_path, capsys):
     report = json.loads((out / "garment.json").read_text())
     assert report["largest_seam_gap"] < 1e-3 and report["largest_penetration"] < 1e-3
     assert abs(report["rest_area_ratio"] - 1) < 0.05 and report["design"]["length"] > 0
+    assert report["drape_check"] == "ok" and report["largest_angle_draped_deg"] <= 150
     assert usd_export.validation_errors(stage) == []
     garment, body = usd_export.read_stage(stage)
     assert body.attributes["backend"] == "anny" and json.loads(body.attributes["shape"])

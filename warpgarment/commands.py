@@ -33,6 +33,8 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
     (:func:`~warpgarment.pattern.grading.spec_pattern`; None: one drafted elsewhere is)."""
     from .body.measure import measure
     from .garment import drape, waist_drop
+    from .pattern.mesh import triangle_angles
+    from .synth.factory import check_drape
     from .pattern import make_pattern
     from .pattern.grading import spec_pattern
     from .pattern.spec import read_spec
@@ -90,7 +92,10 @@ def garment_command(category: str | None, out: Path, *, seed: int | None = None,
               "largest_seam_gap": garment.report["largest_seam_gap_before_welding"],
               "largest_penetration": garment.report["largest_penetration"],
               "rest_area_ratio": garment.report["area_ratio"],
-              "largest_angle_deg": garment.report["largest_angle_pattern_deg"],
+              "largest_angle_pattern_deg": garment.report["largest_angle_pattern_deg"],
+              "largest_angle_draped_deg": float(triangle_angles(garment.rest_positions,
+                                                                garment.faces).max()),
+              "drape_check": check_drape(garment, body) or "ok",
               "sewing_iterations": garment.report["sewing_iterations"],
               "settle_motion_last_10_frames_m": garment.report["settle_motion_last_10_frames_m"],
               "waistband_faces": garment.report["waistband_faces"],

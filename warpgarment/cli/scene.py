@@ -120,6 +120,8 @@ def garment(args) -> int:
           f"{report['rest_area_ratio']:.3f}")
     if report.get("waist_drop_m") is not None:
         print(f"waist edge {report['waist_drop_m'] * 100:.1f} cm below its designed height")
+    if report["drape_check"] != "ok":  # what the data factory would redraw
+        print(f"warning: the drape fails the factory's check: {report['drape_check']}")
     print(f"wrote {args.out}/garment.ply, body.ply, pattern.png, drape.png, garment.json"
           + (f", {args.usd}" if args.usd else "")
           + (f", {args.write_spec}" if args.write_spec else ""))
