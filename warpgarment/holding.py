@@ -17,8 +17,9 @@ class Holding:
     """Steps a simulator through a motion's bodies, frame 0 being the motion's start: at a
     hold's frame the cloth within its radius of its body part's centre, and at least
     :data:`HOLD_CLEARANCE` clear of the body, is pinned, and moves rigidly with the part from
-    then on (the simulator is made again with the pins, its state and velocity kept). Without
-    holds it steps the simulator as it is."""
+    then on (the simulator is made again with the pins, its state, velocity, frame length and
+    precision kept, its other settings the defaults, as the factory's and ``simulate``'s are).
+    Without holds it steps the simulator as it is."""
 
     def __init__(self, holds, parts: np.ndarray, fps: float) -> None:
         self.parts = np.asarray(parts)
@@ -44,7 +45,8 @@ class Holding:
                 for v in np.flatnonzero(near):
                     self.held.setdefault(int(v), (x[v].copy(), h.part, grip))
             if self.held:
-                moving = sim.Simulator(s.cloth, x, s.collider, dt=s.dt, pinned=sorted(self.held))
+                moving = sim.Simulator(s.cloth, x, s.collider, dt=s.dt, dtype=s.dtype,
+                                       pinned=sorted(self.held))
                 moving.v.copy_(s.v)
                 s = moving
         targets = None
