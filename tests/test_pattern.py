@@ -202,6 +202,40 @@ def test_widened_designs_sew(category, measurements):
         DESIGN_RANGES[category])
 
 
+def test_flared_trouser_legs(measurements):
+    from warpgarment.pattern.pattern import LEG_FLARE
+
+    plain = make_pattern("trousers", measurements, wide=True, leg=1.0, width=0.05, flare=0.0)
+    flared = make_pattern("trousers", measurements, wide=True, leg=1.0, width=0.05, flare=1.0)
+    # no flare is the straight leg the standard ranges draw
+    standard = make_pattern("trousers", measurements, leg=1.0, width=0.05,
+                            ease=plain.design["ease"], waistline=plain.design["waistline"])
+    assert np.array_equal(plain.panels[0].outline, standard.panels[0].outline)
+
+    def leg_at(panel, y):
+        """The +x leg's inseam and outseam x at height y."""
+        pts, xs = panel.outline, []
+        for a, b in zip(pts, np.roll(pts, -1, axis=0)):
+            if (a[1] - y) * (b[1] - y) <= 0 and a[1] != b[1]:
+                xs.append(a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0]))
+        xs = sorted(x for x in xs if x > 0)
+        return np.array([xs[0], xs[-1]])
+
+    hem_y = plain.panels[0].outline[:, 1].min()
+    # down to the knee the flared leg is the straight one; its hem reaches out LEG_FLARE on
+    # each side (the inner corner no nearer than 2 cm to the centre)
+    for y in ((measurements.knee_y + measurements.crotch_y) / 2, measurements.knee_y):
+        assert leg_at(flared.panels[0], y) == pytest.approx(leg_at(plain.panels[0], y))
+    inner, outer = leg_at(plain.panels[0], hem_y + 1e-6)
+    assert leg_at(flared.panels[0], hem_y + 1e-6) == pytest.approx(
+        [max(inner - LEG_FLARE, 0.02), outer + LEG_FLARE], abs=1e-4)
+    check_pattern(flared)
+    check_sewn_mesh(flared, 0.035)
+    # shorts end above the knee: nothing to flare
+    shorts = make_pattern("trousers", measurements, wide=True, leg=0.3, flare=1.0)
+    assert len(shorts.panels[0].outline) == len(plain.panels[0].outline)
+
+
 def test_high_low_and_slanted_hems(measurements):
     plain = make_pattern("skirt", measurements, length=0.6)
     hilo = make_pattern("skirt", measurements, length=0.6, hilo=0.2)

@@ -69,6 +69,32 @@ def test_tiny_dataset_layout(tiny):
         by_garment.setdefault(row["garment"], set()).add(row["split"])
     assert all(len(s) == 1 for s in by_garment.values())
     assert (out / "preview.png").is_file()
+    # the folder records the command that makes it, which the training cards quote
+    from warpgarment.isp.train import data_command
+
+    run, = json.loads((out / "synth.json").read_text())["runs"]
+    assert run["command"] == SynthConfig(**TINY).command(out) and "revision" in run
+    assert data_command(out, "skirt") == run["command"]
+
+
+def test_recorded_command_makes_the_same_config(tmp_path):
+    import shlex
+
+    from warpgarment.cli import build_parser
+    from warpgarment.cli.data import synth_config
+
+    template = Path(__file__).resolve().parents[2] / "shared" / "patterns" / "skirt_4_panels.json"
+    config = SynthConfig(category="skirt", count=7, seed=3, samples_per_garment=2, size=96,
+                         spacing=0.041, shape=(("age", 0.4), ("weight", 0.523456789)),
+                         designs="all", templates=(str(template),), holdout=("skirt_8_panels",),
+                         motions=("walk", "twirl"))
+    words = shlex.split(config.command(tmp_path / "out"))
+    assert words[0] == "warpgarment"
+    assert synth_config(build_parser().parse_args(words[1:])) == config
+    plain = SynthConfig(category="shirt", count=2)
+    assert synth_config(build_parser().parse_args(shlex.split(plain.command("d"))[1:])) == plain
+    assert plain.command("d") == ("warpgarment synth --category shirt --count 2 --seed 0 "
+                                  "--samples-per-garment 6 --out d")
 
 
 def test_rerun_in_workers_is_byte_identical_and_resumes(tiny, tmp_path):

@@ -118,6 +118,25 @@ def read_json_file(path, name: str, error=ValueError):
         raise error(f"{name}: not a text file") from None
 
 
+def code_revision() -> str | None:
+    """The git commit of the checkout this package runs from ("+dirty" when its tracked files
+    differ from it), or None outside a git checkout."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    if not (root / ".git").exists():
+        return None
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                "--untracked-files=no"], capture_output=True, text=True,
+                               timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head + ("+dirty" if dirty else "")
+
+
 def record_card_eval(weights_dir: Path, category: str, weights, result: dict,
                      command: str) -> None:
     """Add an evaluation's ``result`` and its ``command`` to the card (``.json``) beside the

@@ -47,20 +47,27 @@ def add_synth(sub, shared) -> None:
     y.set_defaults(run=synth)
 
 
+def synth_config(args):
+    """The :class:`~warpgarment.synth.SynthConfig` of parsed ``synth`` arguments."""
+    from ..synth import SynthConfig
+
+    return SynthConfig(category=args.category, count=args.count, seed=args.seed,
+                       samples_per_garment=args.samples_per_garment, size=args.size,
+                       spacing=args.spacing,
+                       shape=tuple(sorted(key_values(args.shape, "--shape").items())),
+                       designs=args.designs,
+                       templates=tuple(str(t) for t in args.template or ()),
+                       holdout=tuple(args.holdout or ()),
+                       motions=tuple(args.motions or ()))
+
+
 def synth(args) -> int:
     from ..pattern.spec import read_spec
-    from ..synth import SynthConfig, synthesize
+    from ..synth import synthesize
 
     for t in args.template or ():  # read and checked before any work
         read_spec(t)
-    config = SynthConfig(category=args.category, count=args.count, seed=args.seed,
-                         samples_per_garment=args.samples_per_garment, size=args.size,
-                         spacing=args.spacing,
-                         shape=tuple(sorted(key_values(args.shape, "--shape").items())),
-                         designs=args.designs,
-                         templates=tuple(str(t) for t in args.template or ()),
-                         holdout=tuple(args.holdout or ()),
-                         motions=tuple(args.motions or ()))
+    config = synth_config(args)
     report = synthesize(config, Path(args.out), workers=args.workers, executor=args.executor,
                         ray_address=args.ray_address, quiet=args.quiet)
     print(f"{report['category']}: {report['samples_made']} samples made from "

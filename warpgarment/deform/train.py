@@ -137,7 +137,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     the card records it (``init``: path, SHA-256, its card's commands and best epoch)."""
     from ..io import load_torch, write_json
     from ..isp import ShapePrior
-    from ..isp.train import data_command
+    from ..isp.train import data_command, data_revision
 
     settings = settings or DeformSettings()
     config = config or DeformConfig()
@@ -210,6 +210,7 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
             "config": config.to_dict(),
             "settings": asdict(settings), "training_command": command or "",
             "data_command": data_command(data, category),
+            "data_revision": data_revision(data, category),
             "isp_training_command": prior.card.get("training_command", ""),
             "train_samples": len(train), "val_samples": len(val),
             "best_epoch": best["epoch"], "best_val_error_mm": round(best["val_error_mm"], 2),

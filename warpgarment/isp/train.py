@@ -137,6 +137,7 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
         "training_seconds_this_run": round(seconds, 1),
         "epochs": settings.epochs, "curve": curve.name,
         "data_command": data_command(data, category),
+        "data_revision": data_revision(data, category),
     })
 
 
@@ -302,9 +303,14 @@ def record_eval(category: str, weights, result: dict, command: str) -> None:
 
 
 def data_command(data, category: str) -> str:
-    """The ``warpgarment synth`` command that made a folder's garments of a category, read back
-    from its manifest (run seed, garment count, samples per garment, image size)."""
-    from ..synth import read_manifest
+    """The ``warpgarment synth`` command(s) that made a folder's garments of a category: as the
+    folder's ``synth.json`` records them, else read back from its manifest (run seed, garment
+    count, samples per garment)."""
+    from ..synth import read_manifest, read_runs
+
+    runs = read_runs(data, category)
+    if runs:
+        return " && ".join(r["command"] for r in runs)
 
     rows = [r for r in read_manifest(Path(data)).values() if r.get("category") == category]
     kept = [r for r in rows if "rejected" not in r]
@@ -315,3 +321,12 @@ def data_command(data, category: str) -> str:
     per = max(int(r["id"].rsplit("_", 1)[1]) for r in kept) + 1
     return (f"warpgarment synth --category {category} --count {count} --seed "
             f"{','.join(map(str, seeds))} --samples-per-garment {per} --out {data}")
+
+
+def data_revision(data, category: str) -> str | None:
+    """The code revision(s) the folder's ``synth.json`` records for the category's runs (None
+    when it records none)."""
+    from ..synth import read_runs
+
+    revisions = sorted({r["revision"] for r in read_runs(data, category) if r.get("revision")})
+    return " ".join(revisions) or None

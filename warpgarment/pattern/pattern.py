@@ -60,7 +60,7 @@ WIDE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "skirt": {"length": (0.15, 0.92), "flare": (0.0, 2.0), "ease": (0.01, 0.08),
               "waistline": (0.0, 0.035), "hilo": (0.0, 0.25), "slant": (-0.2, 0.2)},
     "trousers": {"leg": (0.1, 1.0), "width": (0.0, 0.3), "ease": (0.01, 0.08),
-                 "waistline": (0.0, 0.035)},
+                 "waistline": (0.0, 0.035), "flare": (0.0, 1.0)},
     "dress": {"sleeve": (0.0, 0.8), "length": (0.15, 0.92), "flare": (0.0, 2.0),
               "ease": (0.06, 0.2), "neckline": (0.04, 0.18), "neck_width": (0.0, 0.07)},
 }
@@ -69,10 +69,15 @@ against it): skirts and dresses from mini to maxi and from straight to very full
 (``hilo``: the back's hem longer than the front's at the centre [m]) and asymmetric hems
 (``slant``: the hem's +x end higher than its -x end [m]); tops from crop (a hem above the waist)
 to tunic length, with wider necklines (``neck_width`` [m] added to the neck's half width);
-trousers from shorts to full length, skinny to wide; jackets down to mid-thigh. Parameters that
-:data:`DESIGN_RANGES` does not draw take :data:`NEUTRAL` there."""
+trousers from shorts to full length, skinny to wide, and flared (``flare``: 0 a straight taper to
+1 a hem :data:`LEG_FLARE` wider on each side than the straight leg's, the leg taken straight to
+the knee); jackets down to mid-thigh. Parameters that :data:`DESIGN_RANGES` does not draw take
+:data:`NEUTRAL` there (a trouser leg's ``flare``: 0)."""
 NEUTRAL: dict[str, float] = {"hilo": 0.0, "slant": 0.0, "neck_width": 0.0}
 """The value of a widened design's extra parameter that gives the :data:`DESIGN_RANGES` shape."""
+LEG_FLARE = 0.08
+"""How far a fully flared trouser leg's hem reaches out beyond the straight leg's on each side
+(front view) [m]: the hem's front width grows by twice this, its girth by four times."""
 
 
 @dataclass(frozen=True)
@@ -320,9 +325,25 @@ def _panels_trousers(m, d):
     hem_half = thigh_half * (1.0 - 0.35 * d["leg"]) + d["width"] / 4
     hem_half = min(hem_half, centre_x - 0.03)  # short wide legs must not meet at the centre
     crotch = [0.0, m.crotch_y]
-    half = [crotch, [centre_x - hem_half, hem_y], [centre_x + hem_half, hem_y],
-            [hip_half, m.hip_y - 0.04], [waist_half, top], [0.0, top]]
-    outline, labs = _mirror(half, ["inseam_l", "hem_l", "outseam_l", "outseam_l", "waist"])
+    inner, outer = [centre_x - hem_half, hem_y], [centre_x + hem_half, hem_y]
+    hip = [hip_half, m.hip_y - 0.04]
+    flare = d.get("flare", 0.0) * LEG_FLARE
+    if flare > 0.0 and hem_y < m.knee_y - 0.05:
+        # flared below the knee: the straight leg's seams to the knee, then out to a wider hem
+        # (its inner corner kept 2 cm off the centre, where the two legs would meet)
+        t_in = (m.crotch_y - m.knee_y) / (m.crotch_y - hem_y)
+        t_out = (hip[1] - m.knee_y) / (hip[1] - hem_y)
+        knee_in = [crotch[0] + t_in * (inner[0] - crotch[0]), m.knee_y]
+        knee_out = [hip[0] + t_out * (outer[0] - hip[0]), m.knee_y]
+        inner = [max(inner[0] - flare, 0.02), hem_y]
+        outer = [outer[0] + flare, hem_y]
+        half = [crotch, knee_in, inner, outer, knee_out, hip, [waist_half, top], [0.0, top]]
+        labels = ["inseam_l", "inseam_l", "hem_l", "outseam_l", "outseam_l", "outseam_l",
+                  "waist"]
+    else:
+        half = [crotch, inner, outer, hip, [waist_half, top], [0.0, top]]
+        labels = ["inseam_l", "hem_l", "outseam_l", "outseam_l", "waist"]
+    outline, labs = _mirror(half, labels)
     return [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
 
 

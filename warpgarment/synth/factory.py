@@ -105,6 +105,25 @@ class SynthConfig:
             raise ValueError(f"spacing {self.spacing!r}: expected [0.01, 0.1] m")
         ranges.check_shape(dict(self.shape))
 
+    def command(self, out) -> str:
+        """The ``warpgarment synth`` command that makes this run into ``out`` (flags at their
+        defaults left out)."""
+        words = ["warpgarment synth", f"--category {self.category}", f"--count {self.count}",
+                 f"--seed {self.seed}", f"--samples-per-garment {self.samples_per_garment}"]
+        if self.size != 256:
+            words.append(f"--size {self.size}")
+        if self.spacing != 0.035:
+            words.append(f"--spacing {self.spacing!r}")
+        if self.shape:
+            words.append("--shape " + " ".join(f"{k}={v!r}" for k, v in self.shape))
+        if self.designs != "own":
+            words.append(f"--designs {self.designs}")
+        for flag, values in (("--template", self.templates), ("--holdout", self.holdout),
+                             ("--motions", self.motions)):
+            if values:
+                words.append(flag + " " + " ".join(map(str, values)))
+        return " ".join(words + [f"--out {out}"])
+
     def template_files(self) -> list[Path]:
         """The template files garments are drawn from: :attr:`templates` (else the shared
         ones) whose names say the category, less those held out."""

@@ -108,6 +108,7 @@ def _synthesize(config, out, *, workers, executor, ray_address, quiet) -> dict:
 
     from ..io import atomic_path
 
+    record_run(config, out)
     rows = read_manifest(out)
     todo = _pending(config, out, rows)
     t0 = time.perf_counter()
@@ -140,6 +141,36 @@ def _synthesize(config, out, *, workers, executor, ray_address, quiet) -> dict:
             "garments_run": len(todo), "samples_made": made, "rejected": rejected,
             "samples_total": len(present), "seconds": seconds,
             "samples_per_hour": made / seconds * 3600 if seconds > 0 and made else 0.0}
+
+
+def record_run(config: SynthConfig, out: Path) -> None:
+    """Add the run to ``out/synth.json`` (``runs``: per category and seed the command that
+    makes it, the code's revision and the date; a later run of the same category and seed, which
+    resumes or extends it, replaces its entry)."""
+    import datetime
+
+    from .. import __version__
+    from ..io import code_revision, read_json_file, write_json
+
+    path = out / "synth.json"
+    runs = read_json_file(path, str(path))["runs"] if path.is_file() else []
+    runs = [r for r in runs if (r["category"], r["seed"]) != (config.category, config.seed)]
+    runs.append({"category": config.category, "seed": config.seed,
+                 "command": config.command(out), "revision": code_revision(),
+                 "warpgarment": __version__, "date": datetime.date.today().isoformat()})
+    write_json(path, {"runs": sorted(runs, key=lambda r: (r["category"], r["seed"]))})
+
+
+def read_runs(data, category: str) -> list[dict]:
+    """The runs of ``category`` that ``data/synth.json`` records (none for a folder made before
+    runs were recorded)."""
+    from ..io import read_json_file
+
+    path = Path(data) / "synth.json"
+    if not path.is_file():
+        return []
+    return [r for r in read_json_file(path, str(path)).get("runs", [])
+            if r.get("category") == category]
 
 
 def write_preview(out: Path, ids: list[str]) -> None:
