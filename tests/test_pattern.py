@@ -264,3 +264,82 @@ def test_high_low_and_slanted_hems(measurements):
         assert hem[:, 1].max() <= measurements.hip_y - 0.09 + 1e-9
     with pytest.raises(ValueError, match="outside its range"):
         make_pattern("skirt", measurements, hilo=0.5)
+
+
+def _hem_points(panel):
+    """The hem's vertices of a panel, in order of x."""
+    k = np.flatnonzero(np.array(panel.labels) == "hem")
+    pts = panel.outline[np.unique(np.concatenate([k, (k + 1) % len(panel.outline)]))]
+    return pts[np.argsort(pts[:, 0])]
+
+
+def test_handkerchief_hems(measurements):
+    plain = make_pattern("skirt", measurements, length=0.6, flare=0.8)
+    hanky = make_pattern("skirt", measurements, length=0.6, flare=0.8, hanky=0.15)
+    hem_y = _hem_points(plain.panels[0])[:, 1].min()
+    for panel in hanky.panels:
+        hem = _hem_points(panel)
+        edge = hem[:, 0].max()
+        # points at the centre and the sides at the skirt's length, the hem 15 cm higher halfway
+        for x, y in ((0.0, hem_y), (edge, hem_y), (-edge, hem_y), (edge / 2, hem_y + 0.15),
+                     (-edge / 2, hem_y + 0.15)):
+            assert np.interp(x, hem[:, 0], hem[:, 1]) == pytest.approx(y)
+    check_pattern(hanky)
+    check_sewn_mesh(hanky, 0.035)
+    # gored: a point at each gore's middle, the seams' ends higher; the stitches still join
+    # side to side
+    for count in (4, 8):
+        gored = make_pattern("skirt", measurements, panels=count, length=0.6, flare=0.8,
+                             hanky=0.15)
+        gore = gored.panels[0]
+        hem = _hem_points(gore)
+        half = hem[:, 0].max()
+        assert len(hem) == 3 and hem[1, 0] == pytest.approx(0.0)
+        assert hem[0, 1] - hem[1, 1] == pytest.approx(min(0.15, half))
+        labels = np.array(gore.labels)
+        for s in gored.stitches:
+            (a, ea), ((b, eb),) = s.a, s.b
+            assert gored.panels[a].labels[ea] == gored.panels[b].labels[eb]
+            assert gored.panels[a].labels[ea].startswith("seam_")
+        assert (labels == "hem").sum() == 2
+        check_pattern(gored)
+        check_sewn_mesh(gored, 0.035)
+
+
+def test_v_necklines(measurements):
+    for category in ("shirt", "dress"):
+        round_ = make_pattern(category, measurements, wide=True, neckline=0.15, vee=0.0)
+        vee = make_pattern(category, measurements, wide=True, neckline=0.15, vee=1.0)
+        front_r, front_v = round_.panels[0], vee.panels[0]
+        neck_r = front_r.outline[np.array(front_r.labels) == "neck"]
+        neck_v = front_v.outline[np.array(front_v.labels) == "neck"]
+        # the same depth and width; a V lies on the straight line from the neck point down
+        assert neck_v[:, 1].min() == pytest.approx(neck_r[:, 1].min())
+        inner = neck_v[(neck_v[:, 0] > 0.0) & (neck_v[:, 0] < neck_v[:, 0].max())]
+        top = neck_v[np.argmax(neck_v[:, 0])]
+        bottom = neck_v[np.argmin(neck_v[:, 1])]
+        slope = (top[1] - bottom[1]) / top[0]
+        assert inner[:, 1] == pytest.approx(bottom[1] + slope * inner[:, 0])
+        between = neck_r[(neck_r[:, 0] > 0) & (neck_r[:, 0] < top[0])]
+        assert np.all(between[:, 1] < bottom[1] + slope * between[:, 0])  # the round one: lower
+        check_pattern(vee)
+        check_sewn_mesh(vee, 0.035)
+
+
+def test_occasional_features_leave_the_other_draws(measurements):
+    from warpgarment.pattern.pattern import WIDE_RANGES, WIDE_SHARES
+
+    for category, shares in WIDE_SHARES.items():
+        kept = {name: 0 for name in shares}
+        for seed in range(40):
+            d = make_pattern(category, measurements, seed=seed, wide=True).design
+            rng = np.random.default_rng(seed)
+            drawn = {name: rng.uniform(lo, hi) for name, (lo, hi) in WIDE_RANGES[category].items()}
+            for name, value in drawn.items():
+                if name in shares and d[name] == 0.0:
+                    continue
+                assert d[name] == pytest.approx(value)   # every range drawn as before
+            for name in shares:
+                kept[name] += d[name] != 0.0
+        for name, share in shares.items():   # 40 draws: within about three deviations
+            assert abs(kept[name] / 40 - share) < 3 * np.sqrt(share * (1 - share) / 40)

@@ -54,27 +54,40 @@ extra leg girth."""
 
 WIDE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "shirt": {"sleeve": (0.0, 1.0), "length": (-0.08, 0.55), "ease": (0.04, 0.3),
-              "neckline": (0.02, 0.2), "neck_width": (0.0, 0.07)},
+              "neckline": (0.02, 0.2), "neck_width": (0.0, 0.07), "vee": (0.0, 1.0)},
     "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.5), "ease": (0.12, 0.3),
                "neckline": (0.06, 0.22), "neck_width": (0.0, 0.05)},
     "skirt": {"length": (0.15, 0.92), "flare": (0.0, 2.0), "ease": (0.01, 0.08),
-              "waistline": (0.0, 0.035), "hilo": (0.0, 0.25), "slant": (-0.2, 0.2)},
+              "waistline": (0.0, 0.035), "hilo": (0.0, 0.25), "slant": (-0.2, 0.2),
+              "hanky": (0.0, 0.2)},
     "trousers": {"leg": (0.1, 1.0), "width": (0.0, 0.3), "ease": (0.01, 0.08),
                  "waistline": (0.0, 0.035), "flare": (0.0, 1.0)},
     "dress": {"sleeve": (0.0, 0.8), "length": (0.15, 0.92), "flare": (0.0, 2.0),
-              "ease": (0.06, 0.2), "neckline": (0.04, 0.18), "neck_width": (0.0, 0.07)},
+              "ease": (0.06, 0.2), "neckline": (0.04, 0.18), "neck_width": (0.0, 0.07),
+              "vee": (0.0, 1.0)},
 }
 """The widened design space (:func:`make_pattern` with ``wide=True``; every design is checked
 against it): skirts and dresses from mini to maxi and from straight to very full, with high-low
 (``hilo``: the back's hem longer than the front's at the centre [m]) and asymmetric hems
-(``slant``: the hem's +x end higher than its -x end [m]); tops from crop (a hem above the waist)
-to tunic length, with wider necklines (``neck_width`` [m] added to the neck's half width);
+(``slant``: the hem's +x end higher than its -x end [m]) and handkerchief hems (``hanky``: how
+far the hem rises between its points [m]; a two-panel skirt's points hang at the centre front,
+the centre back and the sides, a gored one's at each gore's middle); tops from crop (a hem above
+the waist) to tunic length, with wider necklines (``neck_width`` [m] added to the neck's half
+width) and round to V necklines (``vee``: 0 a quarter ellipse, 1 straight to its depth);
 trousers from shorts to full length, skinny to wide, and flared (``flare``: 0 a straight taper to
 1 a hem :data:`LEG_FLARE` wider on each side than the straight leg's, the leg taken straight to
 the knee); jackets down to mid-thigh. Parameters that :data:`DESIGN_RANGES` does not draw take
-:data:`NEUTRAL` there (a trouser leg's ``flare``: 0)."""
-NEUTRAL: dict[str, float] = {"hilo": 0.0, "slant": 0.0, "neck_width": 0.0}
+:data:`NEUTRAL` there (a trouser leg's ``flare``: 0), and the features of :data:`WIDE_SHARES`
+take it in most widened draws."""
+NEUTRAL: dict[str, float] = {"hilo": 0.0, "slant": 0.0, "neck_width": 0.0, "hanky": 0.0,
+                             "vee": 0.0}
 """The value of a widened design's extra parameter that gives the :data:`DESIGN_RANGES` shape."""
+WIDE_SHARES: dict[str, dict[str, float]] = {"skirt": {"hanky": 0.3}, "trousers": {"flare": 0.35},
+                                           "shirt": {"vee": 0.4}, "dress": {"vee": 0.4}}
+"""Features a widened draw has only sometimes: the share of seeded draws that keep the drawn
+value; the others take the neutral value (0: a straight hem, a straight trouser leg, a round
+neckline). Decided after every range is drawn, so that adding one leaves the others' draws
+unchanged."""
 LEG_FLARE = 0.08
 """How far a fully flared trouser leg's hem reaches out beyond the straight leg's on each side
 (front view) [m]: the hem's front width grows by twice this, its girth by four times."""
@@ -233,9 +246,15 @@ def _top_half(m: Measurements, d: dict, neck_depth: float, hem_half: float, hem_
         labs.append(lab)
     pts.append(neck)
     labs.append("top_l")
-    # the neckline: a quarter ellipse from the neck point down to the centre
+    # the neckline from the neck point down to the centre: a quarter ellipse, or towards a V
+    # (``vee``: the straight line's share)
     t = np.linspace(0.0, np.pi / 2, 7)[1:]
     arc = np.stack([neck[0] * np.cos(t), neck[1] - neck_depth * np.sin(t)], 1)
+    vee = d.get("vee", 0.0)
+    if vee > 0.0:
+        s = t / (np.pi / 2)
+        line = np.stack([neck[0] * (1 - s), neck[1] - neck_depth * s], 1)
+        arc = (1 - vee) * arc + vee * line
     arc[-1, 0] = 0.0
     pts += list(arc)
     labs += ["neck"] * len(arc)
@@ -288,24 +307,26 @@ def _panels_skirt(m, d):
     hip_half = m.hip_girth / 4 + d["ease"] / 4 + 0.01
     hem_y = top - d["length"]
     hem_half = hip_half * (1.0 + 1.5 * d["flare"])
-    hilo, slant = d.get("hilo", 0.0), d.get("slant", 0.0)
-    if hilo == 0.0 and slant == 0.0:
+    hilo, slant, hanky = d.get("hilo", 0.0), d.get("slant", 0.0), d.get("hanky", 0.0)
+    if hilo == 0.0 and slant == 0.0 and hanky == 0.0:
         half = [[0.0, hem_y], [hem_half, hem_y], [hip_half, m.hip_y - 0.04], [waist_half, top],
                 [0.0, top]]
         outline, labs = _mirror(half, ["hem", "side_l", "side_l", "waist"])
         return [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
     # a shaped hem: both panels meet at the side seams' ends; the front's centre is hilo / 2
-    # higher, the back's as much lower; the +x end slant higher than the -x end. A short skirt's
-    # shaping is scaled down so that its hem stays 5 cm below the hips.
+    # higher, the back's as much lower; the +x end slant higher than the -x end; a handkerchief
+    # hem's points at the centre and the sides, hanky lower than the hem halfway between. A
+    # short skirt's shaping is scaled down so that its hem stays 5 cm below the hips.
     room = max(0.0, m.hip_y - 0.09 - hem_y)
-    rise = hilo / 2 + abs(slant) / 2
+    rise = hilo / 2 + abs(slant) / 2 + hanky
     if rise > room:
-        hilo, slant = hilo * room / rise, slant * room / rise
+        hilo, slant, hanky = (v * room / rise for v in (hilo, slant, hanky))
     xs = np.linspace(-hem_half, hem_half, 9)
+    points = np.abs(1.0 - 2.0 * np.abs(xs) / hem_half)  # 1 at the points, 0 between
     panels = []
     for name, side in (("front", 1), ("back", -1)):
-        hem = [[x, hem_y + slant * x / (2 * hem_half) + side * hilo / 2 * (1 - (x / hem_half) ** 2)]
-               for x in xs]
+        hem = [[x, hem_y + slant * x / (2 * hem_half) + side * hilo / 2 * (1 - (x / hem_half) ** 2)
+                + hanky * (1.0 - p)] for x, p in zip(xs, points)]
         pts = hem + [[hip_half, m.hip_y - 0.04], [waist_half, top], [0.0, top],
                      [-waist_half, top], [-hip_half, m.hip_y - 0.04]]
         labs = ("hem",) * 8 + ("side_l", "side_l", "waist", "waist", "side_r", "side_r")
@@ -363,27 +384,34 @@ def _panels_gored(m, d, count: int) -> list:
     hem_y = top - d["length"]
     hem_half = hip_half * (1.0 + 1.5 * d["flare"])
     hip_y = m.hip_y - 0.04
-    outline = _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top)
+    # a handkerchief hem: a point at each gore's middle, the hem hanky higher at the seams (at
+    # most the gore's half width: the point no sharper than a right angle; 5 cm below the hips)
+    hanky = min(d.get("hanky", 0.0), hem_half, max(0.0, m.hip_y - 0.09 - hem_y))
+    outline = _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top, point=hanky)
+    o = 1 if hanky > 0.0 else 0  # the hem's extra segment
     panels = []
     for k in range(count):
         rotation, translation = _gore_placement(m, count, k)
-        labels = ("hem", f"seam_{k}", f"seam_{k}", "waist", f"seam_{(k - 1) % count}",
-                  f"seam_{(k - 1) % count}")
+        labels = ("hem",) * (1 + o) + (f"seam_{k}", f"seam_{k}", "waist",
+                                       f"seam_{(k - 1) % count}", f"seam_{(k - 1) % count}")
         panels.append(Panel(f"gore_{k}", outline.copy(), labels, 1, _edges(outline), rotation,
                             translation))
-    # gore k's right side (edges 1, 2: hem -> hip -> waist) runs against gore k+1's left side
-    # (edges 4, 5: waist -> hip -> hem), hip corner to hip corner
+    # gore k's right side (edges 1, 2: hem -> hip -> waist; one more with a pointed hem) runs
+    # against gore k+1's left side (edges 4, 5: waist -> hip -> hem), hip corner to hip corner
     stitches = []
     for k in range(count):
         j = (k + 1) % count
-        stitches += [Stitch((k, 1), ((j, 5),)), Stitch((k, 2), ((j, 4),))]
+        stitches += [Stitch((k, 1 + o), ((j, 5 + o),)), Stitch((k, 2 + o), ((j, 4 + o),))]
     return panels, tuple(stitches)
 
 
-def _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top, top_cuts=()):
-    """A gore's outline (counter-clockwise, u across): hem, right side (hem -> hips -> top), the
-    top from +u to -u through the points ``top_cuts`` (u values, descending), left side."""
-    return np.array([[-hem_half, hem_y], [hem_half, hem_y], [hip_half, hip_y], [waist_half, top]]
+def _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top, top_cuts=(), point=0.0):
+    """A gore's outline (counter-clockwise, u across): hem (with ``point`` > 0, through its
+    middle at ``hem_y``, its ends ``point`` higher), right side (hem -> hips -> top), the top
+    from +u to -u through the points ``top_cuts`` (u values, descending), left side."""
+    end = hem_y + point
+    hem = [[-hem_half, end], [0.0, hem_y]] if point > 0.0 else [[-hem_half, end]]
+    return np.array(hem + [[hem_half, end], [hip_half, hip_y], [waist_half, top]]
                     + [[u, top] for u in top_cuts] + [[-waist_half, top], [-hip_half, hip_y]])
 
 
@@ -517,6 +545,11 @@ def make_pattern(category: str, measurements: Measurements, seed: int | None = N
     for name, (lo, hi) in ranges.items():  # fixed order: the same seed gives the same design
         drawn = float(rng.uniform(lo, hi)) if seed is not None else (lo + hi) / 2
         values[name] = float(design.get(name, drawn))
+    if wide and seed is not None:
+        for name, share in WIDE_SHARES.get(category, {}).items():
+            keep = rng.uniform() < share  # drawn whether or not given: the same stream
+            if not keep and name not in design:
+                values[name] = 0.0
     for name in allowed:  # the extra parameters given to a design of the standard ranges
         if name not in values and name in design:
             values[name] = float(design[name])
