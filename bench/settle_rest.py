@@ -10,9 +10,9 @@ Mode ``hemA`` is ``corrected`` on a pattern flattened with
 :func:`rest_modes.hem_prestress` of amount ``A`` (more cloth along the hem); the
 summary adds ``corrected|hemA``, what ``rest_modes.settle_with(hem_cloth=(0, A))`` keeps of
 the two (one at rest over one not, else the lower mask score) and how many took the hem. Mode
-``curved`` is ``corrected`` with the bending's rest angles taken from the fitted state instead of 0 (the
-fit's folds as the simulator's rest; not the fitter's: a stage would have to carry them for
-``simulate``). Mode ``criteria`` settles with 0, 1 and 2 corrections and reports which each
+``curved`` is ``corrected`` with the bending's rest angles taken from the fitted state instead
+of 0 (the fit's folds as the simulator's rest; not the fitter's: a stage would have to carry
+them for ``simulate``). Mode ``criteria`` settles with 0, 1 and 2 corrections and reports which each
 way of choosing among them would keep (the mean distance from the fit, the image loss, the IoU
 with the input mask, and the true CD as an oracle). Each row adds the kept state's score,
 whether it came to rest and the faces its settling kept at their pattern shapes (the fallback for
@@ -133,6 +133,11 @@ def main() -> None:
                 row[f"{mode}_diagnose"] = diagnose(faces, x, settled, obs.body, s["positions"])
         rows.append(row)
         print(json.dumps(row), flush=True)
+    print(json.dumps(summarise(rows, modes)), flush=True)
+
+
+def summarise(rows: list, modes: list) -> dict:
+    """The means over the samples of each mode's figures."""
     summary = {"count": len(rows), "columns": "cd_x1e3, iou, (frames, still10_mm)"}
     if "criteria" in modes:
         summary["criteria"] = {name: [round(float(np.mean([r["criteria"][name][k] for r in rows])),
@@ -155,7 +160,7 @@ def main() -> None:
             summary[f"corrected|{mode}"] = [round(float(np.mean([p[k] for p in picked])), 4)
                                             for k in (0, 1)] + [
                 sum(p is r[mode] for p, r in zip(picked, rows))]
-    print(json.dumps(summary), flush=True)
+    return summary
 
 
 def diagnose(faces, x, settled, body, truth, bands: int = 5) -> dict:

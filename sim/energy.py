@@ -47,6 +47,34 @@ def _size(s: slice) -> int:
     return s.stop - s.start
 
 
+def _tensors(cloth: Cloth, dtype: torch.dtype) -> dict:
+    """Every tensor a launch of a :class:`_Workspace` reads or writes (Warp views alias them)."""
+    V, F, H = cloth.vertex_count, cloth.face_count, cloth.hinge_count
+
+    def buf(*shape, dtype=dtype):
+        return torch.zeros(shape, dtype=dtype)
+
+    return {
+        "x": buf(V, 3), "faces": cloth.faces.contiguous(),
+        "dm_inv": cloth.dm_inv.to(dtype).contiguous(),
+        "rest_area": cloth.strain_area.to(dtype).contiguous(),
+        "weight_area": cloth.weight_area.to(dtype).contiguous(),
+        "hinges": cloth.hinges.contiguous(),
+        "rest_angle": cloth.hinge_rest_angle.to(dtype).contiguous(),
+        "stiffness": cloth.hinge_stiffness.to(dtype).contiguous(),
+        "strain": buf(F), "gravity": buf(F), "bend": buf(H), "collision": buf(V),
+        "seed_strain": buf(F), "seed_gravity": buf(F), "seed_bend": buf(H),
+        "seed_collision": buf(V), "scratch_f": buf(F), "scratch_h": buf(H),
+        "scratch_v": buf(V), "face": buf(V, dtype=torch.int32), "sign": buf(V),
+        "distance": buf(V),
+        # what the last contact query learnt of each vertex (see closest_face)
+        "known_x": buf(V, 3, dtype=torch.float32),
+        "known_distance": torch.full((V,), -float("inf")),
+        "known_drift": buf(V, dtype=torch.float32),
+        "known_face": torch.full((V,), -1, dtype=torch.int32),
+    }
+
+
 class _Workspace:
     """Persistent buffers and recorded launches for one cloth, precision, collider and contact
     constants. Evaluations on one workspace are serialised by its lock."""
@@ -64,25 +92,7 @@ class _Workspace:
         def buf(*shape, dtype=dtype):
             return torch.zeros(shape, dtype=dtype)
 
-        self.t = t = {  # every tensor a launch reads or writes; Warp views alias them
-            "x": buf(V, 3), "faces": cloth.faces.contiguous(),
-            "dm_inv": cloth.dm_inv.to(dtype).contiguous(),
-            "rest_area": cloth.strain_area.to(dtype).contiguous(),
-            "weight_area": cloth.weight_area.to(dtype).contiguous(),
-            "hinges": cloth.hinges.contiguous(),
-            "rest_angle": cloth.hinge_rest_angle.to(dtype).contiguous(),
-            "stiffness": cloth.hinge_stiffness.to(dtype).contiguous(),
-            "strain": buf(F), "gravity": buf(F), "bend": buf(H), "collision": buf(V),
-            "seed_strain": buf(F), "seed_gravity": buf(F), "seed_bend": buf(H),
-            "seed_collision": buf(V), "scratch_f": buf(F), "scratch_h": buf(H),
-            "scratch_v": buf(V), "face": buf(V, dtype=torch.int32), "sign": buf(V),
-            "distance": buf(V),
-            # what the last contact query learnt of each vertex (see closest_face)
-            "known_x": buf(V, 3, dtype=torch.float32),
-            "known_distance": torch.full((V,), -float("inf")),
-            "known_drift": buf(V, dtype=torch.float32),
-            "known_face": torch.full((V,), -1, dtype=torch.int32),
-        }
+        self.t = t = _tensors(cloth, dtype)
         self.adj_x = [buf(V, 3) for _ in range(parts)]
         self.grad = [buf(V, 3) for _ in range(parts)]
         self.hess = [buf(V, 3, 3) for _ in range(parts)]
@@ -211,7 +221,8 @@ def _workspace(cloth: Cloth, collider, dtype, margin, stiffness) -> _Workspace:
 
 
 class _PhysicsEnergy(torch.autograd.Function):
-    """x -> (strain, bend, gravity, collision), forward by Warp kernels, backward by their adjoints."""
+    """x -> (strain, bend, gravity, collision), forward by Warp kernels, backward by their
+    adjoints."""
 
     @staticmethod
     def forward(ctx, x: torch.Tensor, ws: _Workspace):
@@ -265,7 +276,8 @@ def _prepare(x, cloth: Cloth, collider, margin, collision_stiffness, weights):
     if not collision_stiffness >= 0:
         raise ValueError(f"collision_stiffness: expected a value >= 0, got {collision_stiffness!r}")
     if collider is not None and not isinstance(collider, Collider):
-        raise ValueError(f"collider: expected a sim.Collider or None, got {type(collider).__name__}")
+        raise ValueError(f"collider: expected a sim.Collider or None, got "
+                         f"{type(collider).__name__}")
     x = as_positions(x, "x", vertex_count=cloth.vertex_count)
     return x, w, _workspace(cloth, collider, x.dtype, margin, collision_stiffness)
 

@@ -56,7 +56,8 @@ def test_no_import_circle_and_no_private_name_imported_across_modules():
         for target, names in _imports(name, path, modules):
             if target in modules and target != name:
                 graph[name].add(target)
-                private = [n for n in names if n.startswith("_")]
+                private = [n for n in names  # a dunder (__version__) is public
+                           if n.startswith("_") and not (n.startswith("__") and n.endswith("__"))]
                 assert not private, f"{name} imports {private} from {target}"
 
     state: dict = {}

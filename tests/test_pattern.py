@@ -70,7 +70,8 @@ def test_every_category_makes_a_sound_pattern(category, measurements):
         check_sewn_mesh(pattern, 0.03)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=25, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_any_design_in_range_sews(data, measurements):
     category = data.draw(st.sampled_from(CATEGORIES))

@@ -172,9 +172,8 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     from tqdm import tqdm
 
     from ..deform.data import sample_rows
-    from ..io import atomic_path, write_json
+    from ..io import write_json
     from ..parallel import check_executor, run_tasks
-    from ..render import save_png
     from ..synth import SynthConfig, synthesize
     from ..synth.corrupt import ERRORS
     from .run import load_model
@@ -240,11 +239,26 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     if settled:
         result["settle_frames"] = round(float(np.mean([r["frames"] for r in settled])), 1)
     result["seconds"] = round(time.perf_counter() - t0, 1)
+    _write_reports(out, result, per_sample, pictures, rows_kept,
+                   source=f"seed {seed}" if seed is not None else str(data))
+    write_json(out / "eval.json", result)
+    return result
+
+
+def _write_reports(out: Path, result: dict, per_sample: list, pictures: list, rows_kept,
+                   source: str) -> None:
+    """``eval``'s per-sample rows (samples.jsonl), its table (eval.md) and the best and the
+    worst fit (best_worst.png)."""
+    from ..io import atomic_path
+    from ..render import save_png
+
+    errors = result.get("errors")
     with atomic_path(out / "samples.jsonl") as tmp:
         tmp.write_text("".join(json.dumps(r) + "\n" for r in per_sample))
-    lines = [f"# eval {category}: {len(per_sample)} samples of "
-             f"{f'seed {seed}' if seed is not None else data}, "
-             f"{normals}{f' ({errors})' if 'errors' in result else ''} normals, {mask} mask",
+    lines = [f"# eval {result['category']}: {len(per_sample)} samples of "
+             f"{source}, "
+             f"{result['normals']}{f' ({errors})' if errors else ''} normals, "
+             f"{result['mask']} mask",
              "", "| stage | CD x 10^3 | IoU |", "|---|---|---|"]
     lines += [f"| {name} | {result[name]['cd_x1e3']:.4f} | {result[name]['iou']:.4f} |"
               for name in rows_kept]
@@ -258,5 +272,4 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     save_png(out / "best_worst.png", np.concatenate(
         [np.concatenate([q for q in p[2:] if q is not None], axis=0) for p in (best, worst)],
         axis=1))
-    write_json(out / "eval.json", result)
-    return result
+

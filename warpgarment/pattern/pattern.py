@@ -48,8 +48,8 @@ sleeve: fraction of the arm covered (0 = sleeveless); length: hem below the wais
 girth (for skirts and trousers at the hips; their waistband is snug); neckline: front neckline
 depth; flare: 0 pencil to 1 very full; waistline: how far below the natural waist the waistband
 sits (at most 3.5 cm: a snug band lower down, near the hips' widest girth, has nothing below it
-to hold it, and slides down the legs when draped); leg: fraction of the leg covered (shorts to long); width:
-extra leg girth."""
+to hold it, and slides down the legs when draped); leg: fraction of the leg covered (shorts to
+long); width: extra leg girth."""
 
 
 WIDE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
