@@ -373,7 +373,7 @@ def test_a_code_that_cannot_be_sewn_moves_toward_a_training_code(monkeypatch):
         prior.mesh_toward(far, anchor, steps=(1.0, 0.75))
 
 
-def _open_jacket(body, seed, spacing=0.05, apart=0.05):
+def _open_jacket(body, seed, spacing=0.05, apart=0.05, **design):
     """A jacket's record in the prior's layout, its rest positions placed (not draped) with the
     two front halves moved ``apart`` [m] each away from the centre, as an open jacket hangs."""
     from warpgarment.body.measure import measure
@@ -381,7 +381,7 @@ def _open_jacket(body, seed, spacing=0.05, apart=0.05):
     from warpgarment.pattern import make_pattern
     from warpgarment.sewing import place, sew, weld
 
-    pattern = make_pattern("jacket", measure(body), seed=seed)
+    pattern = make_pattern("jacket", measure(body), seed=seed, **design)
     sewing = sew(pattern, spacing)
     pos, faces, face_uv, _, _ = weld(sewing, place(sewing, body))
     names = [p.name for p in pattern.panels]
@@ -440,6 +440,33 @@ def test_an_open_front_is_two_halves_apart_in_the_layout_and_meshes_open(anny_re
     x_l = g.rest_positions[centre_l, 0].mean()
     x_r = g.rest_positions[centre_r, 0].mean()
     assert 0.08 < x_l - x_r < 0.12, (x_l, x_r)
+
+
+@pytest.mark.slow
+def test_a_closed_front_is_meshed_sewn_at_the_centre(anny_rest_body):
+    """A closed jacket's halves lie apart in the layout as an open one's do, their centre edges
+    labelled ``centre_front``: a tiny prior of one open and one closed jacket meshes the closed
+    one's halves welded along the centre from the hem up, the open one's apart."""
+    records = [_open_jacket(anny_rest_body, 3), _open_jacket(anny_rest_body, 8, apart=0.0,
+                                                            closed=1.0)]
+    torch.manual_seed(0)
+    labels = labels_of(records)
+    assert {"opening_l", "opening_r", "centre_front"} <= set(labels)
+    table = build_table(records, labels, sdf_points=2048, atlas_points=1024)
+    prior = _overfit("jacket", records, labels, table)
+    assert prior.open_front
+    shared = []
+    for z in prior.latents:
+        g = prior.mesh(z, resolution=128, spacing=0.05)
+        assert g.panel_names == ("front_l", "front_r", "back")
+        g.cloth()   # manifold, consistently oriented
+        lefts, rights = (np.unique(g.faces[g.panel_ids == k]) for k in (0, 1))
+        shared.append(np.intersect1d(lefts, rights))
+    assert len(shared[0]) == 0
+    assert len(shared[1]) >= 5
+    # the welded vertices run down the centre of the front (at u = 0 in pattern space)
+    g = prior.mesh(prior.latents[1], resolution=128, spacing=0.05)
+    assert np.abs(g.uv[shared[1], 0]).max() < 0.02
 
 
 def _square_outline(runs_, step=0.005):

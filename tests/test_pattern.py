@@ -344,3 +344,37 @@ def test_occasional_features_leave_the_other_draws(measurements):
                 kept[name] += d[name] != 0.0
         for name, share in shares.items():   # 40 draws: within about three deviations
             assert abs(kept[name] / 40 - share) < 3 * np.sqrt(share * (1 - share) / 40)
+
+
+def test_closed_jackets(measurements):
+    from warpgarment.pattern.pattern import OPENING_MIN
+
+    open_ = make_pattern("jacket", measurements, wide=True, length=0.3, closed=0.0)
+    standard = make_pattern("jacket", measurements, length=0.3, ease=open_.design["ease"],
+                            sleeve=open_.design["sleeve"], neckline=open_.design["neckline"])
+    assert [p.labels for p in open_.panels] == [p.labels for p in standard.panels]
+    for closed, labels in ((0.5, {"opening_l", "opening_r", "centre_front"}),
+                           (1.0, {"centre_front"}), (0.02, {"opening_l", "opening_r",
+                                                            "centre_front"})):
+        pattern = make_pattern("jacket", measurements, wide=True, length=0.3, closed=closed)
+        halves = pattern.panels[:2]
+        assert {lab for p in halves for lab in p.labels if lab in labels | {"opening_l",
+                                                                          "opening_r"}} == labels
+        for p in halves:   # the sewn piece runs up from the hem along the centre
+            k = p.labels.index("centre_front")
+            a, b = p.outline[k], p.outline[(k + 1) % len(p.outline)]
+            assert abs(a[0]) < 1e-12 and abs(b[0]) < 1e-12
+            length = abs(a[1] - b[1])
+            hem_y = p.outline[:, 1].min()
+            assert min(a[1], b[1]) == pytest.approx(hem_y)
+            opening = p.outline[p.outline[:, 0] == 0.0][:, 1].max() - hem_y
+            expected = opening if closed == 1.0 else max(closed * opening, OPENING_MIN)
+            assert length == pytest.approx(expected)
+        # the halves' centre edges are sewn point to point (they traverse it in opposite
+        # directions), and the sewn mesh is sound
+        sewing = check_sewn_mesh(pattern, 0.035)
+        front = (sewing.sides[sewing.seams[:, 0]] == 1) & (sewing.sides[sewing.seams[:, 1]] == 1)
+        assert front.sum() >= 3
+        pairs = sewing.seams[front]
+        np.testing.assert_allclose(sewing.points[pairs[:, 0]], sewing.points[pairs[:, 1]],
+                                   atol=1e-9)

@@ -129,6 +129,8 @@ def _seam_counts(pattern: Pattern, spacing: float) -> list[dict]:
         if len(by_panel) != 2 or len({len(v) for v in by_panel.values()}) != 1:
             continue  # a design error, reported by the sewing
         (ka, sa), (kb, sb) = by_panel.items()
+        if pattern.panels[ka].side == pattern.panels[kb].side:  # opposite ways (_sew_labels)
+            sb = sb[::-1]
         for (i, na), (j, nb) in zip(sa, sb):
             if na != nb:
                 counts[ka][i] = counts[kb][j] = max(na, nb)
@@ -156,6 +158,11 @@ def _sew_labels(pattern: Pattern, spacing: float) -> Sewing:
             raise ValueError(f"pattern {pattern.category}: seam {label!r} is on "
                              f"{len(by_panel)} panels; a seam joins exactly two")
         (ka, sa), (kb, sb) = by_panel.items()
+        # a front and a back panel are drawn alike (both seen from the front) and run along a
+        # seam together; two panels on one side (a closed jacket's front halves) both run
+        # counter-clockwise, so along the edge they share in opposite directions
+        if pattern.panels[ka].side == pattern.panels[kb].side:
+            sb = [b[::-1] for b in sb[::-1]]
         if len(sa) != len(sb) or any(len(a) != len(b) for a, b in zip(sa, sb)):
             raise ValueError(f"pattern {pattern.category}: the two sides of seam {label!r} differ")
         for a, b in zip(sa, sb):

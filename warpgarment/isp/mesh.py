@@ -126,7 +126,8 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
         labels: the category's label names.
         free_label: the label given to a seam run found on one side only (it cannot be sewn).
         sides: per panel its side, 0 (front) or 1 (back); None: one panel per side, front then
-            back. A seam joins the one run of its label on each side.
+            back. A seam joins the one run of its label on each side, or the two runs of a
+            label found on two panels of one side only (a closed jacket's centre front).
         tolerance, min_edge: of :func:`simplify`.
     """
     sides = list(range(len(contours))) if sides is None else [int(s) for s in sides]
@@ -149,6 +150,12 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
               if key in corners[1]}
     seams = {lab for lab in side_names[0] if lab not in FREE and side_names[0].count(lab) == 1
              and side_names[1].count(lab) == 1}
+    # a seam within one side (a closed jacket's front halves, along the centre): one run on
+    # each of two panels of that side, none on the other
+    within = {lab: [(k, nm.index(lab)) for k, nm in enumerate(names) if lab in nm]
+              for s in (0, 1) for lab in side_names[s] if lab not in FREE
+              and side_names[s].count(lab) == 2 and lab not in side_names[1 - s]}
+    within = {lab: at for lab, at in within.items() if len(at) == 2}
     lines: list[list[np.ndarray]] = []
     for pts, rs, nm in zip(contours, panel_runs, names):
         panel_lines = []
@@ -166,25 +173,27 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
         return next((k, nm.index(lab)) for k, nm in enumerate(names)
                     if sides[k] == side and lab in nm)
 
-    for lab in seams:
-        (pf, kf), (pb, kb) = where(lab, 0), where(lab, 1)
-        f, b = lines[pf][kf], lines[pb][kb]
+    pairs = [(lab, where(lab, 0), where(lab, 1), 1) for lab in seams]
+    # two panels of one side both run counter-clockwise: along the edge they share, opposite ways
+    pairs += [(lab, at[0], at[1], -1) for lab, at in within.items()]
+    for lab, (pf, kf), (pb, kb), way in pairs:
+        f, b = lines[pf][kf], lines[pb][kb][::way]
         count = max(len(f), len(b), 2)
         mean = (_resample(f, count) + _resample(b, count)) / 2
         # a corner found on one side only (its neighbouring run differs between the sides) is
         # moved to the mean too, in the neighbouring runs as well, so that no outline turns back
         # on itself where one side's seam would otherwise end at the other side's corner
-        for p, k in ((pf, kf), (pb, kb)):
+        for p, k, line in ((pf, kf, mean), (pb, kb, mean[::way])):
             n = len(lines[p])
-            lines[p][k] = mean.copy()
+            lines[p][k] = line.copy()
             if n > 1:
-                lines[p][(k + 1) % n][0] = mean[-1]
-                lines[p][k - 1][-1] = mean[0]
+                lines[p][(k + 1) % n][0] = line[-1]
+                lines[p][k - 1][-1] = line[0]
     out = []
     for panel_lines, nm in zip(lines, names):
         pts, segs = [], []
         for line, lab in zip(panel_lines, nm):
-            lab = lab if lab in FREE or lab in seams else free_label
+            lab = lab if lab in FREE or lab in seams or lab in within else free_label
             poly = simplify(line, tolerance, min_edge)
             pts.append(poly[:-1])
             segs += [lab] * (len(poly) - 1)

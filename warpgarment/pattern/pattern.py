@@ -56,7 +56,7 @@ WIDE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "shirt": {"sleeve": (0.0, 1.0), "length": (-0.08, 0.55), "ease": (0.04, 0.3),
               "neckline": (0.02, 0.2), "neck_width": (0.0, 0.07), "vee": (0.0, 1.0)},
     "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.5), "ease": (0.12, 0.3),
-               "neckline": (0.06, 0.22), "neck_width": (0.0, 0.05)},
+               "neckline": (0.06, 0.22), "neck_width": (0.0, 0.05), "closed": (0.0, 1.0)},
     "skirt": {"length": (0.15, 0.92), "flare": (0.0, 2.0), "ease": (0.01, 0.08),
               "waistline": (0.0, 0.035), "hilo": (0.0, 0.25), "slant": (-0.2, 0.2),
               "hanky": (0.0, 0.2)},
@@ -76,18 +76,23 @@ the waist) to tunic length, with wider necklines (``neck_width`` [m] added to th
 width) and round to V necklines (``vee``: 0 a quarter ellipse, 1 straight to its depth);
 trousers from shorts to full length, skinny to wide, and flared (``flare``: 0 a straight taper to
 1 a hem :data:`LEG_FLARE` wider on each side than the straight leg's, the leg taken straight to
-the knee); jackets down to mid-thigh. Parameters that :data:`DESIGN_RANGES` does not draw take
-:data:`NEUTRAL` there (a trouser leg's ``flare``: 0), and the features of :data:`WIDE_SHARES`
-take it in most widened draws."""
+the knee); jackets down to mid-thigh, open or closed (``closed``: the share of the front
+opening sewn shut from the hem up, as by a zip: 0 open, 1 closed to the neckline; a sewn or an
+open piece shorter than :data:`OPENING_MIN` is taken whole). Parameters that
+:data:`DESIGN_RANGES` does not draw take :data:`NEUTRAL` there (a trouser leg's ``flare``: 0),
+and the features of :data:`WIDE_SHARES` take it in most widened draws."""
 NEUTRAL: dict[str, float] = {"hilo": 0.0, "slant": 0.0, "neck_width": 0.0, "hanky": 0.0,
-                             "vee": 0.0}
+                             "vee": 0.0, "closed": 0.0}
 """The value of a widened design's extra parameter that gives the :data:`DESIGN_RANGES` shape."""
 WIDE_SHARES: dict[str, dict[str, float]] = {"skirt": {"hanky": 0.3}, "trousers": {"flare": 0.35},
-                                           "shirt": {"vee": 0.4}, "dress": {"vee": 0.4}}
+                                           "shirt": {"vee": 0.4}, "dress": {"vee": 0.4},
+                                           "jacket": {"closed": 0.4}}
 """Features a widened draw has only sometimes: the share of seeded draws that keep the drawn
 value; the others take the neutral value (0: a straight hem, a straight trouser leg, a round
-neckline). Decided after every range is drawn, so that adding one leaves the others' draws
-unchanged."""
+neckline, an open jacket). Decided after every range is drawn, so that adding one leaves the
+others' draws unchanged."""
+OPENING_MIN = 0.06
+"""The shortest sewn or open piece of a closed jacket's front opening [m]."""
 LEG_FLARE = 0.08
 """How far a fully flared trouser leg's hem reaches out beyond the straight leg's on each side
 (front view) [m]: the hem's front width grows by twice this, its girth by four times."""
@@ -274,17 +279,33 @@ def _panels_top(m, d, category):
     for name, side, depth in (("front", 1, d["neckline"]), ("back", -1, 0.025)):
         half, labels = _top_half(m, d, depth, hem_half, hem_y, waist)
         if category == "jacket" and side == 1:
-            # open front: two half panels, each with a free centre edge
-            outline = np.asarray(half, float)
-            labs = tuple(labels) + ("opening_l",)
+            # the front in two half panels, each with a centre edge that is free (the opening)
+            # or, from the hem up, sewn to the other half's (centre_front)
+            outline, labs = _front_half(np.asarray(half, float), tuple(labels),
+                                        d.get("closed", 0.0))
             panels.append(Panel("front_l", outline, labs, 1))
             mirrored = outline[::-1] * [-1.0, 1.0]
-            swap = tuple(lab[:-2] + "_r" if lab.endswith("_l") else lab for lab in labels[::-1])
-            panels.append(Panel("front_r", mirrored, swap + ("opening_r",), 1))
+            swap = tuple(lab[:-2] + "_r" if lab.endswith("_l") else lab for lab in labs)
+            panels.append(Panel("front_r", mirrored, swap[:-1][::-1] + swap[-1:], 1))
             continue
         outline, labs = _mirror(half, labels)
         panels.append(Panel(name, outline, labs, side))
     return panels
+
+
+def _front_half(outline: np.ndarray, labels: tuple, closed: float):
+    """A jacket's +x front half: its outline ends at the neckline's centre, and the closing
+    edge down the centre to the hem's first point is the opening, sewn shut from the hem up by
+    the share ``closed`` of its length (:data:`OPENING_MIN` at the least, either part)."""
+    top, bottom = outline[-1, 1], outline[0, 1]
+    sewn = closed * (top - bottom)
+    if sewn <= 0.0:
+        return outline, labels + ("opening_l",)
+    sewn = max(sewn, OPENING_MIN)
+    if top - bottom - sewn < OPENING_MIN:
+        return outline, labels + ("centre_front",)
+    split = np.array([[0.0, bottom + sewn]])
+    return np.concatenate([outline, split]), labels + ("opening_l", "centre_front")
 
 
 WAISTBAND_EASE = 0.0
