@@ -20,7 +20,8 @@ import numpy as np  # noqa: E402
 from figures import save_figure  # noqa: E402
 
 SHOWN = {"length": "len", "flare": "flare", "hilo": "hilo", "slant": "slant", "sleeve": "sleeve",
-         "neck_width": "neck", "leg": "leg", "width": "width", "panels": "panels"}
+         "neck_width": "neck", "leg": "leg", "width": "width", "panels": "panels",
+         "hanky": "hanky", "vee": "vee", "closed": "closed"}
 
 
 def main(argv=None) -> None:

@@ -141,7 +141,33 @@ def test_fit_command_refuses_bad_input(tiny_model, shirts, tiny_table, tmp_path,
     assert main(args[:args.index("--weights")] + ["--weights", str(tmp_path / "w.safetensors"),
                                                    "--out", str(bad)]) == 2
     assert "train-deform" in capsys.readouterr().err and not bad.exists()
+    missing = tmp_path / "isp.safetensors"
+    assert main(args[:args.index("--out")] + ["--isp", str(missing), "--out", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "train-isp" in err and str(missing) in err and not bad.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".bad")]
+
+
+def test_fit_and_eval_take_the_prior_d_was_trained_with(shirt_prior, tmp_path):
+    """``--isp``: D is paired with the given shape prior (a retrained one), not the shipped."""
+    import torch
+
+    from warpgarment.fit.run import load_model
+    from warpgarment.isp import ShapePrior
+
+    fewer = ShapePrior("shirt", shirt_prior.net, torch.from_numpy(shirt_prior.latents[:3]),
+                       shirt_prior.labels, shirt_prior.domain, shirt_prior.prototype()[0],
+                       shirt_prior.coverage)
+    fewer.save(tmp_path / "isp.safetensors")
+    paired = load_model("shirt", None, str(tmp_path / "isp.safetensors"))
+    assert len(paired.prior.latents) == 3
+    assert len(load_model("shirt", None).prior.latents) == len(shirt_prior.latents) > 3
+    from warpgarment.cli import build_parser
+
+    for command in ("fit", "eval"):
+        args = build_parser().parse_args([command, "--category", "shirt", "--out", "o",
+                                          "--isp", "p.safetensors"])
+        assert args.isp == "p.safetensors"
 
 
 def test_eval_command(tiny_model, tmp_path, capsys):

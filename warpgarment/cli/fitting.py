@@ -9,6 +9,8 @@ SET_HELP = ("set one of the fitter's settings over the category's (repeatable), 
             "stage_b.start=both, stage_a.visibility=front, settle.frames=0 (no settling), "
             "clearance=0 (D's prediction as it is); the names: warpgarment.fit.FitSettings "
             "(docs/FIT.md)")
+ISP_HELP = ("ISP weights that D was trained with (train-deform --isp; default: the shipped "
+            "prior)")
 
 
 def add_fit(sub, shared) -> None:
@@ -50,6 +52,7 @@ def add_fit(sub, shared) -> None:
     f.add_argument("--truth", default=None,
                    help="the sample's sample.npz: also report CD and IoU against it")
     f.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
+    f.add_argument("--isp", default=None, help=ISP_HELP)
     f.add_argument("--photo", default=None, metavar="P.png",
                    help="the photo in the camera's frame: photo_overlay.png shows the fitted and "
                         "the settled garment over it")
@@ -75,7 +78,7 @@ def fit(args) -> int:
         if given:
             raise ValueError(f"--batch: give the images in its folder, not --{given[0]}")
         summary = fit_batch(args.batch, args.category, args.out, weights=args.weights,
-                            workers=args.workers, executor=args.executor,
+                            isp=args.isp, workers=args.workers, executor=args.executor,
                             ray_address=args.ray_address, quiet=args.quiet, settings=settings)
         print(json.dumps(summary))
         return 1 if summary["failed"] else 0
@@ -95,8 +98,8 @@ def fit(args) -> int:
             raise ValueError(f"fit: --{missing[0]} is required (or --batch DIR, --prepared "
                              "DIR, --processed DIR, or --body-mesh with --camera)")
         report = fit_command(args.normal, args.mask, args.body, args.category, args.out,
-                             truth=args.truth, weights=args.weights, quiet=args.quiet,
-                             photo=args.photo, settings=settings)
+                             truth=args.truth, weights=args.weights, isp=args.isp,
+                             quiet=args.quiet, photo=args.photo, settings=settings)
     line = {"out": str(args.out)}
     for state, prefix in (("fitted", ""), ("settled", "settled_")):
         got = report["states"].get(state, {})
@@ -147,8 +150,8 @@ def _fit_converted(args, source: str, settings) -> dict:
         photo = inputs / "photo.png" if (inputs / "photo.png").is_file() else None
         return fit_command(inputs / "normal.png", inputs / "mask.png", inputs / "body.json",
                            args.category, args.out, truth=args.truth, weights=args.weights,
-                           quiet=args.quiet, inputs=inputs, extra={key: info}, photo=photo,
-                           settings=settings)
+                           isp=args.isp, quiet=args.quiet, inputs=inputs, extra={key: info},
+                           photo=photo, settings=settings)
 
 
 def add_eval(sub, shared) -> None:
@@ -181,6 +184,7 @@ def add_eval(sub, shared) -> None:
     v.add_argument("--out", required=True,
                    help="folder for the samples, eval.json/.md, samples.jsonl, best_worst.png")
     v.add_argument("--weights", default=None, help="D weights (default: the shipped ones)")
+    v.add_argument("--isp", default=None, help=ISP_HELP)
     v.add_argument("--size", type=int, default=256, help="image side [px] (default 256)")
     v.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=SET_HELP)
     v.set_defaults(run=evaluate)
@@ -196,8 +200,8 @@ def evaluate(args) -> int:
     for t in args.template or ():  # read and checked before any work
         read_spec(t)
     result = eval_fit(args.category, args.count, args.seed, args.out, normals=args.normals,
-                      mask=args.mask, weights=args.weights, overrides=parse_overrides(args.set),
-                      size=args.size, designs=args.designs,
+                      mask=args.mask, weights=args.weights, isp=args.isp,
+                      overrides=parse_overrides(args.set), size=args.size, designs=args.designs,
                       templates=tuple(args.template or ()), holdout=tuple(args.holdout or ()),
                       data=args.data, split=args.split, workers=args.workers,
                       executor=args.executor, ray_address=args.ray_address,

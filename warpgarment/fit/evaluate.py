@@ -79,7 +79,8 @@ def true_garment(sample: dict, row: dict | None = None, templates=()):
 
 def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
                  settings: FitSettings, row: dict | None = None, templates=(),
-                 errors: str = "estimator") -> tuple[dict, np.ndarray, np.ndarray | None]:
+                 errors: str = "estimator",
+                 isp=None) -> tuple[dict, np.ndarray, np.ndarray | None]:
     """Fit one sample both ways; its row of metrics and the overlays of its fit (both stages)
     and of its settled result. ``settings.settle.frames``: the most frames settling the fit and
     the truth take (0: nothing settled, no settled rows, no overlay)."""
@@ -89,11 +90,11 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     from ..synth.sample import read_sample
     from .fitter import fit
     from .observation import Observation
-    from .run import load_model, metrics, overlay
+    from .run import _path, load_model, metrics, overlay
     from .settle import settle
 
     frames = settings.settle.frames
-    model = load_model(category, None if weights is None else str(weights))
+    model = load_model(category, _path(weights), _path(isp))
     sid = Path(folder).name
     s = read_sample(folder)
     body, camera = sample_body(s), Camera.from_dict(s["camera"])
@@ -156,7 +157,7 @@ def design_label(row: dict | None) -> str:
 
 
 def eval_fit(category: str, count: int | None, seed: int | None, out, *,
-             normals: str = "estimated", mask: str = "true", weights=None,
+             normals: str = "estimated", mask: str = "true", weights=None, isp=None,
              overrides: dict | None = None, size: int = 256, designs: str = "own",
              templates=(), holdout=(), data=None, split: str = "all", workers: int = 1,
              executor: str = "local", ray_address: str | None = None,
@@ -176,7 +177,7 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     from ..parallel import check_executor, run_tasks
     from ..synth import SynthConfig, synthesize
     from ..synth.corrupt import ERRORS
-    from .run import load_model
+    from .run import _path, load_model
 
     if errors not in ERRORS:
         raise ValueError(f"--errors {errors!r}: expected one of {', '.join(ERRORS)}")
@@ -194,7 +195,7 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     settings = FitSettings.for_category(category, overrides)
     rows_kept = ROWS if settings.settle.frames != 0 else ROWS[:4]
     out = Path(out)
-    load_model(category, None if weights is None else str(weights))  # a missing model fails here
+    load_model(category, _path(weights), _path(isp))  # a missing model fails here
     templates = tuple(str(t) for t in templates)
     if data is None:
         data = out / "data"
@@ -211,7 +212,7 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
         raise ValueError(f"--data {data}: no {category} samples"
                          + ("" if split == "all" else f" in the {split} split"))
     calls = [(str(data / row["id"]), category, weights, normals, mask, settings, row, templates,
-              errors) for row in rows]
+              errors, isp) for row in rows]
     per_sample, pictures = [], []
     t0 = time.perf_counter()
     bar = tqdm(total=len(calls), desc=f"eval {category}", unit="image", disable=not progress)

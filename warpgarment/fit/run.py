@@ -135,14 +135,23 @@ def metrics(obs: Observation, positions, faces, truth: dict | None) -> dict:
 
 
 @functools.lru_cache(maxsize=2)
-def load_model(category: str, weights: str | None):
-    """D, loaded once per process (a batch fits many images with it; the fit tunes a copy)."""
+def load_model(category: str, weights: str | None, isp: str | None = None):
+    """D (the weights at ``weights``, default the shipped ones) with its shape prior (``isp``,
+    default the shipped one), loaded once per process (a batch fits many images with it; the
+    fit tunes a copy)."""
     from ..deform import DeformationModel
+    from ..isp import ShapePrior
 
-    return DeformationModel.load(category, weights)
+    prior = None if isp is None else ShapePrior.load(category, isp)
+    return DeformationModel.load(category, weights, prior=prior)
+
+
+def _path(p) -> str | None:
+    return None if p is None else str(p)
 
 
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
+                isp=None,
                 quiet: bool = False, settings: FitSettings | None = None, inputs=None,
                 extra: dict | None = None, photo=None) -> dict:
     """Fit one image and write its files into ``out``; returns ``fit.json``'s content.
@@ -176,7 +185,7 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
                 raise ValueError(f"--truth {truth}: missing array(s) {missing}")
             truth_arrays = {k: d[k] for k in ("positions", "faces", "mask")}
     photo_rgb = None if photo is None else read_photo(photo, obs.camera)
-    model = load_model(category, None if weights is None else str(weights))
+    model = load_model(category, _path(weights), _path(isp))
     t_load = time.perf_counter()
     result = fit(obs, model, settings, progress=not quiet)
     g, settled = result.garment, result.settled
@@ -248,7 +257,7 @@ BATCH_FILES = ("normal.png", "mask.png", "body.json")
 ``sample.npz`` beside them is used as the truth)."""
 
 
-def _fit_batch_item(folder: str, out: str, category: str, weights,
+def _fit_batch_item(folder: str, out: str, category: str, weights, isp,
                     settings: FitSettings | None) -> dict:
     """Fit one sub-folder; the image's own bad input becomes an ``error`` row, not a raise."""
     folder = Path(folder)
@@ -257,7 +266,7 @@ def _fit_batch_item(folder: str, out: str, category: str, weights,
     try:
         report = fit_command(*(folder / f for f in BATCH_FILES), category, out,
                              truth=truth if truth.is_file() else None, weights=weights,
-                             quiet=True, settings=settings)
+                             isp=isp, quiet=True, settings=settings)
     except (ValueError, FileNotFoundError) as exc:
         return {"id": folder.name, "error": str(exc)}
     row = {"id": folder.name}
@@ -267,7 +276,7 @@ def _fit_batch_item(folder: str, out: str, category: str, weights,
     return {**row, "seconds": round(time.perf_counter() - t0, 2)}
 
 
-def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
+def fit_batch(batch, category: str, out, *, weights=None, isp=None, workers: int = 1,
               executor: str = "local", ray_address: str | None = None,
               settings: FitSettings | None = None, quiet: bool = False) -> dict:
     """``fit --batch DIR``: fit every sub-folder of ``batch`` that holds an image
@@ -292,7 +301,7 @@ def fit_batch(batch, category: str, out, *, weights=None, workers: int = 1,
                          f"(expected one folder per image holding {', '.join(BATCH_FILES)})")
     out.mkdir(parents=True, exist_ok=True)
     todo = [f for f in folders if not (out / f.name / "fit.json").is_file()]
-    calls = [(str(f), str(out / f.name), category, weights, settings) for f in todo]
+    calls = [(str(f), str(out / f.name), category, weights, isp, settings) for f in todo]
     rows, t0 = [], time.perf_counter()
     bar = tqdm(total=len(todo), desc=f"fit {category}", unit="image", disable=quiet)
     with open(out / "batch.jsonl", "a") as log:

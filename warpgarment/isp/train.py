@@ -291,7 +291,7 @@ def eval_isp(category: str, data, *, weights=None, limit: int | None = None, spl
             "split": split if has_train else "all",
             "panel_iou": round(float(np.mean(ious)), 4) if ious else None,
             "rest_cd_x1e3": round(float(np.mean(cds)), 4) if cds else None,
-            "mesh_failures": len(failures),
+            "mesh_failures": len(failures), "failed": failures,
             "seconds": round(time.perf_counter() - t0, 1)}
 
 
