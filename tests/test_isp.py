@@ -237,6 +237,21 @@ def test_shipped_skirt_prior():
     assert prior.mesh(prior.latents[7], waistband=None).face_stiffness is None
 
 
+def test_traced_points_project_onto_the_zero_level_within_reach(monkeypatch):
+    """The Newton steps that put traced outline points on a code's zero level land exactly on
+    it where the distance is well shaped, and move a point at most ``reach`` a step where it is
+    nearly flat (an unbounded step threw points metres outside the domain)."""
+    prior = ShapePrior.load("skirt")
+    z = torch.as_tensor(prior.latents[0])
+    pts = np.array([[0.0, -0.2], [0.012, -0.3], [-0.02, 0.0]])
+    monkeypatch.setattr(prior, "signed_distance", lambda side, x, z_: x[:, 0] - 0.005)
+    np.testing.assert_allclose(prior._project(0, pts, z, 0.01)[:, 0], 0.005, atol=1e-6)
+    monkeypatch.setattr(prior, "signed_distance", lambda side, x, z_: 1e-4 * x[:, 0] + 1e-3)
+    moved = prior._project(0, pts, z, 0.01, steps=4)
+    np.testing.assert_allclose(pts[:, 0] - moved[:, 0], 0.04, atol=1e-6)
+    np.testing.assert_allclose(moved[:, 1], pts[:, 1], atol=1e-7)
+
+
 @pytest.mark.slow
 def test_shipped_trousers_prior():
     from warpgarment.garment import WAISTBAND_STIFFNESS

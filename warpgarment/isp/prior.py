@@ -153,6 +153,7 @@ class ShapePrior:
 
         z = self._z(z)
         p = self.panels(z, resolution)
+        cell = float(np.ptp(self.domain, axis=0).max()) / resolution
         contours, point_labels, sides, names = [], [], [], []
         for side in range(len(SIDES)):
             halves = self.open_front and SIDES[side] == 1
@@ -161,7 +162,7 @@ class ShapePrior:
             if halves:   # front_l lies at u > 0, front_r at u < 0
                 found = sorted(found, key=lambda c: -c[:, 0].mean())
             for k, pts in enumerate(found):
-                pts = self._project(side, pts, z)
+                pts = self._project(side, pts, z, cell)
                 with torch.no_grad():
                     _, logits = self.sdf(side, torch.from_numpy(pts).float(), z)
                 name = ("front_l", "front_r")[k] if halves else SIDE_NAMES[side]
@@ -176,14 +177,20 @@ class ShapePrior:
                                     tolerance=tolerance, min_edge=min_edge),
             names=names, sides=[SIDES[s] for s in sides])
 
-    def _project(self, side: int, pts: np.ndarray, z: torch.Tensor, steps: int = 4) -> np.ndarray:
-        """Newton steps of points (C, 2) onto the zero level of a side's signed distance."""
+    def _project(self, side: int, pts: np.ndarray, z: torch.Tensor, reach: float,
+                 steps: int = 4) -> np.ndarray:
+        """Newton steps of points (C, 2) onto the zero level of a side's signed distance, each
+        step at most ``reach`` [m] long (a lattice cell: the traced points lie within one of
+        the zero level; where a code's distance is nearly flat, an unbounded step would throw
+        a point metres away, outside the domain the atlas knows)."""
         x = torch.from_numpy(pts).float()
         for _ in range(steps):
             x = x.detach().requires_grad_(True)
             s = self.signed_distance(side, x, z)
             (g,) = torch.autograd.grad(s.sum(), x)
-            x = x - (s / (g * g).sum(1).clamp_min(1e-6))[:, None] * g
+            step = (s / (g * g).sum(1).clamp_min(1e-6))[:, None] * g
+            length = step.norm(dim=1, keepdim=True)
+            x = x - torch.where(length > reach, step * (reach / length), step)
         return x.detach().double().numpy()
 
     def mesh(self, z, resolution: int = 128, spacing: float = 0.035, *, clear_of=None,
