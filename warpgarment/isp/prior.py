@@ -20,6 +20,10 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 SIDE_NAMES = ("front", "back")
 """The panel of each side of a one-panel-per-side prior."""
 BEST_CODE_RESOLUTION = 40
+PROJECTION_REACH = 4.0
+"""The longest Newton step [lattice cells] that puts a traced outline point onto a code's zero
+level: the traced points lie within a cell of it, and where a code's distance is nearly flat an
+unbounded step throws a point metres away, outside the domain the atlas knows (docs/ISP.md)."""
 """Lattice on which fit_latent compares the maps with every training code's panels."""
 
 
@@ -153,7 +157,7 @@ class ShapePrior:
 
         z = self._z(z)
         p = self.panels(z, resolution)
-        cell = float(np.ptp(self.domain, axis=0).max()) / resolution
+        reach = PROJECTION_REACH * float(np.ptp(self.domain, axis=0).max()) / resolution
         contours, point_labels, sides, names = [], [], [], []
         for side in range(len(SIDES)):
             halves = self.open_front and SIDES[side] == 1
@@ -162,7 +166,7 @@ class ShapePrior:
             if halves:   # front_l lies at u > 0, front_r at u < 0
                 found = sorted(found, key=lambda c: -c[:, 0].mean())
             for k, pts in enumerate(found):
-                pts = self._project(side, pts, z, cell)
+                pts = self._project(side, pts, z, reach)
                 with torch.no_grad():
                     _, logits = self.sdf(side, torch.from_numpy(pts).float(), z)
                 name = ("front_l", "front_r")[k] if halves else SIDE_NAMES[side]
@@ -180,9 +184,7 @@ class ShapePrior:
     def _project(self, side: int, pts: np.ndarray, z: torch.Tensor, reach: float,
                  steps: int = 4) -> np.ndarray:
         """Newton steps of points (C, 2) onto the zero level of a side's signed distance, each
-        step at most ``reach`` [m] long (a lattice cell: the traced points lie within one of
-        the zero level; where a code's distance is nearly flat, an unbounded step would throw
-        a point metres away, outside the domain the atlas knows)."""
+        step at most ``reach`` [m] long (:data:`PROJECTION_REACH`)."""
         x = torch.from_numpy(pts).float()
         for _ in range(steps):
             x = x.detach().requires_grad_(True)
