@@ -90,11 +90,11 @@ def _eval_sample(folder: str, category: str, weights, normals: str, mask: str,
     from ..synth.sample import read_sample
     from .fitter import fit
     from .observation import Observation
-    from .run import _path, load_model, metrics, overlay
+    from .run import load_model, metrics, overlay
     from .settle import settle
 
     frames = settings.settle.frames
-    model = load_model(category, _path(weights), _path(isp))
+    model = load_model(category, weights, isp)
     sid = Path(folder).name
     s = read_sample(folder)
     body, camera = sample_body(s), Camera.from_dict(s["camera"])
@@ -177,7 +177,7 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     from ..parallel import check_executor, run_tasks
     from ..synth import SynthConfig, synthesize
     from ..synth.corrupt import ERRORS
-    from .run import _path, load_model
+    from .run import load_model
 
     if errors not in ERRORS:
         raise ValueError(f"--errors {errors!r}: expected one of {', '.join(ERRORS)}")
@@ -195,7 +195,7 @@ def eval_fit(category: str, count: int | None, seed: int | None, out, *,
     settings = FitSettings.for_category(category, overrides)
     rows_kept = ROWS if settings.settle.frames != 0 else ROWS[:4]
     out = Path(out)
-    load_model(category, _path(weights), _path(isp))  # a missing model fails here
+    load_model(category, weights, isp)  # a missing model fails here
     templates = tuple(str(t) for t in templates)
     if data is None:
         data = out / "data"

@@ -134,20 +134,21 @@ def metrics(obs: Observation, positions, faces, truth: dict | None) -> dict:
     return out
 
 
-@functools.lru_cache(maxsize=2)
-def load_model(category: str, weights: str | None, isp: str | None = None):
+def load_model(category: str, weights=None, isp=None):
     """D (the weights at ``weights``, default the shipped ones) with its shape prior (``isp``,
     default the shipped one), loaded once per process (a batch fits many images with it; the
     fit tunes a copy)."""
+    return _load_model(category, None if weights is None else str(weights),
+                       None if isp is None else str(isp))
+
+
+@functools.lru_cache(maxsize=2)
+def _load_model(category: str, weights: str | None, isp: str | None):
     from ..deform import DeformationModel
     from ..isp import ShapePrior
 
     prior = None if isp is None else ShapePrior.load(category, isp)
     return DeformationModel.load(category, weights, prior=prior)
-
-
-def _path(p) -> str | None:
-    return None if p is None else str(p)
 
 
 def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weights=None,
@@ -185,7 +186,7 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
                 raise ValueError(f"--truth {truth}: missing array(s) {missing}")
             truth_arrays = {k: d[k] for k in ("positions", "faces", "mask")}
     photo_rgb = None if photo is None else read_photo(photo, obs.camera)
-    model = load_model(category, _path(weights), _path(isp))
+    model = load_model(category, weights, isp)
     t_load = time.perf_counter()
     result = fit(obs, model, settings, progress=not quiet)
     g, settled = result.garment, result.settled
