@@ -63,7 +63,7 @@ def main() -> None:
             g = drape(pattern, body, spacing=args.spacing, waistband=band)
             row[f"{key}_drop_cm"] = round(100 * waist_drop(g, body), 1)
             row[f"{key}_seconds"] = round(time.perf_counter() - t0, 1)
-        if pattern.stitches is not None and pattern.frame == "spec":
+        if not pattern.front_view and pattern.frame == "spec":
             graded, scale = grade_waist(pattern, body)
             g = drape(graded, body, spacing=args.spacing)
             row["graded_drop_cm"], row["graded_scale"] = round(100 * waist_drop(g, body), 1), \

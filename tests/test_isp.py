@@ -30,7 +30,7 @@ def _record(body, seed, spacing=0.05):
 
     pattern = make_pattern("skirt", measure(body), seed=seed)
     sewing = sew(pattern, spacing)
-    pos, faces, face_uv, _, _ = weld(sewing, place(sewing, body))
+    pos, faces, face_uv, _, _ = weld(sewing, place(sewing, pattern, body))
     return GarmentRecord(f"skirt_{seed}", "train", pattern, pos, faces, face_uv,
                          sewing.panel_ids)
 
@@ -398,7 +398,7 @@ def _open_jacket(body, seed, spacing=0.05, apart=0.05, **design):
 
     pattern = make_pattern("jacket", measure(body), seed=seed, **design)
     sewing = sew(pattern, spacing)
-    pos, faces, face_uv, _, _ = weld(sewing, place(sewing, body))
+    pos, faces, face_uv, _, _ = weld(sewing, place(sewing, pattern, body))
     names = [p.name for p in pattern.panels]
     assert names == ["front_l", "front_r", "back"]
     for k, sign in ((0, 1.0), (1, -1.0)):

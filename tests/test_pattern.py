@@ -1,5 +1,7 @@
 """Sewing patterns, panel meshes, sewing and draping, for every category."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -165,8 +167,6 @@ def test_pattern_input_errors(measurements):
 def test_seam_sides_of_slightly_different_lengths_are_cut_alike(measurements):
     # a traced outline's two sides of a seam differ by a few mm; each side's own count of
     # pieces may then differ, and both are cut into the larger one
-    from dataclasses import replace
-
     from warpgarment.pattern.mesh import segment_pieces
 
     pattern = make_pattern("skirt", measurements, seed=1)
@@ -186,12 +186,43 @@ def test_seam_sides_of_slightly_different_lengths_are_cut_alike(measurements):
     sewing = sew(replace(pattern, panels=panels), spacing)
     # every seam pair joins one front and one back vertex; the longer count on both sides
     assert len(sewing.seams) == len(sew(pattern, spacing).seams) + 1
-    assert np.all(sewing.sides[sewing.seams[:, 0]] != sewing.sides[sewing.seams[:, 1]])
+    side = np.array([p.side for p in panels])[sewing.vertex_panels]
+    assert np.all(side[sewing.seams[:, 0]] != side[sewing.seams[:, 1]])
+
+
+def test_seam_labels_are_the_stitches_of_a_front_view_pattern(measurements):
+    from warpgarment.pattern.pattern import label_stitches
+
+    skirt = make_pattern("skirt", measurements, seed=4)
+    assert skirt.front_view and skirt.stitches is None
+    seams = skirt.seams()
+    # each seam segment of the front is sewn once, to the back, the two running along
+    sewn = [i for i, lab in enumerate(skirt.panels[0].labels) if lab not in FREE]
+    assert sorted(stitch.a[1] for stitch in seams) == sewn
+    assert all(stitch.along and stitch.a[0] == 0 and stitch.b[0][0] == 1 for stitch in seams)
+    for stitch in seams:
+        assert skirt.panels[0].labels[stitch.a[1]] == \
+            skirt.panels[1].labels[stitch.b[0][1]]
+    # a closed jacket's front halves lie on one side: sewn against each other
+    jacket = make_pattern("jacket", measurements, seed=3, wide=True, closed=1.0, length=0.3)
+    centre = [stitch for stitch in jacket.seams()
+              if jacket.panels[stitch.a[0]].labels[stitch.a[1]] == "centre_front"]
+    assert len(centre) == 1 and not centre[0].along
+    assert {centre[0].a[0], centre[0].b[0][0]} == {0, 1}
+    # a pattern with stitches of its own keeps them
+    gored = make_pattern("skirt", measurements, seed=4, panels=4)
+    assert not gored.front_view and gored.seams() is gored.stitches
+    # a seam label on one panel only is a design error, named
+    front = skirt.panels[0]
+    lonely = replace(front, labels=tuple("lonely" if lab == "side_l" else lab
+                                         for lab in front.labels))
+    with pytest.raises(ValueError, match="seam 'lonely' is on 1 panels"):
+        label_stitches("skirt", (lonely, skirt.panels[1]))
 
 
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_widened_designs_sew(category, measurements):
-    from warpgarment.pattern.pattern import WIDE_RANGES
+    from warpgarment.pattern.designs import WIDE_RANGES
 
     for seed in range(6):
         pattern = make_pattern(category, measurements, seed=seed, wide=True)
@@ -204,7 +235,7 @@ def test_widened_designs_sew(category, measurements):
 
 
 def test_flared_trouser_legs(measurements):
-    from warpgarment.pattern.pattern import LEG_FLARE
+    from warpgarment.pattern.designs import LEG_FLARE
 
     plain = make_pattern("trousers", measurements, wide=True, leg=1.0, width=0.05, flare=0.0)
     flared = make_pattern("trousers", measurements, wide=True, leg=1.0, width=0.05, flare=1.0)
@@ -328,7 +359,7 @@ def test_v_necklines(measurements):
 
 
 def test_occasional_features_leave_the_other_draws(measurements):
-    from warpgarment.pattern.pattern import WIDE_RANGES, WIDE_SHARES
+    from warpgarment.pattern.designs import WIDE_RANGES, WIDE_SHARES
 
     for category, shares in WIDE_SHARES.items():
         kept = {name: 0 for name in shares}
@@ -347,7 +378,7 @@ def test_occasional_features_leave_the_other_draws(measurements):
 
 
 def test_closed_jackets(measurements):
-    from warpgarment.pattern.pattern import OPENING_MIN
+    from warpgarment.pattern.designs import OPENING_MIN
 
     open_ = make_pattern("jacket", measurements, wide=True, length=0.3, closed=0.0)
     standard = make_pattern("jacket", measurements, length=0.3, ease=open_.design["ease"],
@@ -373,7 +404,8 @@ def test_closed_jackets(measurements):
         # the halves' centre edges are sewn point to point (they traverse it in opposite
         # directions), and the sewn mesh is sound
         sewing = check_sewn_mesh(pattern, 0.035)
-        front = (sewing.sides[sewing.seams[:, 0]] == 1) & (sewing.sides[sewing.seams[:, 1]] == 1)
+        side = np.array([p.side for p in pattern.panels])[sewing.vertex_panels]
+        front = (side[sewing.seams[:, 0]] == 1) & (side[sewing.seams[:, 1]] == 1)
         assert front.sum() >= 3
         pairs = sewing.seams[front]
         np.testing.assert_allclose(sewing.points[pairs[:, 0]], sewing.points[pairs[:, 1]],

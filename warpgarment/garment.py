@@ -18,7 +18,7 @@ from .pattern.frames import FRAMES, placed
 from .pattern.grading import waist_distance
 from .pattern.mesh import triangle_angles
 from .pattern.pattern import WAISTED, Pattern, make_pattern
-from .sewing import Sewing, place, place_stitched, sew, weld
+from .sewing import Sewing, place, sew, weld
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,7 +84,7 @@ def waist_drop(garment: Garment, body: Body) -> float | None:
     """How far [m] the waist edge rests below its designed height (median over its vertices;
     None: no waist edge). Designed: the pattern's own heights (the project's patterns), or a
     specification's placement moved onto the body (the waist offset of
-    :func:`~warpgarment.sewing.place_stitched`)."""
+    :func:`~warpgarment.sewing.place`)."""
     pattern = garment.pattern
     if pattern.category not in WAISTED:
         return None
@@ -94,7 +94,7 @@ def waist_drop(garment: Garment, body: Body) -> float | None:
         return None
     corner_panel = np.repeat(garment.panel_ids, 3)[on]
     uv = garment.face_uv.reshape(-1, 2)[on]
-    if pattern.stitches is None:
+    if pattern.front_view:
         designed = uv[:, 1]
     else:
         shift = (measure(body).waist_y - FRAMES[pattern.frame][0] if pattern.frame in FRAMES
@@ -243,8 +243,7 @@ def _sew_closed(sewing: Sewing, pattern: Pattern, body: Body, collider, material
                 max_iters: int, progress) -> tuple[np.ndarray, int, float]:
     """:func:`drape`'s sewing: the flat panels placed around the body, the seam springs
     closing the seams with gravity off; (positions, iterations, largest seam gap [m])."""
-    x0 = place(sewing, body) if pattern.stitches is None else \
-        place_stitched(sewing, pattern, body)
+    x0 = place(sewing, pattern, body)
     cloth = sim.Cloth.from_pattern(sewing.points, sewing.faces, material=material)
     s = sim.Simulator(cloth, x0, collider, seams=sewing.seams, gravity=0.0,
                       seam_stiffness=2e3, friction=0.0)
@@ -261,7 +260,7 @@ def _sew_closed(sewing: Sewing, pattern: Pattern, body: Body, collider, material
         # stalls at a gap set by the springs' stiffness: stiffen them when it stalls
         stalled = stalled + 1 if gap > 0.99 * best else 0
         best = min(best, gap)
-        if pattern.stitches is not None and stalled >= 50 and seam_k < 1e5:
+        if not pattern.front_view and stalled >= 50 and seam_k < 1e5:
             seam_k *= 5.0
             s = sim.Simulator(cloth, s.x.numpy(), collider, seams=sewing.seams,
                               gravity=0.0, seam_stiffness=seam_k, friction=0.0)

@@ -1,6 +1,6 @@
-"""Sewing: a pattern's panels meshed side by side with the vertex pairs of each seam (the
-project's own patterns pair seams by label, a specification's by its stitches), placed flat
-around a body to start the drape, and welded into one mesh.
+"""Sewing: a pattern's panels meshed side by side with the vertex pairs of each stitch (a
+front-view pattern's stitches are its seam labels, :meth:`~warpgarment.pattern.Pattern.seams`),
+placed flat around a body to start the drape, and welded into one mesh.
 
 Dimensions: V vertices, F faces, S seam pairs.
 """
@@ -15,8 +15,8 @@ from .body.measure import measure
 from .body.types import PART_NAMES, Body
 from .geometry import polyline_length
 from .pattern.frames import FRAMES, REF_SHOULDER, REF_SLEEVE_X, REF_WAIST_Y
-from .pattern.mesh import mesh_panel, triangle_angles
-from .pattern.pattern import FREE, Pattern
+from .pattern.mesh import edge_pieces, mesh_panel, segment_pieces, triangle_angles
+from .pattern.pattern import Pattern
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class Sewing:
     points: np.ndarray   # (V, 2) pattern coordinates, panels side by side in one index space
     faces: np.ndarray
     panel_ids: np.ndarray
-    sides: np.ndarray    # (V,) +1 front / -1 back (a specification's pattern: panel index)
+    vertex_panels: np.ndarray  # (V,) the panel of each vertex
     seams: np.ndarray    # (S, 2) vertex pairs
     seam_edges: np.ndarray
 
@@ -51,10 +51,7 @@ def sew(pattern: Pattern, spacing: float) -> Sewing:
 
 
 def _sew_once(pattern: Pattern, spacing: float):
-    if pattern.stitches is not None:
-        sewing = _sew_stitched(pattern, spacing)
-    else:
-        sewing = _sew_labels(pattern, spacing)
+    sewing = _sew(pattern, spacing)
     _, faces, _, _, _ = weld(sewing, np.zeros((len(sewing.points), 3)))
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
@@ -66,39 +63,52 @@ def _sew_once(pattern: Pattern, spacing: float):
     return sewing, ""
 
 
-def _sew_stitched(pattern: Pattern, spacing: float) -> Sewing:
-    """Mesh a specification's panels and pair the vertices of each stitch: both sides of a
-    stitch get one count of pieces (the larger of the two at ``spacing``; a one-to-many
-    stitch's long edge the sum of its parts'), chords are split on the second side."""
-    from .pattern.mesh import edge_pieces
+def _edge(panel, e: int) -> np.ndarray:
+    """Edge ``e`` of a panel as a polyline: its curve, or its outline segment."""
+    if panel.curves is not None:
+        return panel.curves[e]
+    return panel.outline[[e, (e + 1) % len(panel.outline)]]
 
+
+def _pieces(panel, e: int, spacing: float) -> tuple[int, float]:
+    """(Pieces at ``spacing``, length [m]) of a panel's edge, as :func:`mesh_panel` cuts it."""
+    curve = _edge(panel, e)
+    if panel.curves is None:
+        return segment_pieces(curve[0], curve[1], spacing), float(np.linalg.norm(curve[1] -
+                                                                                 curve[0]))
+    return edge_pieces(curve, spacing), polyline_length(curve)
+
+
+def _sew(pattern: Pattern, spacing: float) -> Sewing:
+    """Mesh the panels and pair the vertices of each stitch (:meth:`Pattern.seams`): both sides
+    of a stitch get one count of pieces (the larger of the two at ``spacing``; a one-to-many
+    stitch's long edge the sum of its parts'), and chords are split on its second side."""
+    stitches = pattern.seams()
+    panels = pattern.panels
     counts: dict = {}
     split: dict = {}
-    for st in pattern.stitches:
+    for st in stitches:
         pa, ea = st.a
-        curve_a = pattern.panels[pa].curves[ea]
-        lengths = [polyline_length(pattern.panels[q].curves[e]) for q, e in st.b]
-        share = polyline_length(curve_a) / sum(lengths)
-        parts = []
-        for (q, e), length in zip(st.b, lengths):
-            n = max(edge_pieces(pattern.panels[q].curves[e], spacing),
-                    int(np.ceil(length * share / spacing - 1e-9)), 1)
+        _, length_a = _pieces(panels[pa], ea, spacing)
+        parts = [_pieces(panels[q], e, spacing) for q, e in st.b]
+        total = sum(length for _, length in parts)
+        for (q, e), (own, length) in zip(st.b, parts):
+            n = max(own, int(np.ceil(length_a * (length / total) / spacing - 1e-9)), 1)
             counts.setdefault(q, {})[e] = n
             split.setdefault(q, set()).add(e)
-            parts.append(n)
-        counts.setdefault(pa, {})[ea] = sum(parts)
+        counts.setdefault(pa, {})[ea] = sum(counts[q][e] for q, e in st.b)
     meshes = [mesh_panel(p, spacing, counts=counts.get(k, {}), split=split.get(k, set()))
-              for k, p in enumerate(pattern.panels)]
+              for k, p in enumerate(panels)]
     offsets = np.cumsum([0] + [len(m.points) for m in meshes])
     pairs, seam_edges = [], []
-    for st in pattern.stitches:
+    for st in stitches:
         pa, ea = st.a
         a = meshes[pa].segments[ea] + offsets[pa]
         start = 0
         for q, e in st.b:
             b = meshes[q].segments[e] + offsets[q]
             n = len(b) - 1
-            pairs += list(zip(a[start:start + n + 1], b[::-1]))
+            pairs += list(zip(a[start:start + n + 1], b if st.along else b[::-1]))
             seam_edges += list(zip(b[:-1], b[1:]))
             start += n
         seam_edges += list(zip(a[:-1], a[1:]))
@@ -106,112 +116,35 @@ def _sew_stitched(pattern: Pattern, spacing: float) -> Sewing:
         points=np.concatenate([m.points for m in meshes]),
         faces=np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
         panel_ids=np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(meshes)]),
-        sides=np.concatenate([np.full(len(m.points), k) for k, m in enumerate(meshes)]),
+        vertex_panels=np.concatenate([np.full(len(m.points), k) for k, m in enumerate(meshes)]),
         seams=np.unique(np.asarray(pairs, dtype=np.int64), axis=0),
         seam_edges=np.asarray(seam_edges, dtype=np.int64).reshape(-1, 2))
 
 
-def _seam_counts(pattern: Pattern, spacing: float) -> list[dict]:
-    """Pieces of each seam segment of each panel: the larger of the two sides' own counts, so
-    that the two sides of a seam whose lengths differ a little (a traced ISP outline) are cut
-    alike; ``{}`` where both agree already (the same mesh as without)."""
-    from .pattern.mesh import segment_pieces
+def place(sewing: Sewing, pattern: Pattern, body: Body, gap: float = 0.03) -> np.ndarray:
+    """3D start positions of a pattern's meshed panels around a body, (V, 3).
 
-    segs: dict[str, dict[int, list]] = {}
-    for k, p in enumerate(pattern.panels):
-        n = len(p.outline)
-        for i, label in enumerate(p.labels):
-            if label not in FREE:
-                segs.setdefault(label, {}).setdefault(k, []).append(
-                    (i, segment_pieces(p.outline[i], p.outline[(i + 1) % n], spacing)))
-    counts: list[dict] = [{} for _ in pattern.panels]
-    for by_panel in segs.values():
-        if len(by_panel) != 2 or len({len(v) for v in by_panel.values()}) != 1:
-            continue  # a design error, reported by the sewing
-        (ka, sa), (kb, sb) = by_panel.items()
-        if pattern.panels[ka].side == pattern.panels[kb].side:  # opposite ways (_sew_labels)
-            sb = sb[::-1]
-        for (i, na), (j, nb) in zip(sa, sb):
-            if na != nb:
-                counts[ka][i] = counts[kb][j] = max(na, nb)
-    return counts
-
-
-def _sew_labels(pattern: Pattern, spacing: float) -> Sewing:
-    counts = _seam_counts(pattern, spacing)
-    meshes = [mesh_panel(p, spacing, counts=c) for p, c in zip(pattern.panels, counts)]
-    offsets = np.cumsum([0] + [len(m.points) for m in meshes])
-    occurrences: dict[str, list] = {}
-    seam_edges = []
-    for k, (panel, m) in enumerate(zip(pattern.panels, meshes)):
-        for label, seg in zip(panel.labels, m.segments):
-            if label in FREE:
-                continue
-            occurrences.setdefault(label, []).append((k, seg + offsets[k]))
-            seam_edges += list(zip(seg[:-1] + offsets[k], seg[1:] + offsets[k]))
-    pairs = []
-    for label, occ in occurrences.items():
-        by_panel: dict[int, list] = {}
-        for k, seg in occ:
-            by_panel.setdefault(k, []).append(seg)
-        if len(by_panel) != 2:  # a design error, not a meshing accident
-            raise ValueError(f"pattern {pattern.category}: seam {label!r} is on "
-                             f"{len(by_panel)} panels; a seam joins exactly two")
-        (ka, sa), (kb, sb) = by_panel.items()
-        # a front and a back panel are drawn alike (both seen from the front) and run along a
-        # seam together; two panels on one side (a closed jacket's front halves) both run
-        # counter-clockwise, so along the edge they share in opposite directions
-        if pattern.panels[ka].side == pattern.panels[kb].side:
-            sb = [b[::-1] for b in sb[::-1]]
-        if len(sa) != len(sb) or any(len(a) != len(b) for a, b in zip(sa, sb)):
-            raise ValueError(f"pattern {pattern.category}: the two sides of seam {label!r} differ")
-        for a, b in zip(sa, sb):
-            pairs += list(zip(a, b))
-    seams = np.unique(np.asarray(pairs, dtype=np.int64), axis=0)
-    return Sewing(
-        points=np.concatenate([m.points for m in meshes]),
-        faces=np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
-        panel_ids=np.concatenate([np.full(len(m.faces), k) for k, m in enumerate(meshes)]),
-        sides=np.concatenate([np.full(len(m.points), p.side) for p, m in zip(pattern.panels,
-                                                                            meshes)]),
-        seams=seams, seam_edges=np.asarray(seam_edges, dtype=np.int64).reshape(-1, 2))
-
-
-def place(sewing: Sewing, body: Body, gap: float = 0.03) -> np.ndarray:
-    """3D start positions: each panel flat, in front of (or behind) the body at the heights and
-    sides its pattern coordinates give, clear of the body by ``gap`` [m]."""
-    v = body.vertices
-    keep = ~np.isin(body.parts, [PART_NAMES.index("head")])
-    x = np.zeros((len(sewing.points), 3))
-    x[:, :2] = sewing.points
-    for side in (1, -1):
-        sel = sewing.sides == side
-        lo, hi = sewing.points[sel].min(0), sewing.points[sel].max(0)
-        near = keep & (v[:, 1] > lo[1] - 0.02) & (v[:, 1] < hi[1] + 0.02) & \
-            (v[:, 0] > lo[0]) & (v[:, 0] < hi[0])
-        z = v[near, 2].max() + gap if side > 0 else v[near, 2].min() - gap
-        x[sel, 2] = z
-    return x
-
-
-def place_stitched(sewing: Sewing, pattern: Pattern, body: Body,
-                   gap: float = 0.03) -> np.ndarray:
-    """3D start positions of a specification's panels on a body, (V, 3).
-
-    The templates were placed around their generator's body (a T-pose, its waist at
-    :data:`~warpgarment.pattern.frames.REF_WAIST_Y`); each panel keeps its rotation and is moved
-    with the whole garment so that that waist lands on this body's waist and the generator's
-    torso middle on this body's (skirts and trousers then start at the waist, tops at the
-    shoulders, trouser legs on the legs). A sleeve panel (its centre out beyond
-    :data:`~warpgarment.pattern.frames.REF_SLEEVE_X`, above the waist) is turned about the
-    shoulder, from the T-pose's horizontal arm onto this body's arm direction. Then every panel
-    is moved horizontally, out along its normal (its outline's front), until the body points
-    behind it (those whose projection lies in its bounding box, 2 cm taller, the head left out)
-    are ``gap`` behind its plane, as the project's own front and back panels are placed."""
+    A front-view pattern's panels lie flat in front of (or behind) the body at the heights and
+    sides their pattern coordinates give, the panels of one side together. A placed pattern's
+    panels are placed one by one: the templates were placed around their generator's body (a
+    T-pose, its waist at :data:`~warpgarment.pattern.frames.REF_WAIST_Y`); each panel keeps its
+    rotation and is moved with the whole garment so that that waist lands on this body's waist
+    and the generator's torso middle on this body's (skirts and trousers then start at the
+    waist, tops at the shoulders, trouser legs on the legs). A sleeve panel (its centre out
+    beyond :data:`~warpgarment.pattern.frames.REF_SLEEVE_X`, above the waist) is turned about
+    the shoulder, from the T-pose's horizontal arm onto this body's arm direction. Then each
+    panel, or side, is moved horizontally, out along its normal (its outline's front), until
+    the body points behind it (those whose projection lies in its bounding box, 2 cm taller,
+    the head left out) are ``gap`` [m] behind its plane."""
     from .body.measure import joint_position
 
     m = measure(body)
-    mapped = pattern.frame in FRAMES  # the project's own stitched patterns are placed on it
+    panels = pattern.panels
+    if pattern.front_view:
+        groups = [[k for k, p in enumerate(panels) if p.side == side] for side in (1, -1)]
+    else:
+        groups = [[k] for k in range(len(panels))]
+    mapped = pattern.frame in FRAMES  # the project's own placed patterns are placed on it
     offset = np.zeros(3)
     if mapped:
         ref_waist, ref_z = FRAMES[pattern.frame]
@@ -219,10 +152,14 @@ def place_stitched(sewing: Sewing, pattern: Pattern, body: Body,
     t_pose = pattern.frame == "spec"  # the newer frame's sleeves already hang in an A-pose
     v = body.vertices[~np.isin(body.parts, [PART_NAMES.index("head")])]
     x = np.zeros((len(sewing.points), 3))
-    for k, panel in enumerate(pattern.panels):
-        sel = sewing.sides == k
+    for group in filter(None, groups):
+        panel = panels[group[0]]
+        sel = np.isin(sewing.vertex_panels, group)
         uv = sewing.points[sel]
-        rot, t = np.asarray(panel.rotation, float), np.asarray(panel.translation, float)
+        if panel.rotation is None:
+            rot, t = np.eye(3), np.zeros(3)
+        else:
+            rot, t = np.asarray(panel.rotation, float), np.asarray(panel.translation, float)
         centre = rot @ np.r_[uv.mean(0), 0.0] + t
         if t_pose and abs(centre[0]) > REF_SLEEVE_X and centre[1] > REF_WAIST_Y + 0.1:
             sign = 1.0 if centre[0] > 0 else -1.0

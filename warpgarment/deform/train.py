@@ -32,20 +32,28 @@ from .predict import CLEARANCE, WEIGHTS_DIR, DeformationModel, Prototype, save_w
 
 @dataclass(frozen=True)
 class DeformSettings:
+    """How D is trained on a folder of samples."""
+
     epochs: int = 12
     batch: int = 8
+    """Samples per step."""
     points: int = 384
     """Lattice points per side and sample: half uniform (occupancy), half on the garment."""
     lr: float = 5e-4
+    """Adam's learning rate."""
     occupancy_weight: float = 10.0
+    """Weight of the occupancy's cross entropy beside the position loss [cm^2]."""
     estimated_fraction: float = 0.5
+    """Share of the samples seen with estimated-style normals (the rest: true normals)."""
     shift: float = 0.04
     """Largest image-plane shift (fraction of the image half-width)."""
     scale: float = 0.05
     """Largest relative image-plane scale change."""
     seed: int = 0
     threads: int = 2
+    """torch's CPU threads."""
     val_samples: int = 48
+    """Validation samples measured after each epoch."""
     limit: int | None = None
     """Use only the first samples of the folder (tests)."""
     errors: str = "estimator"

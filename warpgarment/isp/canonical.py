@@ -139,7 +139,7 @@ def is_canonical(pattern: Pattern) -> bool:
     """Whether a pattern already is its category's canonical panels (the project's own
     two-panel patterns, an open jacket's three)."""
     want = CANONICAL_PANELS.get(pattern.category)
-    return (want is not None and pattern.frame == "body" and pattern.stitches is None
+    return (want is not None and pattern.frame == "body" and pattern.front_view
             and tuple((p.name, p.side) for p in pattern.panels) == want)
 
 

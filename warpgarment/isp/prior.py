@@ -232,9 +232,10 @@ class ShapePrior:
         point_panel[sewing.faces] = sewing.panel_ids[:, None]
         names = tuple(q.name for q in pattern.panels)
         layout = to_layout(sewing.points, point_panel, names)
+        vertex_sides = np.array([q.side for q in pattern.panels])[sewing.vertex_panels]
         with torch.no_grad():
             for s, side in enumerate(SIDES):
-                sel = sewing.sides == side
+                sel = vertex_sides == side
                 x[sel] = self.atlas(s, torch.from_numpy(layout[sel]).float(), z).numpy()
         pos, faces, face_uv, uv, seam_edges = weld(sewing, x)
         pushed = 0

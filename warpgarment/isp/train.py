@@ -26,18 +26,30 @@ PROTOTYPE_RESOLUTION = 128
 
 @dataclass(frozen=True)
 class TrainSettings:
+    """How a prior is trained (an auto-decoder: the networks and one latent code per garment)."""
+
     epochs: int = 400
     batch: int = 16
+    """Garments per step."""
     sdf_points: int = 384
+    """Lattice points a side and garment per step for the signed distance and the labels."""
     atlas_points: int = 192
+    """Panel points a side and garment per step for the atlas (UV -> 3D)."""
     lr: float = 1e-3
+    """The networks' learning rate (halved at 50, 75 and 90% of the epochs)."""
     latent_lr: float = 1e-3
+    """The codes' learning rate (halved with ``lr``)."""
     latent_penalty: float = 1e-3
+    """Weight of the codes' squared norm."""
     label_weight: float = 0.1
+    """Weight of the seam labels' cross entropy (points within 3 cm of the outline)."""
     atlas_weight: float = 1.0
+    """Weight of the atlas's distance [m] (beside the signed distance's L1, both x10)."""
     seed: int = 0
     threads: int = 2
+    """torch's CPU threads."""
     checkpoint_every: int = 10
+    """Epochs between the work folder's checkpoints (a run resumes from the last)."""
 
 
 def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSettings = None,

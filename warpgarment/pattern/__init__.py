@@ -2,10 +2,10 @@
 datasets (and the frames its generators draft in), grading a specification to a body, panel
 meshing, pictures."""
 
+from .designs import DESIGN_RANGES
 from .draw import draw_pattern
 from .mesh import PanelMesh, mesh_panel, triangle_angles
-from .pattern import (CATEGORIES, DESIGN_RANGES, FREE, GORES, WAISTED, Panel, Pattern, Stitch,
-                      make_pattern)
+from .pattern import CATEGORIES, FREE, GORES, WAISTED, Panel, Pattern, Stitch, make_pattern
 from .spec import PatternSpec, SpecError, read_spec
 from .spec_write import to_spec
 

@@ -25,7 +25,7 @@ def draw_pattern(pattern: Pattern, *, height: int = 420) -> np.ndarray:
     lo = np.min([p.outline.min(0) for p in panels], 0)
     hi = np.max([p.outline.max(0) for p in panels], 0)
     span = hi - lo
-    if pattern.stitches is not None:  # panels in their own frames: each from its own corner
+    if not pattern.front_view:  # panels in their own frames: each from its own corner
         span = np.max([p.outline.max(0) - p.outline.min(0) for p in panels], 0)
         scale = min((height - 60) / span[1], 260 / span[0])
         widths = [int((p.outline[:, 0].max() - p.outline[:, 0].min()) * scale) + 30
@@ -59,7 +59,7 @@ def draw_pattern(pattern: Pattern, *, height: int = 420) -> np.ndarray:
     cv2.line(img, (x0, y), (x0 + 25, y), (120, 120, 120), 3, cv2.LINE_AA)
     cv2.putText(img, "open edge", (x0 + 32, y + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (30, 30, 30),
                 1, cv2.LINE_AA)
-    cv2.putText(img, f"{pattern.category}, seed {pattern.seed}" if pattern.stitches is None
+    cv2.putText(img, f"{pattern.category}, seed {pattern.seed}" if pattern.front_view
                 else f"{pattern.category}, {len(panels)} panels", (10, height - 8),
                 cv2.FONT_HERSHEY_SIMPLEX, 0.45, (30, 30, 30), 1, cv2.LINE_AA)
     return img

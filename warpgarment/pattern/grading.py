@@ -23,7 +23,7 @@ def waist_edges(pattern: Pattern) -> list:
     a specification, the open edges at its top (within 5 cm of its highest point as placed),
     or the top edges of its waistband panels."""
     edges = []
-    if pattern.stitches is None:
+    if pattern.front_view:
         for k, p in enumerate(pattern.panels):
             n = len(p.outline)
             for i, label in enumerate(p.labels):
@@ -105,7 +105,7 @@ def grade_waist(pattern: Pattern, body: Body, margin: float = 2e-3,
     pattern-maker's grading to another size: with the waist's factor alone (x0.855 for the
     trousers templates), trousers drafted for a body whose hips are narrower for its waist
     than Anny's were stretched 9-18% across her hips and thighs."""
-    if pattern.stitches is None or pattern.category not in WAISTED:
+    if pattern.front_view or pattern.category not in WAISTED:
         raise ValueError(f"pattern {pattern.category}: only a specification's skirt or trousers "
                          "is graded to the waist")
     edges = waist_edges(pattern)

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from ..geometry import distance_to_outline, inside_polygon
-from .pattern import FREE, Panel
+from .pattern import Panel
 
 
 @dataclass(frozen=True)
@@ -60,10 +60,11 @@ def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6,
     An outline segment i is cut into ``counts[i]`` pieces (default :func:`segment_pieces`). A
     panel with ``curves`` (a specification's) has each edge k cut into ``counts[k]`` equal
     pieces along its arc (default :func:`edge_pieces`; the two sides of a stitch are given one
-    count), ``segments`` per edge, chords split between the vertices of the edges in ``split``
-    (one side of each stitch), and faces that follow its outline's orientation (clockwise:
+    count), ``segments`` per edge, and faces that follow its outline's orientation (clockwise:
     facing -z of its frame). A clockwise panel is meshed as its reversed, counter-clockwise
-    outline, so that it gives the same mesh as a back panel of the project's own patterns."""
+    outline, so that it gives the same mesh as a back panel of the project's own patterns.
+    Chords between the vertices of the edges (or segments) in ``split`` (one side of each
+    stitch) are split."""
     if not spacing > 0:
         raise ValueError(f"spacing: expected a positive length, got {spacing!r}")
     if panel.curves is not None:
@@ -76,9 +77,9 @@ def mesh_panel(panel: Panel, spacing: float, *, smoothing: int = 6,
         start = len(pts)
         pts += [a + (b - a) * k / n for k in range(n)]
         segments.append(np.arange(start, start + n + 1))
-    seam_segments = [seg for label, seg in zip(panel.labels, segments) if label not in FREE]
-    return _mesh_boundary(np.asarray(pts), poly, segments, spacing, smoothing,
-                          seam_segments if panel.side < 0 else None, panel.side < 0)
+    to_split = [segments[i] for i in sorted(split or ())]
+    return _mesh_boundary(np.asarray(pts), poly, segments, spacing, smoothing, to_split,
+                          panel.side < 0)
 
 
 def _mesh_curved(panel, spacing, smoothing, counts, split) -> PanelMesh:

@@ -19,6 +19,7 @@ from typing import Literal
 import numpy as np
 
 from ..body.measure import Measurements
+from .designs import DESIGN_RANGES, LEG_FLARE, OPENING_MIN, WIDE_RANGES, WIDE_SHARES
 
 Category = Literal["shirt", "jacket", "skirt", "trousers", "dress"]
 CATEGORIES: tuple[str, ...] = ("shirt", "jacket", "skirt", "trousers", "dress")
@@ -29,73 +30,6 @@ FREE = frozenset({"open", "hem", "hem_l", "hem_r", "waist", "neck", "cuff_l", "c
 """Open boundary labels; all others are seams."""
 UV_SCALE = 1.0
 """Metres per unit of the normalised UV square."""
-
-# design parameter ranges per category: name -> (low, high), drawn uniformly by seed
-DESIGN_RANGES: dict[str, dict[str, tuple[float, float]]] = {
-    "shirt": {"sleeve": (0.0, 1.0), "length": (0.05, 0.35), "ease": (0.06, 0.24),
-              "neckline": (0.03, 0.14)},
-    "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.35), "ease": (0.12, 0.3),
-               "neckline": (0.06, 0.2)},
-    "skirt": {"length": (0.28, 0.85), "flare": (0.0, 1.0), "ease": (0.01, 0.08),
-              "waistline": (0.0, 0.035)},
-    "trousers": {"leg": (0.15, 1.0), "width": (0.04, 0.2), "ease": (0.01, 0.08),
-                 "waistline": (0.0, 0.035)},
-    "dress": {"sleeve": (0.0, 0.8), "length": (0.3, 0.85), "flare": (0.0, 1.0),
-              "ease": (0.06, 0.2), "neckline": (0.04, 0.15)},
-}
-"""Documented ranges of the design parameters (lengths in metres, fractions in [0, 1]):
-sleeve: fraction of the arm covered (0 = sleeveless); length: hem below the waist; ease: extra
-girth (for skirts and trousers at the hips; their waistband is snug); neckline: front neckline
-depth; flare: 0 pencil to 1 very full; waistline: how far below the natural waist the waistband
-sits (at most 3.5 cm: a snug band lower down, near the hips' widest girth, has nothing below it
-to hold it, and slides down the legs when draped); leg: fraction of the leg covered (shorts to
-long); width: extra leg girth."""
-
-
-WIDE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
-    "shirt": {"sleeve": (0.0, 1.0), "length": (-0.08, 0.55), "ease": (0.04, 0.3),
-              "neckline": (0.02, 0.2), "neck_width": (0.0, 0.07), "vee": (0.0, 1.0)},
-    "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.5), "ease": (0.12, 0.3),
-               "neckline": (0.06, 0.22), "neck_width": (0.0, 0.05), "closed": (0.0, 1.0)},
-    "skirt": {"length": (0.15, 0.92), "flare": (0.0, 2.0), "ease": (0.01, 0.08),
-              "waistline": (0.0, 0.035), "hilo": (0.0, 0.25), "slant": (-0.2, 0.2),
-              "hanky": (0.0, 0.2)},
-    "trousers": {"leg": (0.1, 1.0), "width": (0.0, 0.3), "ease": (0.01, 0.08),
-                 "waistline": (0.0, 0.035), "flare": (0.0, 1.0)},
-    "dress": {"sleeve": (0.0, 0.8), "length": (0.15, 0.92), "flare": (0.0, 2.0),
-              "ease": (0.06, 0.2), "neckline": (0.04, 0.18), "neck_width": (0.0, 0.07),
-              "vee": (0.0, 1.0)},
-}
-"""The widened design space (:func:`make_pattern` with ``wide=True``; every design is checked
-against it): skirts and dresses from mini to maxi and from straight to very full, with high-low
-(``hilo``: the back's hem longer than the front's at the centre [m]) and asymmetric hems
-(``slant``: the hem's +x end higher than its -x end [m]) and handkerchief hems (``hanky``: how
-far the hem rises between its points [m]; a two-panel skirt's points hang at the centre front,
-the centre back and the sides, a gored one's at each gore's middle); tops from crop (a hem above
-the waist) to tunic length, with wider necklines (``neck_width`` [m] added to the neck's half
-width) and round to V necklines (``vee``: 0 a quarter ellipse, 1 straight to its depth);
-trousers from shorts to full length, skinny to wide, and flared (``flare``: 0 a straight taper to
-1 a hem :data:`LEG_FLARE` wider on each side than the straight leg's, the leg taken straight to
-the knee); jackets down to mid-thigh, open or closed (``closed``: the share of the front
-opening sewn shut from the hem up, as by a zip: 0 open, 1 closed to the neckline; a sewn or an
-open piece shorter than :data:`OPENING_MIN` is taken whole). Parameters that
-:data:`DESIGN_RANGES` does not draw take :data:`NEUTRAL` there (a trouser leg's ``flare``: 0),
-and the features of :data:`WIDE_SHARES` take it in most widened draws."""
-NEUTRAL: dict[str, float] = {"hilo": 0.0, "slant": 0.0, "neck_width": 0.0, "hanky": 0.0,
-                             "vee": 0.0, "closed": 0.0}
-"""The value of a widened design's extra parameter that gives the :data:`DESIGN_RANGES` shape."""
-WIDE_SHARES: dict[str, dict[str, float]] = {"skirt": {"hanky": 0.3}, "trousers": {"flare": 0.35},
-                                           "shirt": {"vee": 0.4}, "dress": {"vee": 0.4},
-                                           "jacket": {"closed": 0.4}}
-"""Features a widened draw has only sometimes: the share of seeded draws that keep the drawn
-value; the others take the neutral value (0: a straight hem, a straight trouser leg, a round
-neckline, an open jacket). Decided after every range is drawn, so that adding one leaves the
-others' draws unchanged."""
-OPENING_MIN = 0.06
-"""The shortest sewn or open piece of a closed jacket's front opening [m]."""
-LEG_FLARE = 0.08
-"""How far a fully flared trouser leg's hem reaches out beyond the straight leg's on each side
-(front view) [m]: the hem's front width grows by twice this, its girth by four times."""
 
 
 @dataclass(frozen=True)
@@ -144,10 +78,38 @@ class Stitch:
     their lengths). Stitched edges run against each other: two panels whose outlines both face
     outwards meet along an edge they traverse in opposite directions, so the start of ``a``
     meets the end of ``b[0]`` (every stitch of the shared templates does, by their 3D
-    placement)."""
+    placement). An edge of a panel without ``curves`` is an outline segment."""
 
     a: tuple[int, int]
     b: tuple[tuple[int, int], ...]
+    along: bool = False
+    """The edges run the same way, start to start: a front and a back panel of a front-view
+    pattern, both drawn as seen from the front (:func:`label_stitches`)."""
+
+
+def label_stitches(category: str, panels) -> tuple[Stitch, ...]:
+    """The stitches a front-view pattern's seam labels make: the k-th segment of a label on one
+    panel is sewn to its k-th on the other (a front and a back panel run along the seam together),
+    or to its k-th from the end where both panels lie on one side (a closed jacket's front
+    halves, both counter-clockwise, traverse the edge they share in opposite directions).
+    ``a`` is the segment of the label's first panel."""
+    segments: dict[str, dict[int, list]] = {}
+    for k, p in enumerate(panels):
+        for i, label in enumerate(p.labels):
+            if label not in FREE:
+                segments.setdefault(label, {}).setdefault(k, []).append(i)
+    stitches = []
+    for label, by_panel in segments.items():
+        if len(by_panel) != 2:  # a design error, not a meshing accident
+            raise ValueError(f"pattern {category}: seam {label!r} is on {len(by_panel)} "
+                             "panels; a seam joins exactly two")
+        (ka, sa), (kb, sb) = by_panel.items()
+        if len(sa) != len(sb):
+            raise ValueError(f"pattern {category}: the two sides of seam {label!r} differ")
+        along = panels[ka].side != panels[kb].side
+        stitches += [Stitch((ka, i), ((kb, j),), along)
+                     for i, j in zip(sa, sb if along else sb[::-1])]
+    return tuple(stitches)
 
 
 @dataclass(frozen=True)
@@ -160,14 +122,28 @@ class Pattern:
     seed: int | None = None
     measurements: dict = field(default_factory=dict, repr=False)
     stitches: tuple[Stitch, ...] | None = field(default=None, repr=False)
-    """A specification's stitches (None: seams are paired by label, as the project's own
-    patterns are)."""
+    """The stitches of a pattern whose panels carry their own placement (a specification's, a
+    gored one's); None for a front-view pattern, whose seam labels are its stitches
+    (:meth:`seams`)."""
     frame: str = "body"
     """Where the panels' placement is given: "body" (the project's own patterns, placed by
     their front-view coordinates), "spec" (the older specification's generator frame) or
     "garmentcode" (GarmentCode's frame): a specification's is mapped onto the body when draped,
-    see :func:`warpgarment.sewing.place_stitched` and
+    see :func:`warpgarment.sewing.place` and
     :data:`warpgarment.pattern.frames.FRAMES`."""
+
+    @property
+    def front_view(self) -> bool:
+        """Whether the panels are drawn in the body's front view (the project's two-panel
+        patterns, ISP's): no 3D placement of their own, seams paired by label."""
+        return all(p.rotation is None for p in self.panels)
+
+    def seams(self) -> tuple[Stitch, ...]:
+        """Every seam as stitches: the pattern's own, or those its labels make
+        (:func:`label_stitches`)."""
+        if self.stitches is not None:
+            return self.stitches
+        return label_stitches(self.category, self.panels)
 
     @property
     def area(self) -> float:

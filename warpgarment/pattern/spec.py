@@ -17,7 +17,7 @@ parameters applied (:meth:`PatternSpec.with_values`, :meth:`PatternSpec.varied` 
 the template's own ranges) and the specification back as a dict (:meth:`PatternSpec.to_dict`).
 :meth:`PatternSpec.to_pattern` gives the pattern the pipeline meshes, sews and drapes
 (:func:`warpgarment.garment.drape`, placed on the body by
-:func:`warpgarment.sewing.place_stitched`); :func:`~warpgarment.pattern.spec_write.to_spec`
+:func:`warpgarment.sewing.place`); :func:`~warpgarment.pattern.spec_write.to_spec`
 writes any pattern back. The edge curves and rotations are :mod:`.spec_edges`'.
 
 Conventions read from the format's documentation (``docs/template_spec_with_comments.json`` of

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .frames import REF_CENTRE_Z, REF_WAIST_Y
-from .pattern import FREE, Pattern
+from .pattern import Pattern
 from .spec_edges import euler_of, relative_control
 
 
@@ -25,65 +25,19 @@ def to_spec(pattern: Pattern, *, name: str | None = None,
     pattern has none, as a recovered one).
     """
     units = 1.0
-    panels: dict = {}
-    stitches: list = []
-    if pattern.stitches is not None:  # a specification's pattern: written back as it is
-        shift = np.zeros(3)
-        if pattern.frame == "body":  # placed on the body it was made for: into the frame
-            m = pattern.measurements or measurements or {}
-            if not m:
-                raise ValueError(f"pattern {pattern.category}: no body measurements to place "
-                                 "its panels by")
-            shift = np.array([0.0, m["waist_y"] - REF_WAIST_Y, m["centre_z"] - REF_CENTRE_Z])
-        for p in pattern.panels:
-            verts, edges = [], []
-            for c in p.curves:
-                start = len(verts)
-                verts.append(c[0])
-                edge = {"endpoints": [start, start + 1]}
-                if len(c) > 2:  # a sampled quadratic Bezier: its control point back
-                    edge["curvature"] = list(relative_control(
-                        c[0], c[-1], 2 * c[len(c) // 2] - (c[0] + c[-1]) / 2))
-                edges.append(edge)
-            edges[-1]["endpoints"][1] = 0
-            rot = euler_of(p.rotation)
-            panels[p.name] = {"vertices": (np.asarray(verts) * units).tolist(), "edges": edges,
-                              "translation": ((p.translation - shift) * units).tolist(),
-                              "rotation": rot}
-        for st in pattern.stitches:
-            refs = [st.a] + list(st.b)
-            stitches.append([{"panel": pattern.panels[k].name, "edge": int(e)}
-                             for k, e in refs])
+    if pattern.front_view:
+        panels, edge_of = _front_view_panels(pattern, pattern.measurements or measurements,
+                                             units)
     else:
-        m = pattern.measurements or measurements
-        if not m:
-            raise ValueError(f"pattern {pattern.category}: no body measurements to place its "
-                             "panels by")
-        dy = m["waist_y"] - REF_WAIST_Y
-        dz = m["centre_z"] - REF_CENTRE_Z
-        seams: dict = {}
-        for k, p in enumerate(pattern.panels):
-            n = len(p.outline)
-            if p.side > 0:
-                order = [(i, (i + 1) % n) for i in range(n)]
-            else:  # clockwise: edge j runs from point n - j to point n - j - 1
-                order = [((n - j) % n, n - j - 1) for j in range(n)]
-            edges = [{"endpoints": [int(a), int(b)]} for a, b in order]
-            z = m["centre_z"] + p.side * (m["torso_depth"] / 2 + 0.03) - dz
-            panels[p.name] = {"vertices": (p.outline * units).tolist(), "edges": edges,
-                              "translation": [0.0, -dy * units, z * units],
-                              "rotation": [0.0, 0.0, 0.0]}
-            for i, label in enumerate(p.labels):
-                if label not in FREE:
-                    edge = i if p.side > 0 else n - 1 - i
-                    seams.setdefault(label, {}).setdefault(p.name, []).append(edge)
-        for label, by_panel in seams.items():
-            if len(by_panel) != 2:
-                raise ValueError(f"pattern {pattern.category}: seam {label!r} is on "
-                                 f"{len(by_panel)} panels; a seam joins exactly two")
-            (pa, ea), (pb, eb) = by_panel.items()
-            for a, b in zip(ea, eb):
-                stitches.append([{"panel": pa, "edge": a}, {"panel": pb, "edge": b}])
+        panels, edge_of = _placed_panels(pattern, pattern.measurements or measurements, units)
+    names = [p.name for p in pattern.panels]
+    stitches = []
+    for st in pattern.seams():
+        if st.along and not pattern.front_view:
+            raise ValueError(f"pattern {pattern.category}: a stitch whose edges run along each "
+                             "other has no specification form between placed panels")
+        stitches.append([{"panel": names[k], "edge": int(edge_of(k, e))}
+                         for k, e in [st.a, *st.b]])
     out = {"pattern": {"panels": panels, "stitches": stitches},
            "properties": {"curvature_coords": "relative", "normalize_panel_translation": False,
                           "units_in_meter": units},
@@ -94,3 +48,56 @@ def to_spec(pattern: Pattern, *, name: str | None = None,
     if name:
         out["name"] = name
     return out
+
+
+def _placed_panels(pattern: Pattern, m: dict | None, units: float):
+    """The panels of a pattern placed by its own 3D placement (a specification's, a gored
+    one's), as written: (panels, edge index -> written edge index)."""
+    shift = np.zeros(3)
+    if pattern.frame == "body":  # placed on the body it was made for: into the frame
+        if not m:
+            raise ValueError(f"pattern {pattern.category}: no body measurements to place "
+                             "its panels by")
+        shift = np.array([0.0, m["waist_y"] - REF_WAIST_Y, m["centre_z"] - REF_CENTRE_Z])
+    panels: dict = {}
+    for p in pattern.panels:
+        verts, edges = [], []
+        for c in p.curves:
+            start = len(verts)
+            verts.append(c[0])
+            edge = {"endpoints": [start, start + 1]}
+            if len(c) > 2:  # a sampled quadratic Bezier: its control point back
+                edge["curvature"] = list(relative_control(
+                    c[0], c[-1], 2 * c[len(c) // 2] - (c[0] + c[-1]) / 2))
+            edges.append(edge)
+        edges[-1]["endpoints"][1] = 0
+        panels[p.name] = {"vertices": (np.asarray(verts) * units).tolist(), "edges": edges,
+                          "translation": ((p.translation - shift) * units).tolist(),
+                          "rotation": euler_of(p.rotation)}
+    return panels, lambda k, e: e
+
+
+def _front_view_panels(pattern: Pattern, m: dict | None, units: float):
+    """A front-view pattern's panels, as written: each front panel counter-clockwise and each
+    back panel clockwise (its front faces backwards), unrotated, in front of or behind the
+    torso of the body ``m`` measures; (panels, segment index -> written edge index)."""
+    if not m:
+        raise ValueError(f"pattern {pattern.category}: no body measurements to place its "
+                         "panels by")
+    dy = m["waist_y"] - REF_WAIST_Y
+    dz = m["centre_z"] - REF_CENTRE_Z
+    panels: dict = {}
+    for p in pattern.panels:
+        n = len(p.outline)
+        if p.side > 0:
+            order = [(i, (i + 1) % n) for i in range(n)]
+        else:  # clockwise: edge j runs from point n - j to point n - j - 1
+            order = [((n - j) % n, n - j - 1) for j in range(n)]
+        edges = [{"endpoints": [int(a), int(b)]} for a, b in order]
+        z = m["centre_z"] + p.side * (m["torso_depth"] / 2 + 0.03) - dz
+        panels[p.name] = {"vertices": (p.outline * units).tolist(), "edges": edges,
+                          "translation": [0.0, -dy * units, z * units],
+                          "rotation": [0.0, 0.0, 0.0]}
+    sides = [p.side for p in pattern.panels]
+    lengths = [len(p.outline) for p in pattern.panels]
+    return panels, lambda k, i: i if sides[k] > 0 else lengths[k] - 1 - i

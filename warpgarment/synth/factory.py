@@ -40,7 +40,7 @@ its vertices of pattern height minus draped height). Drapes that settle sit up t
 DESIGNS = ("own", "wide", "templates", "all")
 """Design sources of ``synth --designs``: the project's own generator in its standard ranges
 (:data:`~warpgarment.pattern.DESIGN_RANGES`, what the shipped priors were trained on), the own
-generator in its widened ranges (:data:`~warpgarment.pattern.pattern.WIDE_RANGES`; skirts and
+generator in its widened ranges (:data:`~warpgarment.pattern.designs.WIDE_RANGES`; skirts and
 dresses also in 2 to 8 gores), the category's templates, or all: the widened generator and the
 templates, half and half."""
 
