@@ -54,6 +54,29 @@ def distance_to_outline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
     return np.linalg.norm(points[:, None] - closest, axis=-1).min(1)
 
 
+def self_intersection(q: np.ndarray):
+    """The first pair of non-adjacent segments of the closed polygon ``q`` that cross, or None."""
+    a, b = q, np.roll(q, -1, axis=0)
+    n = len(q)
+    d = b - a
+    # segment i vs j: solve a_i + s d_i = a_j + t d_j
+    den = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
+    r = a[None, :, :] - a[:, None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (r[..., 0] * d[None, :, 1] - r[..., 1] * d[None, :, 0]) / den
+        t = (r[..., 0] * d[:, None, 1] - r[..., 1] * d[:, None, 0]) / den
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    far = (np.abs(i - j) > 1) & (np.abs(i - j) < n - 1) & (i < j)
+    eps = 1e-9  # closed segments: non-adjacent ones of a simple polygon do not even touch
+    length = np.linalg.norm(d, axis=1)
+    crossing = np.abs(den) > 1e-9 * length[:, None] * length[None, :]  # not parallel
+    hit = far & crossing & (s >= -eps) & (s <= 1 + eps) & (t >= -eps) & (t <= 1 + eps)
+    if not hit.any():
+        return None
+    k = np.argwhere(hit)[0]
+    return int(k[0]), int(k[1])
+
+
 def polyline_length(curve: np.ndarray) -> float:
     """Length of the open polyline ``curve`` (N, 2 or 3)."""
     return float(np.linalg.norm(np.diff(curve, axis=0), axis=1).sum())

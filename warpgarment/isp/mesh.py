@@ -27,12 +27,15 @@ SIMPLIFY = 0.0015
 """Largest distance [m] of a traced outline from its simplified polygon."""
 
 
-def trace(inside: np.ndarray, lattice: np.ndarray, count: int = 1):
+def trace(inside: np.ndarray, lattice: np.ndarray, count: int = 1, opening: int = 0):
     """The outline (C, 2) [m] of the largest inside region of a lattice mask (R, R) bool,
     counter-clockwise in UV (v up), at the inside cells' centres; with ``count`` > 1 a list of
-    the ``count`` largest regions' outlines, largest first."""
-    contours, _ = cv2.findContours(inside.astype(np.uint8), cv2.RETR_EXTERNAL,
-                                   cv2.CHAIN_APPROX_NONE)
+    the ``count`` largest regions' outlines, largest first. ``opening`` > 0: the mask opened
+    by a square of that many cells first (what is thinner than it goes)."""
+    mask = inside.astype(np.uint8)
+    if opening > 0:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((opening, opening), np.uint8))
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     contours = sorted((c for c in contours if cv2.contourArea(c) > 0), key=cv2.contourArea,
                       reverse=True)
     if len(contours) < count:

@@ -20,11 +20,18 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 SIDE_NAMES = ("front", "back")
 """The panel of each side of a one-panel-per-side prior."""
 BEST_CODE_RESOLUTION = 40
+"""Lattice on which fit_latent compares the maps with every training code's panels."""
 PROJECTION_REACH = 4.0
 """The longest Newton step [lattice cells] that puts a traced outline point onto a code's zero
 level: the traced points lie within a cell of it, and where a code's distance is nearly flat an
 unbounded step throws a point metres away, outside the domain the atlas knows (docs/ISP.md)."""
-"""Lattice on which fit_latent compares the maps with every training code's panels."""
+MESH_SIMPLIFY = ((0.0015, 0.3), (0.003, 0.5), (0.006, 0.7))
+"""The outline simplifications :meth:`ShapePrior.mesh` tries in turn: (tolerance [m], shortest
+edge next to a corner as a share of the mesh spacing)."""
+MESH_FALLBACKS = ((True, 0), (False, 0), (True, 3), (False, 3))
+"""The tracings :meth:`ShapePrior.mesh` tries in turn, each with every :data:`MESH_SIMPLIFY`:
+(projected onto the zero level, the occupancy's opening [cells]). The first meshes every
+training code of the shipped priors; the others mesh predictions far from them (docs/ISP.md)."""
 
 
 @dataclass(frozen=True)
@@ -148,11 +155,13 @@ class ShapePrior:
         return all(f"opening_{h}" in self.labels for h in "lr")
 
     def pattern(self, z, resolution: int = 128, *, tolerance: float = 0.0015,
-                min_edge: float = 0.01):
+                min_edge: float = 0.01, project: bool = True, opening: int = 0):
         """The sewing pattern (front and back panels with seam labels, in pattern coordinates)
         of a latent code: outlines simplified to within ``tolerance`` [m], with edges of at
         least ``min_edge`` [m] next to the corners. An open front's two regions become the
-        panels ``front_l`` and ``front_r``, moved back from the layout to meet at u = 0."""
+        panels ``front_l`` and ``front_r``, moved back from the layout to meet at u = 0. The
+        traced outline is moved onto the zero level (:meth:`_project`; ``project=False``: the
+        trace at the inside cells' centres as it is); ``opening``: of :func:`~.mesh.trace`."""
         from .mesh import outlines, pattern_from_outlines, trace
 
         z = self._z(z)
@@ -161,12 +170,13 @@ class ShapePrior:
         contours, point_labels, sides, names = [], [], [], []
         for side in range(len(SIDES)):
             halves = self.open_front and SIDES[side] == 1
-            found = trace(p.occupancy[side], p.lattice, 2) if halves else \
-                [trace(p.occupancy[side], p.lattice)]
+            found = trace(p.occupancy[side], p.lattice, 2, opening) if halves else \
+                [trace(p.occupancy[side], p.lattice, opening=opening)]
             if halves:   # front_l lies at u > 0, front_r at u < 0
                 found = sorted(found, key=lambda c: -c[:, 0].mean())
             for k, pts in enumerate(found):
-                pts = self._project(side, pts, z, reach)
+                pts = self._project(side, pts, z, reach) if project else \
+                    np.asarray(pts, np.float64)
                 with torch.no_grad():
                     _, logits = self.sdf(side, torch.from_numpy(pts).float(), z)
                 name = ("front_l", "front_r")[k] if halves else SIDE_NAMES[side]
@@ -215,15 +225,22 @@ class ShapePrior:
         z = self._z(z)
         problems = []
         # a traced outline can hold a kink that the mesher cannot mesh within 130 degrees:
-        # simplify more coarsely until it sews
-        for tolerance, min_edge in ((0.0015, 0.3), (0.003, 0.5), (0.006, 0.7)):
-            pattern = self.pattern(z, resolution, tolerance=tolerance,
-                                   min_edge=min_edge * spacing)
-            try:
-                sewing = sew(pattern, spacing)
-                break
-            except ValueError as exc:
-                problems.append(str(exc))
+        # simplify more coarsely until it sews; then the same without the projection onto the
+        # zero level, whose steps can fold an outline onto itself, and with the panels' slivers
+        # opened away (both where a code lies far from the training garments)
+        for project, opening in MESH_FALLBACKS:
+            for tolerance, min_edge in MESH_SIMPLIFY:
+                pattern = self.pattern(z, resolution, tolerance=tolerance,
+                                       min_edge=min_edge * spacing, project=project,
+                                       opening=opening)
+                try:
+                    sewing = sew(pattern, spacing)
+                    break
+                except ValueError as exc:
+                    problems.append(str(exc))
+            else:
+                continue
+            break
         else:
             raise ValueError(f"ISP {self.category}: the predicted panels could not be sewn: "
                              f"{problems[-1]}")

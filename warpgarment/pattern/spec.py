@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import polygon_area
+from ..geometry import polygon_area, self_intersection
 from ..io import read_json_file
 from .pattern import Panel, Pattern, Stitch
 from .spec_edges import (CURVES, Edge, absolute_control, bezier, circular_arc, cubic, euler_xyz,
@@ -262,7 +262,7 @@ class PatternSpec:
                 if self.edge_length(name, k) < 1e-6:
                     raise SpecError(f"{self.source}: panel {name!r} edge {k}: zero length")
             pts, owner = self.outline(name, 0.01)
-            hit = _self_intersection(pts)
+            hit = self_intersection(pts)
             if hit is not None:
                 raise SpecError(f"{self.source}: panel {name!r}: its outline crosses itself "
                                 f"(edges {owner[hit[0]]} and {owner[hit[1]]})")
@@ -400,30 +400,6 @@ def _equalise(verts, edges, constraint):
     for (p, it), n in zip(items, lengths):
         if n > 0:
             _extend(verts[p], edges[p], it, ratio=mean / n)
-
-
-# --- geometry helpers --------------------------------------------------------------------
-def _self_intersection(q: np.ndarray):
-    """The first pair of non-adjacent segments of the closed polygon ``q`` that cross, or None."""
-    a, b = q, np.roll(q, -1, axis=0)
-    n = len(q)
-    d = b - a
-    # segment i vs j: solve a_i + s d_i = a_j + t d_j
-    den = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
-    r = a[None, :, :] - a[:, None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (r[..., 0] * d[None, :, 1] - r[..., 1] * d[None, :, 0]) / den
-        t = (r[..., 0] * d[:, None, 1] - r[..., 1] * d[:, None, 0]) / den
-    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    far = (np.abs(i - j) > 1) & (np.abs(i - j) < n - 1) & (i < j)
-    eps = 1e-9  # closed segments: non-adjacent ones of a simple polygon do not even touch
-    length = np.linalg.norm(d, axis=1)
-    crossing = np.abs(den) > 1e-9 * length[:, None] * length[None, :]  # not parallel
-    hit = far & crossing & (s >= -eps) & (s <= 1 + eps) & (t >= -eps) & (t <= 1 + eps)
-    if not hit.any():
-        return None
-    k = np.argwhere(hit)[0]
-    return int(k[0]), int(k[1])
 
 
 # --- reading -----------------------------------------------------------------------------
