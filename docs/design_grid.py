@@ -55,9 +55,10 @@ def main(argv=None) -> None:
             except ValueError as exc:  # a design that does not sew: shown as such
                 ax.text(0, 0, f"not sewn:\n{exc}"[:80], fontsize=5, ha="center")
             d = pattern.design
-            ax.set_title(f"{category} {seed}\n" + ", ".join(
-                f"{SHOWN[k]} {d[k]:.2f}" if k != "panels" else f"{d[k]} gores"
-                for k in SHOWN if k in d), fontsize=5.5)
+            values = [f"{SHOWN[k]} {d[k]:.2f}" if k != "panels" else f"{d[k]} gores"
+                      for k in SHOWN if k in d]
+            ax.set_title(f"{category} {seed}\n" + "\n".join(
+                ", ".join(values[i:i + 3]) for i in range(0, len(values), 3)), fontsize=5.5)
             ax.set_aspect("equal")
             ax.set_xlim(-0.6, 0.6)
             ax.set_ylim(-0.95, 0.85)
