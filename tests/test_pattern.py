@@ -209,6 +209,12 @@ def test_seam_labels_are_the_stitches_of_a_front_view_pattern(measurements):
               if jacket.panels[stitch.a[0]].labels[stitch.a[1]] == "centre_front"]
     assert len(centre) == 1 and not centre[0].along
     assert {centre[0].a[0], centre[0].b[0][0]} == {0, 1}
+    # sewn the wrong way round (along, as a front to a back), the halves' faces would be
+    # flipped against each other along the seam: refused as such, not handed to the simulator
+    wrong = tuple(replace(stitch, along=True) if stitch == centre[0] else stitch
+                  for stitch in jacket.seams())
+    with pytest.raises(ValueError, match="not consistently oriented"):
+        sew(replace(jacket, stitches=wrong), 0.035)
     # a pattern with stitches of its own keeps them
     gored = make_pattern("skirt", measurements, seed=4, panels=4)
     assert not gored.front_view and gored.seams() is gored.stitches

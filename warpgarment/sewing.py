@@ -38,9 +38,9 @@ MAX_ANGLE = 130.0
 def sew(pattern: Pattern, spacing: float) -> Sewing:
     """Mesh every panel and pair the vertices of each seam's two sides.
 
-    A mesh whose welded seams would not be manifold, or with an angle above :data:`MAX_ANGLE`
-    (rare, at sharp pattern corners), is made again at a slightly smaller spacing, up to four
-    times; the same pattern and spacing always give the same mesh.
+    A mesh whose welded seams would not be manifold or consistently oriented, or with an angle
+    above :data:`MAX_ANGLE` (rare, at sharp pattern corners), is made again at a slightly smaller
+    spacing, up to four times; the same pattern and spacing always give the same mesh.
     """
     problem = ""
     for attempt in range(5):
@@ -53,10 +53,13 @@ def sew(pattern: Pattern, spacing: float) -> Sewing:
 def _sew_once(pattern: Pattern, spacing: float):
     sewing = _sew(pattern, spacing)
     _, faces, _, _, _ = weld(sewing, np.zeros((len(sewing.points), 3)))
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), 1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    _, counts = np.unique(np.sort(directed, 1), axis=0, return_counts=True)
     if (counts > 2).any():
         return sewing, f"{int((counts > 2).sum())} edge(s) of more than two faces"
+    _, runs = np.unique(directed, axis=0, return_counts=True)
+    if (runs > 1).any():  # two faces running the same way along an edge: one of them flipped
+        return sewing, f"{int((runs > 1).sum())} edge(s) whose faces are not consistently oriented"
     largest = float(triangle_angles(sewing.points, sewing.faces).max())
     if largest > MAX_ANGLE:
         return sewing, f"a triangle angle of {largest:.1f} degrees"
