@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from itertools import product
 from pathlib import Path
 
 import numpy as np
@@ -228,19 +229,14 @@ class ShapePrior:
         # simplify more coarsely until it sews; then the same without the projection onto the
         # zero level, whose steps can fold an outline onto itself, and with the panels' slivers
         # opened away (both where a code lies far from the training garments)
-        for project, opening in MESH_FALLBACKS:
-            for tolerance, min_edge in MESH_SIMPLIFY:
-                pattern = self.pattern(z, resolution, tolerance=tolerance,
-                                       min_edge=min_edge * spacing, project=project,
-                                       opening=opening)
-                try:
-                    sewing = sew(pattern, spacing)
-                    break
-                except ValueError as exc:
-                    problems.append(str(exc))
-            else:
-                continue
-            break
+        for (project, opening), (tolerance, min_edge) in product(MESH_FALLBACKS, MESH_SIMPLIFY):
+            pattern = self.pattern(z, resolution, tolerance=tolerance, min_edge=min_edge * spacing,
+                                   project=project, opening=opening)
+            try:
+                sewing = sew(pattern, spacing)
+                break
+            except ValueError as exc:
+                problems.append(str(exc))
         else:
             raise ValueError(f"ISP {self.category}: the predicted panels could not be sewn: "
                              f"{problems[-1]}")
