@@ -143,3 +143,31 @@ def test_a_tee_templates_sleeves_go_to_their_sides(anny_rest_body):
     # the canonical pattern sews: every seam label on two panels, of matching runs
     again = drape(c.pattern, anny_rest_body, spacing=0.035)
     assert again.report["largest_seam_gap_before_welding"] < 1e-3
+
+
+@pytest.mark.slow
+def test_a_gathered_skirt_drapes_and_is_cut_as_the_factory_cuts_it(anny_rest_body):
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import drape, settle_again, waist_drop, waistband_faces
+    from warpgarment.isp.train import chamfer_x1e3
+    from warpgarment.pattern import make_pattern
+    from warpgarment.synth.factory import check_drape
+
+    pattern = make_pattern("skirt", measure(anny_rest_body), seed=3, wide=True, panels=2,
+                           gather=1.0)
+    g = drape(pattern, anny_rest_body, spacing=0.035)
+    assert check_drape(g, anny_rest_body) == ""
+    assert abs(waist_drop(g, anny_rest_body)) < 0.02   # the band holds the gathered cloth up
+    # the band panels are the stiff waistband, and only they
+    bands = [k for k, name in enumerate(g.panel_names) if name.startswith("wb_")]
+    stiff = waistband_faces(pattern, g.face_uv, g.panel_ids)
+    assert len(bands) == 2 and np.array_equal(stiff, np.isin(g.panel_ids, bands))
+    assert (g.face_stiffness[stiff] > 1).all() and (g.face_stiffness[~stiff] == 1).all()
+    # cut into the two canonical panels and settled again, as the factory does: the same drape
+    c = canonical.cut(g, anny_rest_body)
+    assert c.panel_names == ("front", "back")
+    for p in c.pattern.panels:
+        assert set(p.labels) == {"hem", "waist", "side_l", "side_r"}
+    settled = settle_again(c.garment, anny_rest_body)
+    assert check_drape(settled, anny_rest_body) == ""
+    assert chamfer_x1e3(settled.rest_positions, settled.faces, g.rest_positions, g.faces) < 0.1

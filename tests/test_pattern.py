@@ -37,7 +37,8 @@ def check_pattern(pattern):
     labels = {}
     for panel in pattern.panels:
         n = len(panel.outline)
-        assert len(panel.labels) == n and panel.area > 0.01  # counter-clockwise, not tiny
+        smallest = 0.002 if panel.name.startswith("wb_") else 0.01  # a band: 3 cm tall
+        assert len(panel.labels) == n and panel.area > smallest  # counter-clockwise
         for i in range(n):
             for j in range(i + 2, n):
                 if (j + 1) % n == i:
@@ -365,22 +366,78 @@ def test_v_necklines(measurements):
 
 
 def test_occasional_features_leave_the_other_draws(measurements):
-    from warpgarment.pattern.designs import WIDE_RANGES, WIDE_SHARES
+    from warpgarment.pattern.designs import LATE_SHARES, WIDE_RANGES, WIDE_SHARES
 
-    for category, shares in WIDE_SHARES.items():
-        kept = {name: 0 for name in shares}
+    for category in WIDE_RANGES:
+        shares, late = WIDE_SHARES.get(category, {}), LATE_SHARES.get(category, {})
+        if not shares and not late:
+            continue
+        kept = {name: 0 for name in (*shares, *late)}
         for seed in range(40):
             d = make_pattern(category, measurements, seed=seed, wide=True).design
+            # the stream: every range but the late ones, the shares, then each late value and
+            # its share
             rng = np.random.default_rng(seed)
-            drawn = {name: rng.uniform(lo, hi) for name, (lo, hi) in WIDE_RANGES[category].items()}
-            for name, value in drawn.items():
-                if name in shares and d[name] == 0.0:
-                    continue
-                assert d[name] == pytest.approx(value)   # every range drawn as before
-            for name in shares:
+            drawn = {name: rng.uniform(lo, hi) for name, (lo, hi) in WIDE_RANGES[category].items()
+                     if name not in late}
+            keep = {name: rng.uniform() < share for name, share in shares.items()}
+            for name, share in late.items():
+                lo, hi = WIDE_RANGES[category][name]
+                drawn[name] = rng.uniform(lo, hi)
+                keep[name] = rng.uniform() < share
+            assert set(d) == set(drawn)
+            for name, value in drawn.items():   # every range drawn as before
+                assert d[name] == pytest.approx(value if keep.get(name, True) else 0.0)
+            for name in kept:
                 kept[name] += d[name] != 0.0
-        for name, share in shares.items():   # 40 draws: within about three deviations
+        for name, share in {**shares, **late}.items():   # 40 draws: within three deviations
             assert abs(kept[name] / 40 - share) < 3 * np.sqrt(share * (1 - share) / 40)
+
+
+@pytest.mark.parametrize("panels", [2, 6])
+def test_a_gathered_waist_sews_a_longer_top_into_a_band(panels, measurements):
+    from warpgarment.pattern.pattern import WAISTBAND_WIDTH
+
+    gather = 0.8
+    plain = make_pattern("skirt", measurements, seed=2, wide=True, panels=panels, gather=0.0)
+    gathered = make_pattern("skirt", measurements, seed=2, wide=True, panels=panels,
+                            gather=gather)
+    # no gather: no band panel, the band is the skirt's top strip as in the standard ranges
+    assert not any(p.name.startswith("wb_") for p in plain.panels)
+    skirts = [p for p in gathered.panels if not p.name.startswith("wb_")]
+    bands = [p for p in gathered.panels if p.name.startswith("wb_")]
+    assert len(bands) == len(skirts) == panels
+    top = max(p.outline[:, 1].max() for p in plain.panels)
+    for band in bands:   # the band's top is the waist edge where the plain skirt's top is
+        assert band.outline[:, 1].max() == pytest.approx(top)
+        assert np.ptp(band.outline[:, 1]) == pytest.approx(WAISTBAND_WIDTH)
+    # the skirts' top edges, sewn to the bands' bottoms, are 1 + gather times as long
+    seams = gathered.seams()
+
+    def length(k, e):
+        o = gathered.panels[k].outline
+        return float(np.linalg.norm(o[(e + 1) % len(o)] - o[e]))
+
+    names = [p.name for p in gathered.panels]
+    into = [st for st in seams if names[st.b[0][0]].startswith("wb_")
+            and not names[st.a[0]].startswith("wb_")]
+    assert len(into) == (2 * panels if panels == 2 else panels)  # two segments a front-view top
+    skirt_top = sum(length(*st.a) for st in into)
+    band_bottom = sum(length(*st.b[0]) for st in into)
+    assert skirt_top / band_bottom == pytest.approx(1 + gather)
+    # the hem is the plain skirt's: the same length and shape below the hips
+    for a, b in zip(skirts, (p for p in plain.panels)):
+        assert a.outline[:, 1].min() == pytest.approx(b.outline[:, 1].min())
+    check_pattern(gathered)
+    sewing = check_sewn_mesh(gathered, 0.035)
+    # welded, the bands and the skirt are one piece of cloth
+    _, faces, _, _, _ = weld(sewing, np.zeros((len(sewing.points), 3)))
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]]])
+    graph = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(faces.max() + 1,) * 2)
+    assert connected_components(graph, directed=False)[0] == 1
 
 
 def test_closed_jackets(measurements):

@@ -17,7 +17,7 @@ from .body.types import Body
 from .pattern.frames import FRAMES, placed
 from .pattern.grading import waist_distance
 from .pattern.mesh import triangle_angles
-from .pattern.pattern import WAISTED, Pattern, make_pattern
+from .pattern.pattern import WAISTBAND_WIDTH, WAISTED, Pattern, make_pattern
 from .sewing import Sewing, place, sew, weld
 
 
@@ -57,8 +57,6 @@ class Garment:
                                       face_uv=self.face_uv, face_stiffness=self.face_stiffness)
 
 
-WAISTBAND_WIDTH = 0.03
-"""Width [m] of the waistband strip along a skirt's or trousers' waist edge."""
 WAISTBAND_STIFFNESS = 100.0
 """Stiffness multiplier of a waistband's faces: an interfaced woven band, close to inextensible
 next to SNUG's soft knit, which alone stretches over the hips and lets the garment sit low."""

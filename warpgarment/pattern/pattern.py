@@ -13,13 +13,13 @@ have any number of panels, each in its own 2D frame with a 3D placement, edges t
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 
 from ..body.measure import Measurements
-from .designs import DESIGN_RANGES, LEG_FLARE, OPENING_MIN, WIDE_RANGES, WIDE_SHARES
+from .designs import LEG_FLARE, OPENING_MIN, draw_design
 
 Category = Literal["shirt", "jacket", "skirt", "trousers", "dress"]
 CATEGORIES: tuple[str, ...] = ("shirt", "jacket", "skirt", "trousers", "dress")
@@ -304,12 +304,19 @@ def _panels_skirt(m, d):
     hip_half = m.hip_girth / 4 + d["ease"] / 4 + 0.01
     hem_y = top - d["length"]
     hem_half = hip_half * (1.0 + 1.5 * d["flare"])
+    gather = d.get("gather", 0.0)
+    # a gathered skirt's top edge, (1 + gather) times the band's, is sewn to a band panel
+    cut, cut_half = (top - WAISTBAND_WIDTH, waist_half * (1 + gather)) if gather else (top,
+                                                                                    waist_half)
+    hip_half = max(hip_half, cut_half)
+    hem_half = max(hem_half, hip_half)
     hilo, slant, hanky = d.get("hilo", 0.0), d.get("slant", 0.0), d.get("hanky", 0.0)
     if hilo == 0.0 and slant == 0.0 and hanky == 0.0:
-        half = [[0.0, hem_y], [hem_half, hem_y], [hip_half, m.hip_y - 0.04], [waist_half, top],
-                [0.0, top]]
+        half = [[0.0, hem_y], [hem_half, hem_y], [hip_half, m.hip_y - 0.04], [cut_half, cut],
+                [0.0, cut]]
         outline, labs = _mirror(half, ["hem", "side_l", "side_l", "waist"])
-        return [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
+        panels = [Panel("front", outline, labs, 1), Panel("back", outline.copy(), labs, -1)]
+        return _gathered(panels, waist_half, top) if gather else panels
     # a shaped hem: both panels meet at the side seams' ends; the front's centre is hilo / 2
     # higher, the back's as much lower; the +x end slant higher than the -x end; a handkerchief
     # hem's points at the centre and the sides, hanky lower than the hem halfway between. A
@@ -324,11 +331,31 @@ def _panels_skirt(m, d):
     for name, side in (("front", 1), ("back", -1)):
         hem = [[x, hem_y + slant * x / (2 * hem_half) + side * hilo / 2 * (1 - (x / hem_half) ** 2)
                 + hanky * (1.0 - p)] for x, p in zip(xs, points)]
-        pts = hem + [[hip_half, m.hip_y - 0.04], [waist_half, top], [0.0, top],
-                     [-waist_half, top], [-hip_half, m.hip_y - 0.04]]
+        pts = hem + [[hip_half, m.hip_y - 0.04], [cut_half, cut], [0.0, cut],
+                     [-cut_half, cut], [-hip_half, m.hip_y - 0.04]]
         labs = ("hem",) * 8 + ("side_l", "side_l", "waist", "waist", "side_r", "side_r")
         panels.append(Panel(name, np.asarray(pts, float), labs, side))
-    return panels
+    return _gathered(panels, waist_half, top) if gather else panels
+
+
+WAISTBAND_WIDTH = 0.03
+"""Width [m] of a skirt's or trousers' waistband: a gathered skirt's band panel, or the strip
+along a waist edge that is the band."""
+
+
+def _gathered(panels: list, half: float, top: float) -> list:
+    """A two-panel skirt's front and back sewn along their top edges (their "waist" segments,
+    relabelled) to the two halves of a band ``2 half`` wide [m] whose top at ``top`` is the
+    waist edge: a gathered waist."""
+    out = [replace(p, labels=tuple(f"band_{p.name}" if lab == "waist" else lab
+                                   for lab in p.labels)) for p in panels]
+    bottom = top - WAISTBAND_WIDTH
+    band = np.array([[-half, bottom], [0.0, bottom], [half, bottom], [half, top], [0.0, top],
+                     [-half, top]])
+    for p in panels:
+        labels = (f"band_{p.name}",) * 2 + ("band_l", "waist", "waist", "band_r")
+        out.append(Panel(f"wb_{p.name}", band.copy(), labels, p.side))
+    return out
 
 
 def _panels_trousers(m, d):
@@ -374,32 +401,48 @@ def _panels_gored(m, d, count: int) -> list:
     its share of the hem, placed around the torso's vertical axis (gore 0 in front), joined to
     its neighbours along its sides: the flare falls in folds at every seam instead of in two
     side "wings". Each gore's outline is counter-clockwise in its own frame (u across, v the
-    body's heights), facing outwards."""
+    body's heights), facing outwards. A gathered one (``gather`` > 0) has a band piece above
+    each gore, placed with it, the gore's top (1 + gather) times the band's."""
     top = m.waist_y - d["waistline"]
     waist_half = _waistband_half(m, d) * 2 / count
     hip_half = (m.hip_girth / 4 + d["ease"] / 4 + 0.01) * 2 / count
     hem_y = top - d["length"]
     hem_half = hip_half * (1.0 + 1.5 * d["flare"])
+    gather = d.get("gather", 0.0)
+    cut, cut_half = (top - WAISTBAND_WIDTH, waist_half * (1 + gather)) if gather else (top,
+                                                                                    waist_half)
+    hip_half = max(hip_half, cut_half)
+    hem_half = max(hem_half, hip_half)
     hip_y = m.hip_y - 0.04
     # a handkerchief hem: a point at each gore's middle, the hem hanky higher at the seams (at
     # most the gore's half width: the point no sharper than a right angle; 5 cm below the hips)
     hanky = min(d.get("hanky", 0.0), hem_half, max(0.0, m.hip_y - 0.09 - hem_y))
-    outline = _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top, point=hanky)
+    outline = _gore_outline(hem_half, hem_y, hip_half, hip_y, cut_half, cut, point=hanky)
+    band = np.array([[-waist_half, cut], [waist_half, cut], [waist_half, top], [-waist_half, top]])
     o = 1 if hanky > 0.0 else 0  # the hem's extra segment
-    panels = []
+    panels, bands = [], []
     for k in range(count):
         rotation, translation = _gore_placement(m, count, k)
-        labels = ("hem",) * (1 + o) + (f"seam_{k}", f"seam_{k}", "waist",
+        labels = ("hem",) * (1 + o) + (f"seam_{k}", f"seam_{k}",
+                                       f"band_{k}" if gather else "waist",
                                        f"seam_{(k - 1) % count}", f"seam_{(k - 1) % count}")
         panels.append(Panel(f"gore_{k}", outline.copy(), labels, 1, _edges(outline), rotation,
                             translation))
+        labels = (f"band_{k}", f"wb_seam_{k}", "waist", f"wb_seam_{(k - 1) % count}")
+        bands.append(Panel(f"wb_{k}", band.copy(), labels, 1, _edges(band), rotation,
+                           translation))
     # gore k's right side (edges 1, 2: hem -> hip -> waist; one more with a pointed hem) runs
-    # against gore k+1's left side (edges 4, 5: waist -> hip -> hem), hip corner to hip corner
+    # against gore k+1's left side (edges 4, 5: waist -> hip -> hem), hip corner to hip corner;
+    # a band's right side (edge 1) against the next band's left (edge 3), its bottom (edge 0)
+    # against its gore's top (edge 3)
     stitches = []
     for k in range(count):
         j = (k + 1) % count
         stitches += [Stitch((k, 1 + o), ((j, 5 + o),)), Stitch((k, 2 + o), ((j, 4 + o),))]
-    return panels, tuple(stitches)
+        if gather:
+            stitches += [Stitch((k, 3 + o), ((count + k, 0),)),
+                         Stitch((count + k, 1), ((count + j, 3),))]
+    return (panels + bands if gather else panels), tuple(stitches)
 
 
 def _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top, top_cuts=(), point=0.0):
@@ -529,31 +572,7 @@ def make_pattern(category: str, measurements: Measurements, seed: int | None = N
     if panels != 2 and (category not in ("skirt", "dress") or panels not in GORES):
         raise ValueError(f"panels={panels!r}: only a skirt or a dress is cut in more than two "
                          f"panels (one of {list(GORES)})")
-    if category not in DESIGN_RANGES:
-        raise ValueError(f"category {category!r}: expected one of {list(CATEGORIES)}")
-    allowed = WIDE_RANGES[category]
-    ranges = allowed if wide else DESIGN_RANGES[category]
-    unknown = sorted(set(design) - set(allowed))
-    if unknown:
-        raise ValueError(f"design: unknown parameter(s) {unknown} for {category}; expected "
-                         f"{sorted(allowed)}")
-    rng = np.random.default_rng(seed)
-    values = {}
-    for name, (lo, hi) in ranges.items():  # fixed order: the same seed gives the same design
-        drawn = float(rng.uniform(lo, hi)) if seed is not None else (lo + hi) / 2
-        values[name] = float(design.get(name, drawn))
-    if wide and seed is not None:
-        for name, share in WIDE_SHARES.get(category, {}).items():
-            keep = rng.uniform() < share  # drawn whether or not given: the same stream
-            if not keep and name not in design:
-                values[name] = 0.0
-    for name in allowed:  # the extra parameters given to a design of the standard ranges
-        if name not in values and name in design:
-            values[name] = float(design[name])
-    for name, value in values.items():
-        lo, hi = allowed[name]
-        if not lo <= value <= hi:
-            raise ValueError(f"design: {name}={value} is outside its range [{lo}, {hi}]")
+    values = draw_design(category, seed, wide, design)
     if panels != 2:
         gored = _panels_gored_dress if category == "dress" else _panels_gored
         gores, stitches = gored(measurements, values, panels)
