@@ -298,18 +298,29 @@ def _waistband_half(m, d) -> float:
     return ((1 - t) * m.waist_girth + t * m.hip_girth + WAISTBAND_EASE) / 4
 
 
-def _panels_skirt(m, d):
+def _skirt_widths(m, d, count: int | None = None):
+    """(top, waist half, cut, cut half, hip half, hem height, hem half) [m] of a skirt's front
+    or back panel, or of one of ``count`` gores: the waist edge's height and the band's half
+    width there; the height and half width of the skirt's top edge (a gathered skirt's, 1 +
+    gather times the band's, a band's width lower; else the waist edge); the hips' and the hem's
+    half widths (at least the top's and the hips')."""
     top = m.waist_y - d["waistline"]
     waist_half = _waistband_half(m, d)
     hip_half = m.hip_girth / 4 + d["ease"] / 4 + 0.01
+    if count is not None:
+        waist_half, hip_half = waist_half * 2 / count, hip_half * 2 / count
     hem_y = top - d["length"]
     hem_half = hip_half * (1.0 + 1.5 * d["flare"])
     gather = d.get("gather", 0.0)
-    # a gathered skirt's top edge, (1 + gather) times the band's, is sewn to a band panel
     cut, cut_half = (top - WAISTBAND_WIDTH, waist_half * (1 + gather)) if gather else (top,
                                                                                     waist_half)
     hip_half = max(hip_half, cut_half)
-    hem_half = max(hem_half, hip_half)
+    return top, waist_half, cut, cut_half, hip_half, hem_y, max(hem_half, hip_half)
+
+
+def _panels_skirt(m, d):
+    top, waist_half, cut, cut_half, hip_half, hem_y, hem_half = _skirt_widths(m, d)
+    gather = d.get("gather", 0.0)
     hilo, slant, hanky = d.get("hilo", 0.0), d.get("slant", 0.0), d.get("hanky", 0.0)
     if hilo == 0.0 and slant == 0.0 and hanky == 0.0:
         half = [[0.0, hem_y], [hem_half, hem_y], [hip_half, m.hip_y - 0.04], [cut_half, cut],
@@ -403,16 +414,8 @@ def _panels_gored(m, d, count: int) -> list:
     side "wings". Each gore's outline is counter-clockwise in its own frame (u across, v the
     body's heights), facing outwards. A gathered one (``gather`` > 0) has a band piece above
     each gore, placed with it, the gore's top (1 + gather) times the band's."""
-    top = m.waist_y - d["waistline"]
-    waist_half = _waistband_half(m, d) * 2 / count
-    hip_half = (m.hip_girth / 4 + d["ease"] / 4 + 0.01) * 2 / count
-    hem_y = top - d["length"]
-    hem_half = hip_half * (1.0 + 1.5 * d["flare"])
+    top, waist_half, cut, cut_half, hip_half, hem_y, hem_half = _skirt_widths(m, d, count)
     gather = d.get("gather", 0.0)
-    cut, cut_half = (top - WAISTBAND_WIDTH, waist_half * (1 + gather)) if gather else (top,
-                                                                                    waist_half)
-    hip_half = max(hip_half, cut_half)
-    hem_half = max(hem_half, hip_half)
     hip_y = m.hip_y - 0.04
     # a handkerchief hem: a point at each gore's middle, the hem hanky higher at the seams (at
     # most the gore's half width: the point no sharper than a right angle; 5 cm below the hips)
