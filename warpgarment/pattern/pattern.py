@@ -563,14 +563,16 @@ def make_pattern(category: str, measurements: Measurements, seed: int | None = N
     Args:
         category: one of :data:`CATEGORIES`.
         measurements: of the rest-pose body the garment is for (:func:`warpgarment.body.measure`).
-        seed: draws every design parameter not given from its range in :data:`DESIGN_RANGES`
-            (:data:`WIDE_RANGES` when ``wide``; the range's middle when seed is None).
+        seed: draws every design parameter not given from its range
+            (:func:`~warpgarment.pattern.designs.draw_design`: the standard ranges, the widened
+            ones when ``wide``; the range's middle when seed is None).
         panels: a skirt's or a dress's panel count (:data:`GORES`): 2 (front and back, what
             the priors are trained on) or 4, 6, 8 gores around the body, placed by their own 3D
             rotation and sewn by stitches (:func:`_panels_gored`; a dress's gores are sewn to a
             bodice at the waist, :func:`_panels_gored_dress`).
-        wide: draw from the widened design space (:data:`WIDE_RANGES`).
-        **design: design parameters by name, each within :data:`WIDE_RANGES`.
+        wide: draw from the widened design space
+            (:data:`~warpgarment.pattern.designs.WIDE_RANGES`).
+        **design: design parameters by name, each within the widened ranges.
     """
     if panels != 2 and (category not in ("skirt", "dress") or panels not in GORES):
         raise ValueError(f"panels={panels!r}: only a skirt or a dress is cut in more than two "
