@@ -77,6 +77,34 @@ def test_tiny_dataset_layout(tiny):
     assert data_command(out, "skirt") == run["command"]
 
 
+def test_a_resumed_run_keeps_the_revisions_that_made_the_folder(tmp_path, monkeypatch):
+    import warpgarment.io as io
+    from warpgarment.isp.train import data_revision
+    from warpgarment.synth.run import record_run
+
+    def run(config, revision):
+        monkeypatch.setattr(io, "code_revision", lambda: revision)
+        record_run(config, tmp_path)
+        return {(r["category"], r["seed"]): r
+                for r in json.loads((tmp_path / "synth.json").read_text())["runs"]}
+
+    first = SynthConfig(category="skirt", count=200)
+    run(first, "aaa")
+    runs = run(SynthConfig(category="skirt", count=600), "bbb")   # extended by other code
+    assert runs["skirt", 0]["revision"] == "bbb"
+    assert runs["skirt", 0]["earlier_revisions"] == ["aaa"]
+    assert runs["skirt", 0]["command"] == SynthConfig(category="skirt", count=600).command(
+        tmp_path)
+    runs = run(SynthConfig(category="skirt", count=600), "ccc")   # and again
+    assert runs["skirt", 0]["earlier_revisions"] == ["aaa", "bbb"]
+    runs = run(SynthConfig(category="skirt", count=600), "ccc")   # resumed by the same code
+    assert runs["skirt", 0]["earlier_revisions"] == ["aaa", "bbb"]
+    runs = run(SynthConfig(category="shirt", count=5), "ccc")     # another category: its own
+    assert "earlier_revisions" not in runs["shirt", 0]
+    assert data_revision(tmp_path, "skirt") == "aaa bbb ccc"
+    assert data_revision(tmp_path, "shirt") == "ccc"
+
+
 def test_recorded_command_makes_the_same_config(tmp_path):
     import shlex
 

@@ -336,9 +336,10 @@ def data_command(data, category: str) -> str:
 
 
 def data_revision(data, category: str) -> str | None:
-    """The code revision(s) the folder's ``synth.json`` records for the category's runs (None
-    when it records none)."""
+    """The code revision(s) the folder's ``synth.json`` records for the category's runs, those
+    of the runs they resumed included (None when it records none)."""
     from ..synth import read_runs
 
-    revisions = sorted({r["revision"] for r in read_runs(data, category) if r.get("revision")})
+    revisions = sorted({rev for r in read_runs(data, category)
+                        for rev in [r.get("revision"), *r.get("earlier_revisions", [])] if rev})
     return " ".join(revisions) or None

@@ -146,7 +146,8 @@ def _synthesize(config, out, *, workers, executor, ray_address, quiet) -> dict:
 def record_run(config: SynthConfig, out: Path) -> None:
     """Add the run to ``out/synth.json`` (``runs``: per category and seed the command that
     makes it, the code's revision and the date; a later run of the same category and seed, which
-    resumes or extends it, replaces its entry)."""
+    resumes or extends it, replaces its entry and keeps the revisions that made the garments
+    already there in ``earlier_revisions``)."""
     import datetime
 
     from .. import __version__
@@ -154,10 +155,17 @@ def record_run(config: SynthConfig, out: Path) -> None:
 
     path = out / "synth.json"
     runs = read_json_file(path, str(path))["runs"] if path.is_file() else []
-    runs = [r for r in runs if (r["category"], r["seed"]) != (config.category, config.seed)]
-    runs.append({"category": config.category, "seed": config.seed,
-                 "command": config.command(out), "revision": code_revision(),
-                 "warpgarment": __version__, "date": datetime.date.today().isoformat()})
+    key = (config.category, config.seed)
+    earlier = {rev for r in runs if (r["category"], r["seed"]) == key
+               for rev in [r.get("revision"), *r.get("earlier_revisions", [])] if rev}
+    runs = [r for r in runs if (r["category"], r["seed"]) != key]
+    revision = code_revision()
+    run = {"category": config.category, "seed": config.seed, "command": config.command(out),
+           "revision": revision, "warpgarment": __version__,
+           "date": datetime.date.today().isoformat()}
+    if earlier - {revision}:
+        run["earlier_revisions"] = sorted(earlier - {revision})
+    runs.append(run)
     write_json(path, {"runs": sorted(runs, key=lambda r: (r["category"], r["seed"]))})
 
 
