@@ -431,9 +431,10 @@ def _panels_gored(m, d, count: int) -> list:
                                        f"seam_{(k - 1) % count}", f"seam_{(k - 1) % count}")
         panels.append(Panel(f"gore_{k}", outline.copy(), labels, 1, _edges(outline), rotation,
                             translation))
-        labels = (f"band_{k}", f"wb_seam_{k}", "waist", f"wb_seam_{(k - 1) % count}")
-        bands.append(Panel(f"wb_{k}", band.copy(), labels, 1, _edges(band), rotation,
-                           translation))
+        if gather:
+            labels = (f"band_{k}", f"wb_seam_{k}", "waist", f"wb_seam_{(k - 1) % count}")
+            bands.append(Panel(f"wb_{k}", band.copy(), labels, 1, _edges(band), rotation,
+                               translation))
     # gore k's right side (edges 1, 2: hem -> hip -> waist; one more with a pointed hem) runs
     # against gore k+1's left side (edges 4, 5: waist -> hip -> hem), hip corner to hip corner;
     # a band's right side (edge 1) against the next band's left (edge 3), its bottom (edge 0)
@@ -445,7 +446,7 @@ def _panels_gored(m, d, count: int) -> list:
         if gather:
             stitches += [Stitch((k, 3 + o), ((count + k, 0),)),
                          Stitch((count + k, 1), ((count + j, 3),))]
-    return (panels + bands if gather else panels), tuple(stitches)
+    return panels + bands, tuple(stitches)
 
 
 def _gore_outline(hem_half, hem_y, hip_half, hip_y, waist_half, top, top_cuts=(), point=0.0):
