@@ -70,6 +70,30 @@ def _label_agreement(cut_panel, own_panel):
     return float(length[own == np.array(cut_panel.labels)].sum() / length.sum())
 
 
+def test_a_split_triangles_pieces_are_never_flat():
+    from warpgarment.pattern import triangle_angles
+
+    # a triangle with a neighbour's split point on its edge (index 2, halfway from 1 to 3):
+    # the quad's shorter diagonal (1-3) would leave the flat triangle (1, 2, 3)
+    uv = np.array([[0.0, 0.0], [1.0, -0.2], [1.0, 0.0], [1.0, 0.2]])
+    tris = canonical._fan([0, 1, 2, 3], uv)
+    assert sorted(sorted(t) for t in tris) == [[0, 1, 2], [0, 2, 3]]
+    # two split points on its edges (1 and 3): every fan from an original corner is flat
+    uv = np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0], [0.5, 0.5], [0.0, 1.0]])
+    tris = np.asarray(canonical._fan([0, 1, 2, 3, 4], uv))
+    assert len(tris) == 3 and triangle_angles(uv, tris).max() < 179
+    # a plain convex quad: the diagonal whose triangles' largest angle is smaller
+    uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.2, 0.3], [0.0, 0.2]])
+    tris = canonical._fan([0, 1, 2, 3], uv)
+    other = [(1, 2, 3), (1, 3, 0)] if sorted(tris[0]) == [0, 1, 2] else [(0, 1, 2), (0, 2, 3)]
+    assert triangle_angles(uv, np.asarray(tris)).max() < triangle_angles(
+        uv, np.asarray(other)).max()
+    # each triangle keeps the polygon's orientation
+    for t in tris:
+        a, b, c = uv[list(t)]
+        assert (b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0] > 0
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("category", ["shirt", "skirt", "trousers", "dress", "jacket"])
 def test_a_factory_garment_cuts_back_into_its_own_panels(category, anny_rest_body):
@@ -171,3 +195,25 @@ def test_a_gathered_skirt_drapes_and_is_cut_as_the_factory_cuts_it(anny_rest_bod
     settled = settle_again(c.garment, anny_rest_body)
     assert check_drape(settled, anny_rest_body) == ""
     assert chamfer_x1e3(settled.rest_positions, settled.faces, g.rest_positions, g.faces) < 0.1
+
+
+@pytest.mark.slow
+def test_a_gathered_dress_is_cut_without_flat_or_wide_triangles(anny_rest_body):
+    from warpgarment.body.measure import measure
+    from warpgarment.garment import drape, settle_again
+    from warpgarment.pattern import make_pattern, triangle_angles
+    from warpgarment.synth.factory import MAX_DRAPED_ANGLE, check_drape
+
+    # two gores gathered into the bodice: the cut splits them along the sides, and the
+    # bodice's triangles across the split waist seam carry the split points on their edges
+    pattern = make_pattern("dress", measure(anny_rest_body), seed=0, wide=True, panels=2,
+                           gather=0.3)
+    g = drape(pattern, anny_rest_body, spacing=0.035)
+    assert check_drape(g, anny_rest_body) == ""
+    c = canonical.cut(g, anny_rest_body)
+    assert c.panel_names == ("front", "back")
+    # no flat triangle (the simulator would refuse it) and none near the factory's limit
+    assert triangle_angles(c.garment.rest_positions, c.garment.faces).max() < (
+        MAX_DRAPED_ANGLE - 10)
+    settled = settle_again(c.garment, anny_rest_body)   # the simulator takes the cut mesh
+    assert check_drape(settled, anny_rest_body) == ""

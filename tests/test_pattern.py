@@ -49,7 +49,9 @@ def check_pattern(pattern):
         for label in panel.labels:
             if label not in FREE:
                 labels.setdefault(label, set()).add(panel.name)
-    assert labels and all(len(v) == 2 for v in labels.values())
+    assert labels
+    if pattern.stitches is None:  # sewn by its labels: each seam's label on two panels
+        assert all(len(v) == 2 for v in labels.values())
 
 
 def check_sewn_mesh(pattern, spacing):
@@ -438,6 +440,38 @@ def test_a_gathered_waist_sews_a_longer_top_into_a_band(panels, measurements):
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]]])
     graph = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(faces.max() + 1,) * 2)
     assert connected_components(graph, directed=False)[0] == 1
+
+
+@pytest.mark.parametrize("panels", [2, 6])
+def test_a_gathered_dress_sews_longer_gore_tops_to_its_bodice(panels, measurements):
+    gather = 0.6
+    plain = make_pattern("dress", measurements, seed=4, wide=True, panels=6, gather=0.0)
+    gathered = make_pattern("dress", measurements, seed=4, wide=True, panels=panels,
+                            gather=gather)
+    # a bodice and gores (a two-panel dress too, in two gores)
+    names = [p.name for p in gathered.panels]
+    assert names == ["front", "back"] + [f"gore_{k}" for k in range(panels)]
+    # the gores' tops, sewn to the bodice's waist, are 1 + gather times as long
+    waist = [st for st in gathered.seams() if names[st.a[0]] in ("front", "back")
+             and names[st.b[0][0]].startswith("gore_")]
+
+    def length(k, e):
+        o = gathered.panels[k].outline
+        return float(np.linalg.norm(o[(e + 1) % len(o)] - o[e]))
+
+    bodice = sum(length(*st.a) for st in waist)
+    gores = sum(length(*st.b[0]) for st in waist)
+    assert gores / bodice == pytest.approx(1 + gather)
+    # the bodice is the plain dress's (its waist cut where other gores meet it), the hem at
+    # the same height
+    for a, b in zip(gathered.panels[:2], plain.panels[:2]):
+        assert a.area == pytest.approx(b.area)
+        y = measurements.waist_y + 1e-9
+        np.testing.assert_allclose(a.outline[a.outline[:, 1] > y], b.outline[b.outline[:, 1] > y])
+    assert min(p.outline[:, 1].min() for p in gathered.panels) == pytest.approx(
+        min(p.outline[:, 1].min() for p in plain.panels))
+    check_pattern(gathered)
+    check_sewn_mesh(gathered, 0.035)
 
 
 def test_closed_jackets(measurements):

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..geometry import arap, distortion, polygon_area, rigid_fit
+from ..pattern.mesh import triangle_angles
 from ..pattern.pattern import Panel, Pattern
 from .seam_labels import arm_axis, free_labels, seam_kinds, seam_label
 
@@ -254,16 +255,18 @@ def _split(garment, value: np.ndarray, cut_faces: np.ndarray, face_side: np.ndar
 
 
 def _fan(chain: list, poly_uv: np.ndarray) -> list:
-    """Triangles of a convex polygon given as indices (3 or 4 of them; a quad split along its
-    shorter diagonal), in order."""
-    if len(chain) == 3:
+    """Triangles of a convex polygon given as indices, in order: of its triangulations by a
+    fan from one corner (a quad's two diagonals), the one whose largest angle is smallest.
+    (The polygon's corners may lie on straight lines, where a neighbour's split point lies on
+    a triangle's edge: a fan through two such neighbours is flat, its largest angle 180
+    degrees.)"""
+    n = len(chain)
+    if n == 3:
         return [tuple(chain)]
-    if len(chain) == 4:
-        a, b, c, d = chain
-        if np.linalg.norm(poly_uv[a] - poly_uv[c]) <= np.linalg.norm(poly_uv[b] - poly_uv[d]):
-            return [(a, b, c), (a, c, d)]
-        return [(b, c, d), (b, d, a)]
-    return [(chain[0], chain[i], chain[i + 1]) for i in range(1, len(chain) - 1)]
+    options = [[(chain[j], chain[(j + i) % n], chain[(j + i + 1) % n]) for i in range(1, n - 1)]
+               for j in range(n if n > 4 else 2)]
+    largest = [triangle_angles(poly_uv, np.asarray(tris)).max() for tris in options]
+    return options[int(np.argmin(largest))]
 
 
 def _boundary(faces: np.ndarray, sel: np.ndarray):

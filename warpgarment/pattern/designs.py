@@ -40,7 +40,7 @@ WIDE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
                  "waistline": (0.0, 0.035), "flare": (0.0, 1.0)},
     "dress": {"sleeve": (0.0, 0.8), "length": (0.15, 0.92), "flare": (0.0, 2.0),
               "ease": (0.06, 0.2), "neckline": (0.04, 0.18), "neck_width": (0.0, 0.07),
-              "vee": (0.0, 1.0)},
+              "vee": (0.0, 1.0), "gather": (0.0, 1.0)},
 }
 """The widened design space (``make_pattern(..., wide=True)``; every design is checked against
 it): skirts and dresses from mini to maxi and from straight to very full, with high-low
@@ -50,7 +50,8 @@ far the hem rises between its points [m]; a two-panel skirt's points hang at the
 the centre back and the sides, a gored one's at each gore's middle) and gathered waists
 (``gather``: how much longer the skirt's top edge is than its waistband, a share of the band's
 length: 0 a plain skirt with the band as its top strip, 1 twice the band's length gathered into
-a band panel of its own, :data:`~warpgarment.pattern.pattern.WAISTBAND_WIDTH` tall); tops from
+a band panel of its own, :data:`~warpgarment.pattern.pattern.WAISTBAND_WIDTH` tall; a dress's
+gores (two, in a dress drawn in two panels) gathered into its bodice at the waist); tops from
 crop (a hem above the waist) to tunic length, with wider necklines (``neck_width`` [m] added to
 the neck's half width) and round to V necklines (``vee``: 0 a quarter ellipse, 1 straight to
 its depth); trousers from shorts to full length, skinny to wide, and flared (``flare``: 0 a
@@ -71,7 +72,7 @@ WIDE_SHARES: dict[str, dict[str, float]] = {"skirt": {"hanky": 0.3}, "trousers":
 value; the others take the neutral value (0: a straight hem, a straight trouser leg, a round
 neckline, an open jacket). Decided after every range is drawn, so that adding one leaves the
 others' draws unchanged."""
-LATE_SHARES: dict[str, dict[str, float]] = {"skirt": {"gather": 0.25}}
+LATE_SHARES: dict[str, dict[str, float]] = {"skirt": {"gather": 0.25}, "dress": {"gather": 0.25}}
 """Occasional features added after the others: each value, and whether a draw keeps it (the
 share of seeded widened draws that do), is drawn after every value and share above, so that
 adding them left every earlier draw of a seed as it was."""

@@ -479,7 +479,8 @@ def _panels_gored_dress(m, d, count: int) -> tuple[list, tuple]:
     """A dress of a bodice (front and back cut at the waist, with the two-panel dress's
     sleeves and neckline) and a skirt of ``count`` gores around the body (each flaring from
     its share of the waist and hips to its share of the two-panel dress's hem), sewn to the
-    bodice along the waist.
+    bodice along the waist (a gathered one, ``gather`` > 0: each gore's top 1 + gather times
+    as long as the bodice's share it is sewn to).
 
     The waist is measured by s in [0, 1) around the body, from the centre front towards +x:
     the bodice front spans s in [-1/4, 1/4] and its back [1/4, 3/4] (side seams at 1/4 and
@@ -528,13 +529,15 @@ def _panels_gored_dress(m, d, count: int) -> tuple[list, tuple]:
     for (fa, fb), (ba, bb) in zip(*mirror_pairs):
         stitches += [Stitch((0, fa), ((1, bb),)), Stitch((0, fb), ((1, ba),))]
     scale = 2 / count
+    top_scale = scale * (1 + d.get("gather", 0.0))  # a gathered waist: the gores' tops longer
+    hip = max(hip_half * scale, waist_half * top_scale)
     top_pieces = []
     for k in range(count):
         s0, s1 = k / count, (k + 1) / count
         cuts = sorted((s_ for s_ in sides if s0 + 1e-9 < s_ < s1 - 1e-9), reverse=True)
-        top_cuts = [waist_half * scale * (2 * (s_ - s0) * count - 1) for s_ in cuts]
-        outline = _gore_outline(hem_half * scale, hem_y, hip_half * scale, m.hip_y - 0.04,
-                                waist_half * scale, m.waist_y, top_cuts)
+        top_cuts = [waist_half * top_scale * (2 * (s_ - s0) * count - 1) for s_ in cuts]
+        outline = _gore_outline(max(hem_half * scale, hip), hem_y, hip, m.hip_y - 0.04,
+                                waist_half * top_scale, m.waist_y, top_cuts)
         t = len(top_cuts)
         labels = (("hem", f"seam_{k}", f"seam_{k}") + ("waist_seam",) * (t + 1)
                   + (f"seam_{(k - 1) % count}",) * 2)
@@ -579,10 +582,12 @@ def make_pattern(category: str, measurements: Measurements, seed: int | None = N
         raise ValueError(f"panels={panels!r}: only a skirt or a dress is cut in more than two "
                          f"panels (one of {list(GORES)})")
     values = draw_design(category, seed, wide, design)
-    if panels != 2:
+    if panels != 2 or (category == "dress" and values.get("gather", 0.0)):
+        # a dress gathered at the waist is a bodice and a skirt, the skirt in two gores
         gored = _panels_gored_dress if category == "dress" else _panels_gored
         gores, stitches = gored(measurements, values, panels)
-        return Pattern(category, {**values, "panels": panels}, tuple(gores), seed,
+        counted = {"panels": panels} if panels != 2 else {}
+        return Pattern(category, {**values, **counted}, tuple(gores), seed,
                        dict(measurements.__dict__), stitches=stitches, frame="body")
     if category in ("shirt", "jacket", "dress"):
         panels = _panels_top(measurements, values, category)
