@@ -169,18 +169,29 @@ def test_a_tee_templates_sleeves_go_to_their_sides(anny_rest_body):
     assert again.report["largest_seam_gap_before_welding"] < 1e-3
 
 
-@pytest.mark.slow
-def test_a_gathered_skirt_drapes_and_is_cut_as_the_factory_cuts_it(anny_rest_body):
+def _drape_and_cut(category, body, seed, **design):
+    """A widened design drawn in two panels, draped with the factory's checks passing, and its
+    cut into the front and back canonical panels."""
     from warpgarment.body.measure import measure
-    from warpgarment.garment import drape, settle_again, waist_drop, waistband_faces
-    from warpgarment.isp.train import chamfer_x1e3
+    from warpgarment.garment import drape
     from warpgarment.pattern import make_pattern
     from warpgarment.synth.factory import check_drape
 
-    pattern = make_pattern("skirt", measure(anny_rest_body), seed=3, wide=True, panels=2,
-                           gather=1.0)
-    g = drape(pattern, anny_rest_body, spacing=0.035)
-    assert check_drape(g, anny_rest_body) == ""
+    pattern = make_pattern(category, measure(body), seed=seed, wide=True, panels=2, **design)
+    g = drape(pattern, body, spacing=0.035)
+    assert check_drape(g, body) == ""
+    c = canonical.cut(g, body)
+    assert c.panel_names == ("front", "back")
+    return pattern, g, c
+
+
+@pytest.mark.slow
+def test_a_gathered_skirt_drapes_and_is_cut_as_the_factory_cuts_it(anny_rest_body):
+    from warpgarment.garment import settle_again, waist_drop, waistband_faces
+    from warpgarment.isp.train import chamfer_x1e3
+    from warpgarment.synth.factory import check_drape
+
+    pattern, g, c = _drape_and_cut("skirt", anny_rest_body, 3, gather=1.0)
     assert abs(waist_drop(g, anny_rest_body)) < 0.02   # the band holds the gathered cloth up
     # the band panels are the stiff waistband, and only they
     bands = [k for k, name in enumerate(g.panel_names) if name.startswith("wb_")]
@@ -188,8 +199,6 @@ def test_a_gathered_skirt_drapes_and_is_cut_as_the_factory_cuts_it(anny_rest_bod
     assert len(bands) == 2 and np.array_equal(stiff, np.isin(g.panel_ids, bands))
     assert (g.face_stiffness[stiff] > 1).all() and (g.face_stiffness[~stiff] == 1).all()
     # cut into the two canonical panels and settled again, as the factory does: the same drape
-    c = canonical.cut(g, anny_rest_body)
-    assert c.panel_names == ("front", "back")
     for p in c.pattern.panels:
         assert set(p.labels) == {"hem", "waist", "side_l", "side_r"}
     settled = settle_again(c.garment, anny_rest_body)
@@ -199,19 +208,13 @@ def test_a_gathered_skirt_drapes_and_is_cut_as_the_factory_cuts_it(anny_rest_bod
 
 @pytest.mark.slow
 def test_a_gathered_dress_is_cut_without_flat_or_wide_triangles(anny_rest_body):
-    from warpgarment.body.measure import measure
-    from warpgarment.garment import drape, settle_again
-    from warpgarment.pattern import make_pattern, triangle_angles
+    from warpgarment.garment import settle_again
+    from warpgarment.pattern import triangle_angles
     from warpgarment.synth.factory import MAX_DRAPED_ANGLE, check_drape
 
     # two gores gathered into the bodice: the cut splits them along the sides, and the
     # bodice's triangles across the split waist seam carry the split points on their edges
-    pattern = make_pattern("dress", measure(anny_rest_body), seed=0, wide=True, panels=2,
-                           gather=0.3)
-    g = drape(pattern, anny_rest_body, spacing=0.035)
-    assert check_drape(g, anny_rest_body) == ""
-    c = canonical.cut(g, anny_rest_body)
-    assert c.panel_names == ("front", "back")
+    _, _, c = _drape_and_cut("dress", anny_rest_body, 0, gather=0.3)
     # no flat triangle (the simulator would refuse it) and none near the factory's limit
     assert triangle_angles(c.garment.rest_positions, c.garment.faces).max() < (
         MAX_DRAPED_ANGLE - 10)
