@@ -136,8 +136,11 @@ def test_a_gored_skirt_becomes_two_panels_that_drape_alike(gores, anny_rest_body
     again = drape(c.pattern, anny_rest_body, spacing=0.035)
     cd = chamfer_x1e3(again.rest_positions, again.faces, original.rest_positions,
                       original.faces)
-    print(f"{gores} gores: rest CD x 10^3 {cd:.3f}")
-    assert cd < 0.5   # the goal is 0.1: not reached (0.26-0.34, docs/ISP.md)
+    r = c.report
+    print(f"{gores} gores: split {r['split_panels']}, area distortion "
+          f"{r['area_distortion']:.3f}, edge distortion {r['edge_distortion']:.3f} / "
+          f"{r['edge_distortion_p95']:.3f} (p95), rest CD x 10^3 {cd:.3f}")
+    assert cd < 0.5   # the goal is 0.1: not reached (docs/ISP.md)
 
 
 @pytest.mark.slow
