@@ -143,6 +143,19 @@ def test_rerun_in_workers_is_byte_identical_and_resumes(tiny, tmp_path):
     assert not [p for p in again.iterdir() if p.name.startswith(".") and p.name != ".lock"]
 
 
+@pytest.mark.slow
+def test_a_garments_rest_does_not_depend_on_its_samples(tiny, tmp_path):
+    # ISP learns the rest states alone: one small sample a garment makes the same rests
+    out, _ = tiny
+    config = SynthConfig(**{**TINY, "samples_per_garment": 1, "size": 32})
+    assert synthesize(config, tmp_path / "one", quiet=True)["samples_made"] == 2
+    for sid in read_manifest(tmp_path / "one"):
+        one, full = read_sample(tmp_path / "one" / sid), read_sample(out / sid)
+        assert one["mask"].shape == (32, 32)
+        for key in ("rest_positions", "faces", "face_uv", "panel_ids", "garment_seed"):
+            assert np.array_equal(one[key], full[key]), key
+
+
 def test_ray_executor_matches_local(tiny, tmp_path):
     pytest.importorskip("ray")
     out, _ = tiny
