@@ -94,6 +94,19 @@ def test_a_grown_dataset_reuses_the_rows_of_an_earlier_table(tiny_table, shirts,
         data.build_table(shirts, "shirt", shirt_prior, work, errors="none", progress=False)
 
 
+def test_a_table_made_by_worker_processes_equals_one_made_here(tiny_table, shirts,
+                                                                shirt_prior, tmp_path,
+                                                                monkeypatch):
+    import warpgarment.deform.data as data
+
+    monkeypatch.setattr(data, "TABLE_CHUNK", 1)  # a task a sample: both workers get some
+    table = data.build_table(shirts, "shirt", shirt_prior, tmp_path / "work", grid=GRID,
+                             image_size=64, progress=False, workers=2)
+    for name in ("images", "estimated", "skin", "pix_front", "pix_back", "occupied",
+                 "positions"):
+        np.testing.assert_allclose(getattr(table, name), getattr(tiny_table, name), atol=1e-6)
+
+
 def test_body_of_a_sample_is_its_body(shirts):
     from warpgarment.synth.sample import read_sample
 

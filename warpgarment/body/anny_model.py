@@ -85,6 +85,7 @@ class AnnyModel:
         self.phenotype_names = tuple(self._model.phenotype_labels)
         self._bone_part = np.array([_part_of(b) for b in self.bone_names])
         self._rest_cache: dict = {}
+        self._faces = self._model.get_triangular_faces().numpy().astype(np.int64)  # fixed topology
 
     @property
     def torch_model(self):
@@ -132,7 +133,7 @@ class AnnyModel:
         idx = m.vertex_bone_indices.numpy().astype(np.int64)
         w = m.vertex_bone_weights.numpy().astype(np.float64)
         vertices, blended = lbs(rest, transforms, idx, w)
-        faces = m.get_triangular_faces().numpy().astype(np.int64)
+        faces = self._faces.copy()
         parts = parts_from_joints(rest, idx, w, self._bone_part)
         return Body(vertices=vertices, faces=faces, joints=poses[:, :3, 3] @ Z_UP_TO_Y_UP.T,
                     joint_names=self.bone_names, parents=np.asarray(m.bone_parents, np.int64),

@@ -166,7 +166,7 @@ def add_train_deform(sub, shared) -> None:
 
     encoders = sorted(ARCHITECTURES)
     t = _training_parser(sub, shared, "train-deform", "deform", "deformation model D", 12,
-                         parents=("quiet", "errors"))
+                         parents=("quiet", "errors", "workers"))
     t.add_argument("--batch", type=int, default=8)
     t.add_argument("--encoder", default="convnext_atto", choices=encoders,
                    help="normal-map encoder (default convnext_atto)")
@@ -199,7 +199,9 @@ def train_deform(args) -> int:
     card = train_deform(args.category, data, out=args.out, workdir=args.workdir,
                         settings=settings, config=config, resume=args.resume,
                         progress=not args.quiet, command=command_line(args),
-                        prior=prior(args.category, args.isp), init=args.init)
+                        prior=prior(args.category, args.isp), init=args.init,
+                        workers=args.workers, executor=args.executor,
+                        ray_address=args.ray_address)
     print(f"{args.category}: {card['train_samples']} samples, best epoch {card['best_epoch']} "
           f"of {len(card['history'])}: validation position error "
           f"{card['best_val_error_mm']:.1f} mm; wrote {card['weights']}")

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..body.types import translated  # noqa: F401  (re-exported: readers import it here)
 from ..isp.data import SIDES, interpolate_in_faces, to_layout
+from ..parallel import Executor
 
 IMAGE_SIZE = 128
 """Side [px] of the network's input images (the factory renders 256; see docs/DEFORM.md)."""
@@ -30,6 +31,8 @@ GRID = 64
 """Lattice points per side and axis of the training targets."""
 CHANNELS = 12
 """Input channels: normal map (3) and mask (1), front body parts and xyz (4), back (4)."""
+TABLE_CHUNK = 32
+"""Samples a task of :func:`build_table` makes (then written and recorded as done)."""
 
 _CANON: dict = {}
 
@@ -280,16 +283,43 @@ def sample_rows(data: Path, category: str, splits=None) -> list[dict]:
     return out
 
 
+_BINDING: dict = {}
+"""The prototype binding of the table a process is making rows of (:func:`_table_rows`):
+{table key: binding}, made once per process (seconds, and too large to send to workers)."""
+
+
+def _table_rows(data: Path, todo: list[tuple[int, str]], prior, grid: int, key: str,
+                image_size: int, errors: str) -> list[tuple[int, dict]]:
+    """Table rows of some samples (index, sample id): [(index, row)] (a task of
+    :func:`build_table`, whose table is ``key``)."""
+    from ..synth.sample import read_sample
+
+    if key not in _BINDING:
+        _BINDING.clear()
+        _BINDING[key] = prototype_binding(prior, grid)
+    binding = _BINDING[key]
+    out = []
+    for i, sample_id in todo:
+        sample = read_sample(data / sample_id)
+        out.append((i, sample_targets(
+            sample, prior, sample_body(sample), grid, binding,
+            corrupt_seed=int(hashlib.sha256(sample_id.encode()).hexdigest()[:8], 16),
+            image_size=image_size, errors=errors)))
+    return out
+
+
 def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
                 image_size: int = IMAGE_SIZE, splits=None, limit: int | None = None,
-                errors: str = "estimator", progress: bool = True) -> Table:
+                errors: str = "estimator", progress: bool = True, workers: int = 1,
+                executor: Executor = "local", ray_address: str | None = None) -> Table:
     """D's table of the category's samples in ``data`` (cached in ``workdir``; resumes an
     interrupted build); each sample's estimated normals carry the errors of the family
-    ``errors`` (:data:`~warpgarment.synth.corrupt.ERRORS`)."""
+    ``errors`` (:data:`~warpgarment.synth.corrupt.ERRORS`). The rows are made in chunks of
+    :data:`TABLE_CHUNK` samples by ``workers`` processes (or on a Ray cluster,
+    :func:`~warpgarment.parallel.run_tasks`)."""
     from tqdm import tqdm
 
     from ..io import atomic_path
-    from ..synth.sample import read_sample
 
     data, workdir = Path(data), Path(workdir)
     rows = sample_rows(data, category, splits)
@@ -330,22 +360,26 @@ def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
             np.save(f, done)
     todo = np.flatnonzero(~done)
     if len(todo):
-        binding = prototype_binding(prior, grid)
-        bar = tqdm(todo, desc=f"table {category}", unit="sample", disable=not progress)
-        for k, i in enumerate(bar):
-            sample = read_sample(data / rows[i]["id"])
-            row = sample_targets(sample, prior, sample_body(sample), grid, binding,
-                                 corrupt_seed=int(hashlib.sha256(rows[i]["id"].encode())
-                                                  .hexdigest()[:8], 16),
-                                 image_size=image_size, errors=errors)
-            for name in shapes:
-                arrays[name][i] = row[name]
-            done[i] = True
-            if k % 50 == 49 or k == len(todo) - 1:
-                for a in arrays.values():
-                    a.flush()
-                with atomic_path(done_path) as tmp, open(tmp, "wb") as f:
-                    np.save(f, done)
+        from ..parallel import run_tasks
+
+        chunks = [todo[k:k + TABLE_CHUNK] for k in range(0, len(todo), TABLE_CHUNK)]
+        calls = [(data, [(int(i), rows[i]["id"]) for i in c], prior, grid, key, image_size,
+                  errors) for c in chunks]
+        bar = tqdm(total=len(todo), desc=f"table {category}", unit="sample",
+                   disable=not progress)
+        for got in run_tasks(_table_rows, calls, workers=workers, executor=executor,
+                             ray_address=ray_address):
+            for i, row in got:
+                for name in shapes:
+                    arrays[name][i] = row[name]
+                done[i] = True
+            for a in arrays.values():
+                a.flush()
+            with atomic_path(done_path) as tmp, open(tmp, "wb") as f:
+                np.save(f, done)
+            bar.update(len(got))
+        bar.close()
+        _BINDING.clear()
     for name in shapes:
         arrays[name] = np.load(folder / f"{name}.npy", mmap_mode="r")
     uv = np.stack([prior.lattice(grid).reshape(-1, 2)] * 2).astype(np.float32)

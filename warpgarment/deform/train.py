@@ -134,7 +134,8 @@ def _losses(net, images, t, s: DeformSettings):
 
 def train_deform(category: str, data, *, out=None, workdir=None, settings: DeformSettings = None,
                  config: DeformConfig = None, resume: bool = False, progress: bool = True,
-                 command: str | None = None, prior=None, init=None, log=print) -> dict:
+                 command: str | None = None, prior=None, init=None, log=print, workers: int = 1,
+                 executor: str = "local", ray_address: str | None = None) -> dict:
     """Train a category's D on the train split of a synth folder, with the category's shipped
     shape prior (or ``prior``). Writes ``out`` (default the package's
     ``deform/weights/<category>.safetensors``), its card (``.json``) and a training-curve PNG;
@@ -142,7 +143,9 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
 
     ``init``: a D weights file of the category to start from instead of a random network (its
     configuration is used, and its prototype must be the prior's, which the table is built on);
-    the card records it (``init``: path, SHA-256, its card's commands and best epoch)."""
+    the card records it (``init``: path, SHA-256, its card's commands and best epoch).
+    ``workers``, ``executor``, ``ray_address``: where the table's rows are made
+    (:func:`~.data.build_table`)."""
     from ..io import load_torch, write_json
     from ..isp import ShapePrior
     from ..isp.train import data_command, data_revision
@@ -162,7 +165,8 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
         start_model, config = _init_model(category, init, prior, config)
     t0 = time.perf_counter()
     table = build_table(data, category, prior, workdir, limit=settings.limit,
-                        image_size=config.image_size, errors=settings.errors, progress=progress)
+                        image_size=config.image_size, errors=settings.errors, progress=progress,
+                        workers=workers, executor=executor, ray_address=ray_address)
     table_seconds = time.perf_counter() - t0
     train = np.flatnonzero(table.splits == "train")
     val = np.flatnonzero(table.splits == "val")
