@@ -295,7 +295,9 @@ def coverage_maps(records: list[GarmentRecord], domain: np.ndarray, resolution: 
 
 def interpolate_in_faces(points: np.ndarray, face_uv: np.ndarray, face_xyz: np.ndarray):
     """Barycentric interpolation of face corner values at UV points: (values (Q, 3), inside (Q,)).
-    Points outside every face get zeros."""
+    A point inside several faces (on a shared edge) takes the first one's values; points outside
+    every face get zeros."""
+    points = np.asarray(points, np.float64)
     out = np.zeros((len(points), face_xyz.shape[-1]))
     hit = np.zeros(len(points), bool)
     a, b, c = face_uv[:, 0], face_uv[:, 1], face_uv[:, 2]
@@ -303,18 +305,44 @@ def interpolate_in_faces(points: np.ndarray, face_uv: np.ndarray, face_xyz: np.n
     hi = np.maximum(np.maximum(a, b), c)
     e1, e2 = b - a, c - a
     det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    ok = np.abs(det) > 1e-14
-    for f in np.flatnonzero(ok):
-        sel = np.flatnonzero((points[:, 0] >= lo[f, 0]) & (points[:, 0] <= hi[f, 0]) &
-                             (points[:, 1] >= lo[f, 1]) & (points[:, 1] <= hi[f, 1]) & ~hit)
-        if len(sel) == 0:
-            continue
-        d = points[sel] - a[f]
-        w1 = (d[:, 0] * e2[f, 1] - d[:, 1] * e2[f, 0]) / det[f]
-        w2 = (e1[f, 0] * d[:, 1] - e1[f, 1] * d[:, 0]) / det[f]
-        w0 = 1 - w1 - w2
-        inside = (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9)
-        sel, w = sel[inside], np.stack([w0, w1, w2], 1)[inside]
-        out[sel] = w @ face_xyz[f]
-        hit[sel] = True
+    faces = np.flatnonzero(np.abs(det) > 1e-14)
+    if len(faces) == 0 or len(points) == 0:
+        return out, hit
+    # the points binned in square cells about a face's size: each face tests the points of the
+    # cells its box touches
+    size = float(np.median(np.max(hi[faces] - lo[faces], axis=1)))
+    origin = points.min(0)
+    size = size if size > 0 else float(np.ptp(points, axis=0).max()) or 1.0
+    cells = np.floor((points - origin) / size).astype(np.int64)
+    nx, ny = cells.max(0) + 1
+    cell = cells[:, 0] * ny + cells[:, 1]
+    order = np.argsort(cell, kind="stable")
+    start = np.searchsorted(cell[order], np.arange(nx * ny + 1))
+    c0 = np.clip(np.floor((lo[faces] - origin) / size).astype(np.int64), 0, [nx - 1, ny - 1])
+    c1 = np.clip(np.floor((hi[faces] - origin) / size).astype(np.int64), 0, [nx - 1, ny - 1])
+    span = c1 - c0 + 1
+    # (face, cell) pairs, then (face, point) pairs
+    per_face = span[:, 0] * span[:, 1]
+    fi = np.repeat(np.arange(len(faces)), per_face)
+    k = np.arange(len(fi)) - np.repeat(np.cumsum(per_face) - per_face, per_face)
+    ci = (c0[fi, 0] + k // span[fi, 1]) * ny + c0[fi, 1] + k % span[fi, 1]
+    count = start[ci + 1] - start[ci]
+    pf = np.repeat(fi, count)
+    j = np.arange(len(pf)) - np.repeat(np.cumsum(count) - count, count)
+    q = order[np.repeat(start[ci], count) + j]
+    f = faces[pf]
+    px, py = points[q, 0], points[q, 1]
+    box = (px >= lo[f, 0]) & (px <= hi[f, 0]) & (py >= lo[f, 1]) & (py <= hi[f, 1])
+    q, f, px, py = q[box], f[box], px[box], py[box]
+    dx, dy = px - a[f, 0], py - a[f, 1]
+    w1 = (dx * e2[f, 1] - dy * e2[f, 0]) / det[f]
+    w2 = (e1[f, 0] * dy - e1[f, 1] * dx) / det[f]
+    w0 = 1 - w1 - w2
+    inside = (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9)
+    q, f, w = q[inside], f[inside], np.stack([w0, w1, w2], 1)[inside]
+    first = np.lexsort((f, q))                               # by point, then face
+    keep = first[np.unique(q[first], return_index=True)[1]]  # each point's first face
+    q, f, w = q[keep], f[keep], w[keep]
+    out[q] = np.einsum("pk,pkd->pd", w, face_xyz[f])
+    hit[q] = True
     return out, hit
