@@ -23,7 +23,7 @@ import numpy as np
 
 from ..body.types import translated  # noqa: F401  (re-exported: readers import it here)
 from ..isp.data import SIDES, interpolate_in_faces, to_layout
-from ..parallel import Executor
+from ..parallel import Executor, run_tasks
 
 IMAGE_SIZE = 128
 """Side [px] of the network's input images (the factory renders 256; see docs/DEFORM.md)."""
@@ -360,8 +360,6 @@ def build_table(data, category: str, prior, workdir, *, grid: int = GRID,
             np.save(f, done)
     todo = np.flatnonzero(~done)
     if len(todo):
-        from ..parallel import run_tasks
-
         chunks = [todo[k:k + TABLE_CHUNK] for k in range(0, len(todo), TABLE_CHUNK)]
         calls = [(data, [(int(i), rows[i]["id"]) for i in c], prior, grid, key, image_size,
                   errors) for c in chunks]
