@@ -148,7 +148,6 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     (:func:`~.data.build_table`)."""
     from ..io import load_torch, write_json
     from ..isp import ShapePrior
-    from ..isp.train import data_command, data_revision
 
     settings = settings or DeformSettings()
     config = config or DeformConfig()
@@ -218,7 +217,18 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
     curve = out.with_name(out.stem + "_training.png")
     before = _init_card(init, start_model).get("history", []) if start_model is not None else []
     plot_history(history, curve, f"D {category}: {len(train)} training samples", before)
-    card = {"category": category, "model": "deform", "weights": str(out),
+    card = _card(category, out, config, settings, command, data, prior, train, val, best,
+                 table_seconds, history, init, start_model)
+    write_json(out.with_suffix(".json"), card)
+    return card
+
+
+def _card(category, out, config, settings, command, data, prior, train, val, best,
+          table_seconds, history, init, start_model) -> dict:
+    """The weights' card: the commands, data, sizes, times and the per-epoch history."""
+    from ..isp.train import data_command, data_revision
+
+    return {"category": category, "model": "deform", "weights": str(out),
             "config": config.to_dict(),
             "settings": asdict(settings), "training_command": command or "",
             "data_command": data_command(data, category),
@@ -232,8 +242,6 @@ def train_deform(category: str, data, *, out=None, workdir=None, settings: Defor
             **({"init": _init_record(init, start_model)} if start_model is not None else {}),
             "history": [{k: round(v, 4) if isinstance(v, float) else v for k, v in h.items()}
                         for h in history]}
-    write_json(out.with_suffix(".json"), card)
-    return card
 
 
 def _resume(ckpt: Path, config: DeformConfig, samples: list, net, opt, sched):
