@@ -45,7 +45,7 @@ def main() -> None:
 
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body, sample_rows
-    from warpgarment.deform.predict import _to_world, vertex_positions
+    from warpgarment.deform.predict import camera_to_world, vertex_positions
     from warpgarment.isp.data import SIDES
     from warpgarment.isp.prior import push_out
     from warpgarment.render import GARMENT_DEPTH_OFFSET, Camera, render
@@ -74,7 +74,7 @@ def main() -> None:
         pts = model.garment_points(g, body, camera)
         with torch.no_grad():
             _, pos = model.evaluate(model.features(pyramids, pts), pts)
-        return replace(g, positions=vertex_positions(pts, _to_world(camera, pos.numpy()),
+        return replace(g, positions=vertex_positions(pts, camera_to_world(camera, pos.numpy()),
                                                      g.vertex_count))
 
     def score(m, t):

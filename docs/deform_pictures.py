@@ -1,8 +1,9 @@
 """Pictures of a trained D (docs/deform_<category>.png): for a few samples, the input normal map
 (estimated-looking, as the fitter gets it), D's occupancy maps (front and back) with the true
-panels' outlines (orange), and the predicted garment's normals rendered with the body beside the true ones.
+panels' outlines (orange), and the predicted garment's normals rendered with the body beside the
+true ones.
 
-Run: ``python docs/deform_pictures.py --category shirt --data /work/data/synth_seed1 [--weights W]``.
+Run: ``python docs/deform_pictures.py --category shirt --data data/synth_seed1 [--weights W]``.
 """
 
 from __future__ import annotations
@@ -28,13 +29,13 @@ def main() -> None:
     from warpgarment.body.measure import measure
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body, sample_rows
-    from warpgarment.isp.data import _canonical, pattern_in_layout
+    from warpgarment.isp.data import canonical_body, pattern_in_layout
     from warpgarment.pattern import make_pattern
     from warpgarment.render import GARMENT_DEPTH_OFFSET, Camera, encode_normals, render
     from warpgarment.synth.corrupt import corrupt_normals
     from warpgarment.synth.sample import read_sample
 
-    measures = measure(_canonical())
+    measures = measure(canonical_body())
     model = DeformationModel.load(args.category, args.weights)
     rows = sample_rows(Path(args.data), args.category)
     test = [r for r in rows if r["split"] == "test"]

@@ -214,7 +214,7 @@ class DeformationModel:
         with torch.no_grad():
             logit, pos = self.evaluate(lat_feats, lat)
         occ = torch.sigmoid(logit).numpy().reshape(len(SIDES), resolution, resolution)
-        world = _to_world(camera, pos.numpy()).reshape(len(SIDES), resolution, resolution, 3)
+        world = camera_to_world(camera, pos.numpy()).reshape(len(SIDES), resolution, resolution, 3)
         t["lattice"] = time.perf_counter()
         z = self.prior.fit_latent(occ[0], occ[1], iterations=latent_iterations,
                                   points=latent_points)
@@ -227,7 +227,8 @@ class DeformationModel:
         feats = self.features(pyramids, pts)
         with torch.no_grad():
             _, gpos = self.evaluate(feats, pts)
-        positions = vertex_positions(pts, _to_world(camera, gpos.numpy()), garment.vertex_count)
+        positions = vertex_positions(pts, camera_to_world(camera, gpos.numpy()),
+                                     garment.vertex_count)
         t["garment"] = time.perf_counter()
         cleared = 0
         if clearance is not None:
@@ -252,7 +253,8 @@ def vertex_positions(points: Points, positions: np.ndarray, vertex_count: int) -
     return out / np.maximum(count, 1)[:, None]
 
 
-def _to_world(camera, x_cam: np.ndarray) -> np.ndarray:
+def camera_to_world(camera, x_cam: np.ndarray) -> np.ndarray:
+    """Points in ``camera``'s frame [m], (..., 3), in the world frame [m]."""
     return np.asarray(x_cam, np.float64) @ camera.rotation.T + np.asarray(camera.target)
 
 

@@ -75,7 +75,8 @@ def labels_of(records) -> tuple[str, ...]:
 _CANON: dict = {}
 
 
-def _canonical():
+def canonical_body():
+    """The canonical Anny body the priors' rest states are draped on (built once)."""
     if "body" not in _CANON:
         from ..body import body_model
 
@@ -105,7 +106,7 @@ def read_garments(data: Path, category: str, splits=("train",)) -> list[GarmentR
         if splits is not None and row.get("split") not in splits:
             continue
         firsts.setdefault(row["garment"], row)
-    m = measure(_canonical())
+    m = measure(canonical_body())
     out = []
     for gid, row in sorted(firsts.items()):
         path = data / row["id"] / "sample.npz"
