@@ -5,6 +5,10 @@ parameters) and the skinning kernel's for a garment's points (one matrix product
 work, against a (P, A, 3) difference).
 
     python bench/predict.py --data data/synth_seed1 [--category dress] [--count 6]
+        [--weights D --isp P]
+
+``--weights`` / ``--isp``: a D and the prior it was trained with instead of the shipped pair
+(one ``--category``).
 
 ``--data``: a folder made by ``warpgarment synth --category C --count 30 --seed 1
 --samples-per-garment 1`` (garments the models never saw). Two torch threads.
@@ -79,22 +83,28 @@ def main() -> None:
     ap.add_argument("--data", required=True)
     ap.add_argument("--category", action="append")
     ap.add_argument("--count", type=int, default=6)
+    ap.add_argument("--weights", default=None, help="D weights (one --category)")
+    ap.add_argument("--isp", default=None, help="the prior D was trained with")
     args = ap.parse_args()
     torch.set_num_threads(2)
     from warpgarment.deform import DeformationModel
     from warpgarment.deform.data import sample_body, sample_rows
     from warpgarment.deform.predict import WEIGHTS_DIR
+    from warpgarment.isp import ShapePrior
     from warpgarment.render import Camera
     from warpgarment.synth.sample import read_sample
 
     data = Path(args.data)
     cats = args.category or sorted(p.stem for p in WEIGHTS_DIR.glob("*.safetensors"))
+    if (args.weights or args.isp) and len(cats) != 1:
+        ap.error("--weights and --isp need one --category")
     for cat in cats:
         rows = sample_rows(data, cat)[: args.count + 1]
         if len(rows) < 2:
             print(json.dumps({"category": cat, "skipped": f"fewer than 2 samples in {data}"}))
             continue
-        model = DeformationModel.load(cat)
+        prior = ShapePrior.load(cat, args.isp) if args.isp else None
+        model = DeformationModel.load(cat, args.weights, prior=prior)
         samples = [read_sample(data / r["id"]) for r in rows]
         inputs = [(s["normals"], s["mask"], sample_body(s), Camera.from_dict(s["camera"]))
                   for s in samples]
@@ -106,7 +116,8 @@ def main() -> None:
             vertices.append(p.garment.vertex_count)
             for k, v in p.seconds.items():
                 parts.setdefault(k, []).append(v)
-        out = {"category": cat, "images": len(inputs) - 1,
+        out = {"category": cat, "weights": args.weights, "isp": args.isp,
+               "width": model.prior.net.config.width, "images": len(inputs) - 1,
                "mean_vertices": round(float(np.mean(vertices))),
                "median_s": {k: round(float(np.median(v)), 3) for k, v in parts.items()},
                "mean_total_s": round(float(np.mean(parts["total"])), 3)}
