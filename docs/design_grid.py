@@ -21,7 +21,8 @@ from figures import save_figure  # noqa: E402
 
 SHOWN = {"length": "len", "flare": "flare", "hilo": "hilo", "slant": "slant", "sleeve": "sleeve",
          "neck_width": "neck", "leg": "leg", "width": "width", "panels": "panels",
-         "hanky": "hanky", "vee": "vee", "closed": "closed", "gather": "gather"}
+         "hanky": "hanky", "vee": "vee", "closed": "closed", "gather": "gather",
+         "sleeve_room": "room", "bell": "bell"}
 
 
 def main(argv=None) -> None:

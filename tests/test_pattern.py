@@ -367,6 +367,49 @@ def test_v_necklines(measurements):
         check_sewn_mesh(vee, 0.035)
 
 
+def _sleeve_points(panel):
+    """The front panel's +x armpit, cuff bottom and cuff top."""
+    o = panel.outline
+    cuff = np.flatnonzero(np.array(panel.labels) == "cuff_l")[0]
+    return o[cuff - 1], o[cuff], o[cuff + 1]
+
+
+@pytest.mark.parametrize("sleeve", [0.3, 1.0])
+def test_loose_close_and_belled_sleeves(sleeve, measurements):
+    base = dict(sleeve=sleeve, length=0.3, ease=0.1, neckline=0.08, sleeve_room=0.0, bell=0.0)
+
+    def front(**extra):   # (a design not given is the middle of its range)
+        pattern = make_pattern("shirt", measurements, wide=True, **{**base, **extra})
+        check_pattern(pattern)
+        check_sewn_mesh(pattern, 0.035)
+        return pattern.panels[0]
+
+    arm = np.asarray(measurements.arm_direction)
+    up = np.array([-arm[1], arm[0]]) * np.sign(arm[0])   # the arm's upward normal
+    armpit, cuff, top = _sleeve_points(front())
+    width = float(np.dot(top - cuff, up))
+    for room in (-0.02, 0.05):   # the underarm line moves parallel, by room
+        a, c, t = _sleeve_points(front(sleeve_room=room))
+        assert float(np.dot(c - a, up)) == pytest.approx(float(np.dot(cuff - armpit, up)))
+        assert float(np.dot(t - c, up)) == pytest.approx(width + room)
+        assert (a[1] < armpit[1]) == (room > 0)   # a looser sleeve: a lower armhole
+    a, c, t = _sleeve_points(front(bell=0.25))   # belled: the cuff wider by slope x reach
+    assert a == pytest.approx(armpit)
+    assert float(np.dot(t - c, up)) == pytest.approx(width + 0.25 * float(np.dot(c - a, arm)))
+    # a crop top's loose belled sleeve that would pass its hem less than 4 cm farther out
+    # takes half its room and bell
+    crop = dict(base, sleeve=0.8, length=0.05, ease=0.06, neckline=0.04)
+    loose = front(**{**crop, "sleeve_room": 0.06, "bell": 0.15})
+    half = front(**{**crop, "sleeve_room": 0.03, "bell": 0.075})
+    assert loose.outline == pytest.approx(half.outline)
+    assert not np.allclose(loose.outline, front(**crop).outline)
+    a, c, _ = _sleeve_points(loose)
+    hem_side = loose.outline[1]
+    assert c[1] < hem_side[1] < a[1]   # the underarm line passes the hem's height
+    x_at_hem = a[0] + (a[1] - hem_side[1]) / (a[1] - c[1]) * (c[0] - a[0])
+    assert x_at_hem >= hem_side[0] + 0.04
+
+
 def test_occasional_features_leave_the_other_draws(measurements):
     from warpgarment.pattern.designs import LATE_SHARES, WIDE_RANGES, WIDE_SHARES
 

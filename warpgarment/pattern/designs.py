@@ -30,7 +30,8 @@ long); width: extra leg girth."""
 
 WIDE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "shirt": {"sleeve": (0.0, 1.0), "length": (-0.08, 0.55), "ease": (0.04, 0.3),
-              "neckline": (0.02, 0.2), "neck_width": (0.0, 0.07), "vee": (0.0, 1.0)},
+              "neckline": (0.02, 0.2), "neck_width": (0.0, 0.07), "vee": (0.0, 1.0),
+              "sleeve_room": (-0.02, 0.07), "bell": (0.0, 0.3)},
     "jacket": {"sleeve": (0.55, 1.0), "length": (0.05, 0.5), "ease": (0.12, 0.3),
                "neckline": (0.06, 0.22), "neck_width": (0.0, 0.05), "closed": (0.0, 1.0)},
     "skirt": {"length": (0.15, 0.92), "flare": (0.0, 2.0), "ease": (0.01, 0.08),
@@ -54,16 +55,19 @@ a band panel of its own, :data:`~warpgarment.pattern.pattern.WAISTBAND_WIDTH` ta
 gores (two, in a dress drawn in two panels) gathered into its bodice at the waist); tops from
 crop (a hem above the waist) to tunic length, with wider necklines (``neck_width`` [m] added to
 the neck's half width) and round to V necklines (``vee``: 0 a quarter ellipse, 1 straight to
-its depth); trousers from shorts to full length, skinny to wide, and flared (``flare``: 0 a
-straight taper to 1 a hem :data:`LEG_FLARE` wider on each side than the straight leg's, the leg
-taken straight to the knee); jackets down to mid-thigh, open or closed (``closed``: the share
-of the front opening sewn shut from the hem up, as by a zip: 0 open, 1 closed to the neckline;
-a sewn or an open piece shorter than :data:`OPENING_MIN` is taken whole). Parameters that
-:data:`DESIGN_RANGES` does not draw take :data:`NEUTRAL` there (a trouser leg's ``flare``: 0),
-and the features of :data:`WIDE_SHARES` and :data:`LATE_SHARES` take it in most widened
-draws."""
+its depth), sleeves close to the arm or loose with a lower armhole (``sleeve_room`` [m]: how much
+farther the underarm line lies from the arm) and belled (``bell``: the underarm line's downward
+slope towards the cuff, a tangent); trousers from shorts to full length, skinny to wide, and
+flared (``flare``: 0 a straight taper to 1 a hem :data:`LEG_FLARE` wider on each side than the
+straight leg's, the leg taken straight to the knee); jackets down to mid-thigh, open or closed
+(``closed``: the share of the front opening sewn shut from the hem up, as by a zip: 0 open, 1
+closed to the neckline; a sewn or an open piece shorter than :data:`OPENING_MIN` is taken
+whole). Parameters that :data:`DESIGN_RANGES` does not draw take :data:`NEUTRAL` there (a
+trouser leg's ``flare``: 0), and the features of :data:`WIDE_SHARES` and :data:`LATE_SHARES`
+take it in most widened draws."""
 NEUTRAL: dict[str, float] = {"hilo": 0.0, "slant": 0.0, "neck_width": 0.0, "hanky": 0.0,
-                             "vee": 0.0, "closed": 0.0, "gather": 0.0}
+                             "vee": 0.0, "closed": 0.0, "gather": 0.0, "sleeve_room": 0.0,
+                             "bell": 0.0}
 """The value of a widened design's extra parameter that gives the :data:`DESIGN_RANGES` shape."""
 WIDE_SHARES: dict[str, dict[str, float]] = {"skirt": {"hanky": 0.3}, "trousers": {"flare": 0.35},
                                            "shirt": {"vee": 0.4}, "dress": {"vee": 0.4},
@@ -72,7 +76,8 @@ WIDE_SHARES: dict[str, dict[str, float]] = {"skirt": {"hanky": 0.3}, "trousers":
 value; the others take the neutral value (0: a straight hem, a straight trouser leg, a round
 neckline, an open jacket). Decided after every range is drawn, so that adding one leaves the
 others' draws unchanged."""
-LATE_SHARES: dict[str, dict[str, float]] = {"skirt": {"gather": 0.25}, "dress": {"gather": 0.25}}
+LATE_SHARES: dict[str, dict[str, float]] = {"skirt": {"gather": 0.25}, "dress": {"gather": 0.25},
+                                           "shirt": {"sleeve_room": 0.6, "bell": 0.4}}
 """Occasional features added after the others: each value, and whether a draw keeps it (the
 share of seeded widened draws that do), is drawn after every value and share above, so that
 adding them left every earlier draw of a seed as it was."""
