@@ -11,6 +11,19 @@ from test_fit import quick_settings
 from warpgarment.cli import main
 
 
+def test_fit_warns_when_the_settled_garment_is_not_at_rest(tiny_model, shirts, tiny_table,
+                                                             tmp_path, capsys):
+    from warpgarment.fit.run import fit_command
+
+    folder = shirts / tiny_table.ids[1]
+    settings = quick_settings(1, settle=2)   # two frames: no room for settling's check
+    report = fit_command(folder / "normal.png", folder / "mask.png", folder / "body.json",
+                         "shirt", tmp_path / "fit", weights=tiny_model[1], quiet=True,
+                         settings=settings)
+    assert report["states"]["settled"]["at_rest"] is False
+    assert "settled.ply did not come to rest in 2 frames" in capsys.readouterr().err
+
+
 def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path):
     _, weights = tiny_model
     folder = shirts / tiny_table.ids[1]
@@ -42,6 +55,8 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path)
         positions = report_positions[stage] = np.asarray(mesh.vertices)
         assert positions.shape == (data["vertices"], 3)
     assert np.abs(report_positions["vertex"] - report_positions["settle"]).max() > 1e-4
+    settle = data["stages"]["settle"]["losses"]
+    assert data["states"]["settled"]["at_rest"] is settle["at_rest"]
     for stage in ("raw", "finetune", "vertex", "settle"):
         assert {"iou", "cd_x1e3", "max_penetration_m"} <= set(data["stages"][stage])
         assert 0 <= data["stages"][stage]["iou"] <= 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -160,7 +161,9 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
     ``garment.ply`` is the garment as the image shows it (after both stages), ``settled.ply``
     the same garment at rest on the still body (with settling on), ``garment.usdc`` holds both
     (the garment's ``state`` variants ``fitted``, selected, and ``settled``) and ``fit.json``
-    the metrics of both (``states``) and of every stage (``stages``). ``photo``: the photo in
+    the metrics of both (``states``; the settled one's ``at_rest``: whether settling came to
+    rest within its frames, a warning on stderr where not) and of every stage (``stages``).
+    ``photo``: the photo in
     the camera's frame (:func:`read_photo`), drawn under both states in ``photo_overlay.png``.
     ``settings``: the fit's (default: :meth:`FitSettings.for_category`); ``inputs``: a folder
     copied into ``out/inputs`` (what ``--processed`` made the image's inputs from); ``extra``:
@@ -214,6 +217,13 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
                                                     ("iou", "cd_x1e3", "iou_true_mask",
                                                      "max_penetration_m") if k in stages[st]}}
                   for name, (f, st) in written.items() if st in stages}
+        if "settled" in states:  # whether settling came to rest within its frames
+            rest = bool(result.stages["settle"].losses[0]["at_rest"])
+            states["settled"]["at_rest"] = rest
+            if not rest:
+                print(f"warpgarment fit: warning: {out / 'settled.ply'} did not come to rest in "
+                      f"{settings.settle.frames} frames (it may slide on the body)",
+                      file=sys.stderr)
         if photo_rgb is not None:
             save_png(tmp / "photo_overlay.png", photo_overlay(
                 photo_rgb, obs.body, obs.camera, g.faces,
