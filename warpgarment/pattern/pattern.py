@@ -241,7 +241,7 @@ def _top_half(m: Measurements, d: dict, neck_depth: float, hem_half: float, hem_
         # a loose or belled sleeve whose underarm line would pass the hem (or a dress's hips)
         # less than 4 cm farther out is made less so: its room and bell halved, or left out
         room, bell = d.get("sleeve_room", 0.0), d.get("bell", 0.0)
-        for scale in (1.0, 0.5, 0.0):
+        for scale in (1.0, 0.5, 0.0) if room or bell else (0.0,):
             armpit, cuff_bottom, cuff_top, moved = _sleeve(
                 m, joint, up, direction, clearance, side_x, side, sleeve, scale * room,
                 scale * bell)
