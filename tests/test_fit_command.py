@@ -18,8 +18,8 @@ def test_fit_warns_when_the_settled_garment_is_not_at_rest(tiny_model, shirts, t
     folder = shirts / tiny_table.ids[1]
     settings = quick_settings(1, settle=2)   # two frames: no room for settling's check
     report = fit_command(folder / "normal.png", folder / "mask.png", folder / "body.json",
-                         "shirt", tmp_path / "fit", weights=tiny_model[1], quiet=True,
-                         settings=settings)
+                         "shirt", str(tmp_path / "fit"), weights=tiny_model[1], quiet=True,
+                         settings=settings)   # (out as the command line gives it: a str)
     assert report["states"]["settled"]["at_rest"] is False
     assert "settled.ply did not come to rest in 2 frames" in capsys.readouterr().err
 

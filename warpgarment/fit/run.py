@@ -221,8 +221,8 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
             rest = bool(result.stages["settle"].losses[0]["at_rest"])
             states["settled"]["at_rest"] = rest
             if not rest:
-                print(f"warpgarment fit: warning: {out / 'settled.ply'} did not come to rest in "
-                      f"{settings.settle.frames} frames (it may slide on the body)",
+                print(f"warpgarment fit: warning: {Path(out) / 'settled.ply'} did not come to "
+                      f"rest in {settings.settle.frames} frames (it may slide on the body)",
                       file=sys.stderr)
         if photo_rgb is not None:
             save_png(tmp / "photo_overlay.png", photo_overlay(
