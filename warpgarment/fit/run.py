@@ -163,8 +163,8 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
     (the garment's ``state`` variants ``fitted``, selected, and ``settled``) and ``fit.json``
     the metrics of both (``states``; the settled one's ``at_rest``: whether settling came to
     rest within its frames, a warning on stderr where not) and of every stage (``stages``).
-    ``photo``: the photo in
-    the camera's frame (:func:`read_photo`), drawn under both states in ``photo_overlay.png``.
+    ``photo``: the photo in the camera's frame (:func:`read_photo`), drawn under both states in
+    ``photo_overlay.png``.
     ``settings``: the fit's (default: :meth:`FitSettings.for_category`); ``inputs``: a folder
     copied into ``out/inputs`` (what ``--processed`` made the image's inputs from); ``extra``:
     more keys for ``fit.json``."""
