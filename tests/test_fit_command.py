@@ -57,6 +57,9 @@ def test_fit_command_writes_everything(tiny_model, shirts, tiny_table, tmp_path)
     assert np.abs(report_positions["vertex"] - report_positions["settle"]).max() > 1e-4
     settle = data["stages"]["settle"]["losses"]
     assert data["states"]["settled"]["at_rest"] is settle["at_rest"]
+    # how the rest pattern was meshed: at the fitted code or blended toward a training code
+    assert 0 <= data["pattern"]["latent_blend"] <= 1
+    assert set(data["pattern"]["short_seams"]) <= {"side_l", "side_r", "top_l", "top_r"}
     for stage in ("raw", "finetune", "vertex", "settle"):
         assert {"iou", "cd_x1e3", "max_penetration_m"} <= set(data["stages"][stage])
         assert 0 <= data["stages"][stage]["iou"] <= 1

@@ -435,6 +435,49 @@ def test_a_code_that_cannot_be_sewn_moves_toward_a_training_code(monkeypatch):
         prior.mesh_toward(far, anchor, steps=(1.0, 0.75))
 
 
+@pytest.mark.slow
+def test_a_pattern_without_a_shoulder_seam_moves_toward_a_training_code(monkeypatch):
+    """``mesh_toward`` wants every seam of the anchor at least half the anchor's length: where
+    the label head calls a shirt's shoulder line open (the panels still sew, but the shirt
+    would fall off the body), the first code on the way to the anchor that has it is meshed;
+    where no step has it, the code itself, its report naming the short seam."""
+    from dataclasses import replace
+
+    from warpgarment.isp.prior import seam_lengths
+
+    prior = ShapePrior.load("shirt")
+    anchor = prior.latents[1]
+    far = anchor + 1.2 * (prior.latents[2] - anchor)
+    lengths = seam_lengths(prior.pattern(anchor))
+    assert set(lengths) == {"side_l", "side_r", "top_l", "top_r"} and lengths["top_l"] > 0.1
+    assert abs(lengths["top_l"] - lengths["top_r"]) < 0.01   # the shirt is symmetric
+    real = ShapePrior.pattern
+    reach = {"share": 0.6}
+
+    def pattern(self, z, *args, **kwargs):   # codes far out lose their left shoulder seam
+        pat = real(self, z, *args, **kwargs)
+        if np.linalg.norm(np.asarray(z) - anchor) > reach["share"] * np.linalg.norm(far - anchor):
+            pat = replace(pat, panels=tuple(
+                replace(q, labels=tuple("neck" if lab == "top_l" else lab for lab in q.labels))
+                for q in pat.panels))
+        return pat
+
+    monkeypatch.setattr(ShapePrior, "pattern", pattern)
+    with pytest.raises(ValueError, match="top_l seam"):
+        prior.mesh(far, seams={"top_l": 0.01})
+    garment = prior.mesh(far)            # it sews without the seam
+    assert "top_l" not in seam_lengths(garment.pattern)
+    garment, code = prior.mesh_toward(far, anchor)
+    assert garment.report["latent_blend"] == 0.5
+    assert "short_seams" not in garment.report
+    assert seam_lengths(garment.pattern)["top_l"] >= 0.5 * lengths["top_l"]
+    np.testing.assert_allclose(code, anchor + 0.5 * (far - anchor), atol=1e-6)
+    garment, code = prior.mesh_toward(far, anchor, steps=(1.0, 0.75))  # no step has it
+    assert garment.report["short_seams"] == ["top_l"]
+    assert "latent_blend" not in garment.report
+    np.testing.assert_allclose(code, far, atol=1e-6)
+
+
 def _open_jacket(body, seed, spacing=0.05, apart=0.05, **design):
     """A jacket's record in the prior's layout, its rest positions placed (not draped) with the
     two front halves moved ``apart`` [m] each away from the centre, as an open jacket hangs."""

@@ -162,7 +162,9 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
     the same garment at rest on the still body (with settling on), ``garment.usdc`` holds both
     (the garment's ``state`` variants ``fitted``, selected, and ``settled``) and ``fit.json``
     the metrics of both (``states``; the settled one's ``at_rest``: whether settling came to
-    rest within its frames, a warning on stderr where not) and of every stage (``stages``).
+    rest within its frames, a warning on stderr where not), of every stage (``stages``) and
+    how the rest pattern was meshed (``pattern``: ``latent_blend``, 1 where at the code fitted
+    to D's prediction, and any ``short_seams``; :meth:`~warpgarment.isp.ShapePrior.mesh_toward`).
     ``photo``: the photo in the camera's frame (:func:`read_photo`), drawn under both states in
     ``photo_overlay.png``.
     ``settings``: the fit's (default: :meth:`FitSettings.for_category`); ``inputs``: a folder
@@ -229,11 +231,15 @@ def fit_command(normal, mask, body_json, category: str, out, *, truth=None, weig
                 photo_rgb, obs.body, obs.camera, g.faces,
                 {name: result.stages[st].positions for name, (_, st) in written.items()
                  if st in result.stages}))
+        predicted = result.prediction.garment.report
         report = {"category": category, "vertices": g.vertex_count, "faces": int(len(g.faces)),
                   "states": states, "stages": stages, "seconds": {**result.seconds,
                                                 "load": round(t_load - t0, 2),
                                                 "total": round(time.perf_counter() - t0, 2)},
-                  "prediction_seconds": result.prediction.seconds, **(extra or {})}
+                  "prediction_seconds": result.prediction.seconds,
+                  "pattern": {"latent_blend": predicted.get("latent_blend", 1.0),
+                              "short_seams": predicted.get("short_seams", [])},
+                  **(extra or {})}
         if inputs is not None:
             import shutil
 

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from ..garment import WAISTBAND_STIFFNESS as WAISTBAND
+from ..pattern.pattern import FREE
 from .data import SIDES, lattice, layout_offsets, to_layout
 from .model import ISPConfig, ISPNet
 
@@ -33,6 +34,29 @@ MESH_FALLBACKS = ((True, 0), (False, 0), (True, 3), (False, 3))
 """The tracings :meth:`ShapePrior.mesh` tries in turn, each with every :data:`MESH_SIMPLIFY`:
 (projected onto the zero level, the occupancy's opening [cells]). The first meshes every
 training code of the shipped priors; the others mesh predictions far from them (docs/ISP.md)."""
+SEAM_SHARE = 0.5
+"""The shortest a seam of a prediction's panels may be, as a share of the same seam on the
+training code it is blended toward (:meth:`ShapePrior.mesh_toward`, docs/ISP.md)."""
+
+
+def seam_lengths(pattern) -> dict[str, float]:
+    """Each seam label's length [m] along one of the panels it joins (the longest)."""
+    out: dict[str, float] = {}
+    for q in pattern.panels:
+        seg = np.linalg.norm(np.roll(q.outline, -1, 0) - q.outline, axis=1)
+        mine: dict[str, float] = {}
+        for lab, length in zip(q.labels, seg):
+            if lab not in FREE:
+                mine[lab] = mine.get(lab, 0.0) + float(length)
+        for lab, length in mine.items():
+            out[lab] = max(out.get(lab, 0.0), length)
+    return out
+
+
+def _short_seams(pattern, shortest: dict) -> list[str]:
+    """The labels of ``shortest`` (label -> [m]) that ``pattern`` lacks or has shorter."""
+    have = seam_lengths(pattern) if shortest else {}
+    return [lab for lab, least in shortest.items() if have.get(lab, 0.0) < least]
 
 
 @dataclass(frozen=True)
@@ -207,7 +231,8 @@ class ShapePrior:
         return x.detach().double().numpy()
 
     def mesh(self, z, resolution: int = 128, spacing: float = 0.035, *, clear_of=None,
-             clearance: float = 0.002, waistband: float | None = WAISTBAND):
+             clearance: float = 0.002, waistband: float | None = WAISTBAND,
+             seams: dict | None = None):
         """The sewn garment of a latent code: panels traced at ``resolution``, meshed at
         ``spacing`` [m], sewn by their labels, rest positions from the atlas (a seam vertex
         takes the mean of its two sides'). A :class:`warpgarment.garment.Garment`.
@@ -218,7 +243,12 @@ class ShapePrior:
 
         ``waistband``: the stiffness multiplier of the faces along a skirt's or trousers' waist
         edge (:func:`warpgarment.garment.waistband_faces`), as the factory drapes them (None:
-        none)."""
+        none).
+
+        ``seams``: label -> the shortest length [m] that seam may have (:func:`seam_lengths`);
+        panels that lack one of these seams or have it shorter are refused (ValueError): a code
+        far from the training codes can label most of a shirt's shoulder line open, and such a
+        shirt falls off the body when it settles."""
         from ..garment import Garment, waistband_faces
         from ..pattern.mesh import triangle_angles
         from ..sewing import sew, weld
@@ -232,6 +262,11 @@ class ShapePrior:
         for (project, opening), (tolerance, min_edge) in product(MESH_FALLBACKS, MESH_SIMPLIFY):
             pattern = self.pattern(z, resolution, tolerance=tolerance, min_edge=min_edge * spacing,
                                    project=project, opening=opening)
+            short = _short_seams(pattern, seams or {})
+            if short:
+                problems.append(f"the {' and '.join(short)} seam(s) missing or shorter than "
+                                "required")
+                continue
             try:
                 sewing = sew(pattern, spacing)
                 break
@@ -319,25 +354,33 @@ class ShapePrior:
                         for side in range(len(SIDES)))
         return (start if empty else z).detach().numpy().copy()
 
-    def mesh_toward(self, z, anchor, steps=(1.0, 0.5, 0.25, 0.0), **kwargs):
-        """:meth:`mesh` of ``z``, or where its panels cannot be sewn (a code far from the
-        training codes, fitted to a poor prediction, can trace a spike or a reversed corner that
-        no simplification removes), of the first code ``anchor + t (z - anchor)``, t in
-        ``steps``, that can: (garment, the code meshed). ``anchor`` is a code known to sew (a
-        training code: :meth:`best_training_code`); the garment's report records t as
-        ``latent_blend`` where it is below 1. Raises the last failure when none sews."""
+    def mesh_toward(self, z, anchor, steps=(1.0, 0.75, 0.5, 0.25, 0.0), **kwargs):
+        """:meth:`mesh` of ``z``, or where its panels cannot be sewn with every seam of the
+        anchor at least :data:`SEAM_SHARE` of the anchor's length (a code far from the training
+        codes, fitted to a poor prediction, can trace a spike or a reversed corner that no
+        simplification removes, or label most of a shoulder line open), of the first code
+        ``anchor + t (z - anchor)``, t in ``steps``, that can: (garment, the code meshed).
+        ``anchor`` is a training code (:meth:`best_training_code`); the garment's report
+        records t as ``latent_blend`` where it is below 1. Where no step has the seams, the
+        first that sews at all, its report naming the ``short_seams``. Raises the last failure
+        when none sews."""
         z, anchor = self._z(z), self._z(anchor)
+        shortest = {lab: SEAM_SHARE * length
+                    for lab, length in seam_lengths(self.pattern(anchor)).items()}
         error = None
-        for t in steps:
-            code = anchor + float(t) * (z - anchor)
-            try:
-                garment = self.mesh(code, **kwargs)
-            except ValueError as exc:
-                error = exc
-                continue
-            if t < 1:
-                garment.report["latent_blend"] = float(t)
-            return garment, code.detach().numpy().copy()
+        for seams in (shortest, None):
+            for t in steps:
+                code = anchor + float(t) * (z - anchor)
+                try:
+                    garment = self.mesh(code, seams=seams, **kwargs)
+                except ValueError as exc:
+                    error = exc
+                    continue
+                if t < 1:
+                    garment.report["latent_blend"] = float(t)
+                if seams is None:
+                    garment.report["short_seams"] = _short_seams(garment.pattern, shortest)
+                return garment, code.detach().numpy().copy()
         raise error
 
     def best_training_code(self, occupancy_front, occupancy_back) -> np.ndarray:
