@@ -263,10 +263,9 @@ class ShapePrior:
             pattern = self.pattern(z, resolution, tolerance=tolerance, min_edge=min_edge * spacing,
                                    project=project, opening=opening)
             short = _short_seams(pattern, seams or {})
-            if short:
-                problems.append(f"the {' and '.join(short)} seam(s) missing or shorter than "
-                                "required")
-                continue
+            if short:   # the labels are the code's: another tracing keeps them
+                raise ValueError(f"ISP {self.category}: the predicted panels' "
+                                 f"{' and '.join(short)} seam(s) missing or shorter than required")
             try:
                 sewing = sew(pattern, spacing)
                 break
