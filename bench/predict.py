@@ -1,8 +1,9 @@
 """D's whole inference on one image (``DeformationModel.predict``, the shipped weights) per stage,
 on unseen samples; and, interleaved in one run against the earlier implementations, the latent
 fit's cost with the code alone differentiated (against a full backward pass through the prior's
-parameters) and the skinning kernel's for a garment's points (one matrix product and in-place
-work, against a (P, A, 3) difference).
+parameters), the skinning kernel's for a garment's points (one matrix product and in-place
+work, against a (P, A, 3) difference), and a new process's work on the training codes' panels
+(the latent fit's start), read back from the prior cache against made with an empty one.
 
     python bench/predict.py --data data/synth_seed1 [--category dress] [--count 6]
         [--weights D --isp P]
@@ -78,6 +79,40 @@ def _kernel_ratio(points: np.ndarray, repeats: int = 4) -> dict:
             "kernel_max_weight_diff": diff}
 
 
+def _cache_ratio(category: str, isp, repeats: int = 3) -> dict:
+    """Median seconds a newly loaded prior spends on its training codes' panels
+    (``ShapePrior.training_occupancy``) with an empty cache folder (made) and with the folder
+    that run wrote (read back); whether both give the same panels."""
+    import os
+    import tempfile
+
+    from warpgarment.isp import ShapePrior
+    from warpgarment.isp.prior import PRIOR_CACHE_ENV
+
+    before = os.environ.get(PRIOR_CACHE_ENV)
+    times: dict[str, list[float]] = {"made": [], "read": []}
+    same = True
+    try:
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as folder:
+                os.environ[PRIOR_CACHE_ENV] = folder
+                tables = {}
+                for mode in times:
+                    prior = ShapePrior.load(category, isp)
+                    t0 = time.perf_counter()
+                    tables[mode] = prior.training_occupancy()
+                    times[mode].append(time.perf_counter() - t0)
+                same = same and bool(np.array_equal(tables["made"], tables["read"]))
+    finally:
+        if before is None:
+            os.environ.pop(PRIOR_CACHE_ENV, None)
+        else:
+            os.environ[PRIOR_CACHE_ENV] = before
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    return {"codes": len(tables["made"]), "code_panels_s": {k: round(v, 4) for k, v in med.items()},
+            "code_panels_ratio": round(med["read"] / med["made"], 4), "code_panels_same": same}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", required=True)
@@ -123,6 +158,7 @@ def main() -> None:
                "mean_total_s": round(float(np.mean(parts["total"])), 3)}
         out.update(_latent_ratio(model.prior, first.occupancy))
         out.update(_kernel_ratio(first.garment.rest_positions))
+        out.update(_cache_ratio(cat, args.isp))
         print(json.dumps(out), flush=True)
 
 

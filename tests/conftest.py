@@ -7,6 +7,8 @@ import torch
 
 os.environ.setdefault("WARPGARMENT_KERNEL_CACHE",
                       str(Path(__file__).resolve().parents[1] / ".cache" / "warp"))
+os.environ.setdefault("WARPGARMENT_PRIOR_CACHE",
+                      str(Path(__file__).resolve().parents[1] / ".cache" / "isp"))
 torch.set_num_threads(2)
 
 

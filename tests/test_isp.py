@@ -18,7 +18,7 @@ from warpgarment.isp.data import (
     signed_distance,
 )
 from warpgarment.isp.model import ISPConfig, ISPNet
-from warpgarment.isp.prior import ShapePrior
+from warpgarment.isp.prior import BEST_CODE_RESOLUTION, PRIOR_CACHE_ENV, ShapePrior
 from warpgarment.isp.train import TrainSettings, _step, chamfer_x1e3
 
 
@@ -116,6 +116,35 @@ def test_weights_round_trip(tiny_prior, tmp_path):
         ShapePrior.load("shirt", path)
     with pytest.raises(FileNotFoundError, match="train-isp"):
         ShapePrior.load("skirt", tmp_path / "missing.safetensors")
+
+
+def test_training_codes_panels_are_kept_between_processes(tiny_prior, tmp_path, monkeypatch):
+    """A prior's training-code panels (the latent fit's start) are written once into the cache
+    folder under a hash of its weights and read back by the next process; a broken file is
+    made again, and other weights get another file."""
+    monkeypatch.setenv(PRIOR_CACHE_ENV, str(tmp_path / "cache"))
+    tiny_prior.save(tmp_path / "skirt.safetensors")
+
+    def fresh():
+        return ShapePrior.load("skirt", tmp_path / "skirt.safetensors")
+
+    made = fresh().training_occupancy()
+    files = list((tmp_path / "cache").glob("skirt-codes-*.npy"))
+    assert len(files) == 1 and made.shape == (2, 2, BEST_CODE_RESOLUTION ** 2)
+    assert made.any() and not made.all()
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the panels were computed again")
+
+    read = fresh()
+    monkeypatch.setattr(read, "signed_distance", refuse)
+    assert np.array_equal(read.training_occupancy(), made)
+    files[0].write_bytes(b"not an array")
+    assert np.array_equal(fresh().training_occupancy(), made)
+    other = fresh()
+    other._latents = other._latents.flip(0)
+    assert np.array_equal(other.training_occupancy(), made[::-1])
+    assert len(list((tmp_path / "cache").glob("skirt-codes-*.npy"))) == 2
 
 
 def test_fit_latent_recovers_a_training_garment(tiny_prior, records):

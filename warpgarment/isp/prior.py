@@ -5,7 +5,9 @@ Dimensions: S = 2 sides (front, back), R lattice resolution, G training garments
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 from dataclasses import dataclass
 from itertools import product
 from pathlib import Path
@@ -34,6 +36,9 @@ MESH_FALLBACKS = ((True, 0), (False, 0), (True, 3), (False, 3))
 """The tracings :meth:`ShapePrior.mesh` tries in turn, each with every :data:`MESH_SIMPLIFY`:
 (projected onto the zero level, the occupancy's opening [cells]). The first meshes every
 training code of the shipped priors; the others mesh predictions far from them (docs/ISP.md)."""
+PRIOR_CACHE_ENV = "WARPGARMENT_PRIOR_CACHE"
+"""The variable naming the folder where a prior's training-code panels are kept between runs
+(:meth:`ShapePrior.best_training_code`; default ``~/.cache/warpgarment/isp``)."""
 SEAM_SHARE = 0.5
 """The shortest a seam of a prediction's panels may be, as a share of the same seam on the
 training code it is blended toward (:meth:`ShapePrior.mesh_toward`, docs/ISP.md)."""
@@ -391,23 +396,76 @@ class ShapePrior:
     def _best_training_code(self, occ) -> torch.Tensor:
         """The training code whose panels (on a coarse lattice) agree best with the maps."""
         res = BEST_CODE_RESOLUTION
-        if self._code_occupancy is None:  # once per prior: every training code's panels
-            grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
-            with torch.no_grad():
-                self._code_occupancy = np.stack([
-                    np.stack([(self.signed_distance(side, grid, z) < 0).numpy()
-                              for side in range(len(SIDES))]) for z in self._latents])
         small = np.stack([cv2_resize(o, res).reshape(-1) > 0.5 for o in occ])   # (S, res^2)
-        codes = self._code_occupancy                                            # (G, S, res^2)
+        codes = self.training_occupancy()                                       # (G, S, res^2)
         inter = (codes & small[None]).sum((1, 2))
         union = (codes | small[None]).sum((1, 2))
         return self._latents[int(np.argmax(inter / np.maximum(union, 1)))]
+
+    def training_occupancy(self) -> np.ndarray:
+        """Every training code's panels on the :data:`BEST_CODE_RESOLUTION` lattice: (G, S,
+        R^2) bool. Computed once per process (every code through the network: seconds, and
+        three times the work for a mixture prior's codes) and kept in :func:`prior_cache_dir`
+        under a hash of the weights, so that the next process reads it back."""
+        if self._code_occupancy is not None:
+            return self._code_occupancy
+        res = BEST_CODE_RESOLUTION
+        shape = (len(self._latents), len(SIDES), res * res)
+        digest = hashlib.sha256(repr((res, shape, self.domain.tolist())).encode())
+        for name, value in sorted(self.net.state_dict().items()):
+            digest.update(name.encode())
+            digest.update(value.detach().contiguous().numpy().tobytes())
+        digest.update(self._latents.contiguous().numpy().tobytes())
+        path = prior_cache_dir() / f"{self.category}-codes-{digest.hexdigest()[:24]}.npy"
+        table = _read_bits(path, shape)
+        if table is None:
+            grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
+            with torch.no_grad():
+                table = np.stack([
+                    np.stack([(self.signed_distance(side, grid, z) < 0).numpy()
+                              for side in range(len(SIDES))]) for z in self._latents])
+            _write_bits(path, table)
+        self._code_occupancy = table
+        return table
 
     def prototype(self) -> tuple[np.ndarray, np.ndarray]:
         """The maximum-coverage map (paper Eq. 5): per lattice point and side, the mean rest
         position over the training garments whose panels cover it, (S, R, R, 3) [m], with the
         lattice (R, R, 2). Points no garment covers take the nearest covered point's value."""
         return self._prototype.copy(), self.lattice(self._prototype.shape[1])
+
+
+def prior_cache_dir() -> Path:
+    """Where priors keep their training codes' panels: ``$WARPGARMENT_PRIOR_CACHE``, else
+    ``~/.cache/warpgarment/isp``."""
+    env = os.environ.get(PRIOR_CACHE_ENV)
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "warpgarment" / "isp"
+
+
+def _read_bits(path: Path, shape: tuple) -> np.ndarray | None:
+    """A bool array of ``shape`` packed in an ``.npy`` file (no pickles), or None where the
+    file is missing or is not such an array (it is then made again)."""
+    try:
+        packed = np.load(path, allow_pickle=False)
+    except (OSError, ValueError):
+        return None
+    size = int(np.prod(shape))
+    if packed.dtype != np.uint8 or packed.shape != ((size + 7) // 8,):
+        return None
+    return np.unpackbits(packed, count=size).astype(bool).reshape(shape)
+
+
+def _write_bits(path: Path, table: np.ndarray) -> None:
+    """Keep a bool array packed in ``path``, written to a temporary name and moved into
+    place; a folder that cannot be written only costs the next process the work again."""
+    from ..io import atomic_path
+
+    try:
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as f:
+                np.save(f, np.packbits(table.reshape(-1)))
+    except OSError:
+        pass
 
 
 def push_out(points: np.ndarray, body, clearance: float = 0.002, steps: int = 3):
