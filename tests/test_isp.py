@@ -188,6 +188,32 @@ def test_meshed_prior_garment_is_sewn_and_simulates(tiny_prior, records, anny_re
     assert draped.vertex_count > 50 and np.isfinite(draped.rest_positions).all()
 
 
+def test_seam_errors_compare_each_true_seam_with_the_predicted_one(records):
+    from dataclasses import replace
+
+    from warpgarment.isp.prior import seam_errors, seam_lengths
+
+    truth = records[0].pattern
+    lengths = seam_lengths(truth)
+    assert set(lengths) == {"side_l", "side_r"} and min(lengths.values()) > 0.3
+    assert seam_errors(truth, truth) == {"side_l": 0.0, "side_r": 0.0}
+    # the left side seam labelled free hem on every panel: missing; the other at its length
+    opened = replace(truth, panels=[replace(q, labels=tuple("hem" if lab == "side_l" else lab
+                                                            for lab in q.labels))
+                                    for q in truth.panels])
+    assert seam_errors(opened, truth) == {"side_l": -1.0, "side_r": 0.0}
+    assert seam_errors(None, truth) == {"side_l": -1.0, "side_r": -1.0}
+    # the first half of the right seam's edges relabelled on each panel: about half short
+    def halved(q):
+        right = [k for k, lab in enumerate(q.labels) if lab == "side_r"]
+        first = set(right[: len(right) // 2])
+        return replace(q, labels=tuple("hem" if k in first else lab
+                                       for k, lab in enumerate(q.labels)))
+
+    error = seam_errors(replace(truth, panels=[halved(q) for q in truth.panels]), truth)
+    assert error["side_l"] == 0.0 and -0.7 < error["side_r"] < -0.3
+
+
 def test_chamfer_is_the_papers():
     # two parallel unit squares 10 cm apart: each direction's mean squared distance is 1e-2 m^2
     # (plus the samples' own spacing, about 1% of it)
@@ -213,9 +239,11 @@ def test_train_and_eval_commands(tmp_path, capsys):
     assert card["epochs"] == 3 and card["training_command"].startswith("warpgarment train-isp")
     capsys.readouterr()
     assert main(["eval-isp", "--category", "skirt", "--data", str(data), "--weights", str(out),
-                 "--limit", "1", "--quiet", "--card"]) == 0
+                 "--split", "all", "--limit", "1", "--quiet", "--card"]) == 0
     line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert line["count"] == 1 and 0 <= line["panel_iou"] <= 1
     assert set(line) >= {"category", "count", "panel_iou", "rest_cd_x1e3", "seconds"}
+    assert line["seam_error"] >= 0 and 0 <= line["short_seams"] <= 1
     assert json.loads(out.with_suffix(".json").read_text())["eval"][-1]["count"] == line["count"]
     assert main(["train-isp", "--category", "skirt", "--data", str(tmp_path / "nope")]) == 2
     assert main(["train-isp", "--category", "skirt", "--data", str(data), "--epochs", "0",

@@ -58,6 +58,15 @@ def seam_lengths(pattern) -> dict[str, float]:
     return out
 
 
+def seam_errors(pattern, truth) -> dict[str, float]:
+    """Each seam of the true pattern ``truth`` against the same seam of ``pattern``
+    (:func:`seam_lengths`): label -> (predicted - true) / true length (-1 where ``pattern``
+    lacks it or is None)."""
+    have = {} if pattern is None else seam_lengths(pattern)
+    return {lab: (have.get(lab, 0.0) - length) / length
+            for lab, length in seam_lengths(truth).items() if length > 0}
+
+
 def _short_seams(pattern, shortest: dict) -> list[str]:
     """The labels of ``shortest`` (label -> [m]) that ``pattern`` lacks or has shorter."""
     have = seam_lengths(pattern) if shortest else {}

@@ -19,7 +19,7 @@ import torch
 from ..training import plot_curves, save_checkpoint
 from .data import OPEN_FRONT, SIDES, build_table, coverage_maps, labels_of, read_garments
 from .model import ISPConfig, ISPNet
-from .prior import WEIGHTS_DIR, ShapePrior
+from .prior import SEAM_SHARE, WEIGHTS_DIR, ShapePrior, seam_errors
 
 PROTOTYPE_RESOLUTION = 128
 
@@ -269,7 +269,11 @@ def eval_isp(category: str, data, *, weights=None, limit: int | None = None, spl
     "val", or "all": every garment, for a folder made with a new ``--seed``, whose garments the
     prior never saw; a folder without a train split is evaluated whole): for each garment,
     ``fit_latent`` on its true occupancy, then IoU of the predicted against the true panels on a
-    256 x 256 lattice and the Chamfer distance between the sewn rest mesh and the true one."""
+    256 x 256 lattice and the Chamfer distance between the sewn rest mesh and the true one;
+    over every true seam of every garment, ``seam_error``, the mean of its length's absolute
+    relative error in the predicted pattern (:func:`~.prior.seam_errors`), and
+    ``short_seams``, the share under :data:`~.prior.SEAM_SHARE` of the true length (a
+    prediction's open shoulder line)."""
     if split not in ("test", "val", "all"):
         raise ValueError(f"--split {split!r}: expected test, val or all")
     from tqdm import tqdm
@@ -286,7 +290,7 @@ def eval_isp(category: str, data, *, weights=None, limit: int | None = None, spl
         else everything
     records = records[:limit] if limit else records
     grid = prior.lattice(EVAL_RESOLUTION)
-    ious, cds, failures = [], [], []
+    ious, cds, failures, seams = [], [], [], []
     for rec in tqdm(records, desc=f"eval-isp {category}", unit="garment", disable=not progress):
         truth = [occupancy(side_panels(rec.pattern, side), grid) for side in SIDES]
         z = prior.fit_latent(truth[0], truth[1])
@@ -297,12 +301,21 @@ def eval_isp(category: str, data, *, weights=None, limit: int | None = None, spl
         try:
             g = prior.mesh(z)
             cds.append(chamfer_x1e3(g.rest_positions, g.faces, rec.rest_positions, rec.faces))
+            pattern = g.pattern
         except ValueError as exc:
             failures.append(f"{rec.id}: {exc}")
+            try:
+                pattern = prior.pattern(z)
+            except ValueError:
+                pattern = None
+        seams += seam_errors(pattern, rec.pattern).values()
     return {"category": category, "count": len(records),
             "split": split if has_train else "all",
             "panel_iou": round(float(np.mean(ious)), 4) if ious else None,
             "rest_cd_x1e3": round(float(np.mean(cds)), 4) if cds else None,
+            "seam_error": round(float(np.mean(np.abs(seams))), 4) if seams else None,
+            "short_seams": round(float(np.mean(np.asarray(seams) < SEAM_SHARE - 1)), 4)
+            if seams else None,
             "mesh_failures": len(failures), "failed": failures,
             "seconds": round(time.perf_counter() - t0, 1)}
 
