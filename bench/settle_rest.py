@@ -20,6 +20,7 @@ crushed triangles; 0: none), and how many faces the fit crushed (``collapsed_fac
 
     python bench/settle_rest.py --data DIR ID [ID ...] [--threads 2] [--category shirt]
         [--set stage_b.weights.crush=10] [--crush-stretch 0.5] [--cache DIR] [--diagnose]
+        [--weights D --isp P]
 
 ``--diagnose`` adds to every settled mode where the settling moved the garment (docs/FIT.md,
 "Why a settled skirt's flare falls", "Cloth drawn onto the body"): per fifth of the fit's
@@ -62,6 +63,8 @@ def main() -> None:
                    help="where the crush term starts (default: energies.CRUSH_STRETCH, 0.5)")
     p.add_argument("--diagnose", action="store_true",
                    help="add where settling moved each garment (drift_mm, hoop, near_body)")
+    p.add_argument("--weights", default=None, help="a D instead of the shipped one")
+    p.add_argument("--isp", default=None, help="the prior that D was trained with")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     if args.crush_stretch is not None:
@@ -72,16 +75,15 @@ def main() -> None:
     from rest_modes import settle_with
 
     import sim
-    from warpgarment.deform import DeformationModel
     from warpgarment.fit import FitSettings, fit, parse_overrides
     from warpgarment.fit.flatten import collapsed_faces
-    from warpgarment.fit.run import metrics
+    from warpgarment.fit.run import load_model, metrics
     from warpgarment.fit.settings import STRAIN_CORRECTIONS
     from warpgarment.fit.settle import mask_score
 
     settings = FitSettings.for_category(args.category, {**parse_overrides(args.set),
                                                         "settle.frames": 0})
-    model = DeformationModel.load(args.category)
+    model = load_model(args.category, args.weights, args.isp)
     modes = args.modes.split(",")
     rows = []
     for sid in args.ids:
