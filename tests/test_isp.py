@@ -141,6 +141,10 @@ def test_training_codes_panels_are_kept_between_processes(tiny_prior, tmp_path, 
     assert np.array_equal(read.training_occupancy(), made)
     files[0].write_bytes(b"not an array")
     assert np.array_equal(fresh().training_occupancy(), made)
+    np.savez(files[0].with_suffix(".npz"), made)  # an archive where an array belongs
+    files[0].with_suffix(".npz").replace(files[0])
+    assert np.array_equal(fresh().training_occupancy(), made)
+    assert np.load(files[0], allow_pickle=False).dtype == np.uint8  # made again
     other = fresh()
     other._latents = other._latents.flip(0)
     assert np.array_equal(other.training_occupancy(), made[::-1])

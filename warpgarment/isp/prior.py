@@ -38,7 +38,7 @@ MESH_FALLBACKS = ((True, 0), (False, 0), (True, 3), (False, 3))
 training code of the shipped priors; the others mesh predictions far from them (docs/ISP.md)."""
 PRIOR_CACHE_ENV = "WARPGARMENT_PRIOR_CACHE"
 """The variable naming the folder where a prior's training-code panels are kept between runs
-(:meth:`ShapePrior.best_training_code`; default ``~/.cache/warpgarment/isp``)."""
+(:meth:`ShapePrior.training_occupancy`; default ``~/.cache/warpgarment/isp``)."""
 SEAM_SHARE = 0.5
 """The shortest a seam of a prediction's panels may be, as a share of the same seam on the
 training code it is blended toward (:meth:`ShapePrior.mesh_toward`, docs/ISP.md)."""
@@ -413,9 +413,9 @@ class ShapePrior:
 
     def training_occupancy(self) -> np.ndarray:
         """Every training code's panels on the :data:`BEST_CODE_RESOLUTION` lattice: (G, S,
-        R^2) bool. Computed once per process (every code through the network: seconds, and
-        three times the work for a mixture prior's codes) and kept in :func:`prior_cache_dir`
-        under a hash of the weights, so that the next process reads it back."""
+        R^2) bool, the start of :meth:`fit_latent`. Made once (every code through the network)
+        and kept in :func:`prior_cache_dir` under a hash of the weights, so that the next
+        process reads it back (docs/ISP.md)."""
         if self._code_occupancy is not None:
             return self._code_occupancy
         res = BEST_CODE_RESOLUTION
@@ -459,7 +459,8 @@ def _read_bits(path: Path, shape: tuple) -> np.ndarray | None:
     except (OSError, ValueError):
         return None
     size = int(np.prod(shape))
-    if packed.dtype != np.uint8 or packed.shape != ((size + 7) // 8,):
+    if not isinstance(packed, np.ndarray) or packed.dtype != np.uint8 or \
+            packed.shape != ((size + 7) // 8,):
         return None
     return np.unpackbits(packed, count=size).astype(bool).reshape(shape)
 
