@@ -98,3 +98,47 @@ def observed_sample(data, sid: str):
     obs = Observation(n, m, sample_body(s), Camera.from_dict(s["camera"]))
     truth = {"positions": s["positions"], "faces": s["faces"], "mask": s["mask"]}
     return s, obs, truth
+
+
+def prior_folders(parser, folders, category: str, limit: int | None = None):
+    """(folder, garment records) of each synth folder given to an ISP bench, the first ``limit``
+    garments of each; a folder without the category's garments is the parser's error."""
+    from warpgarment.isp.data import read_garments
+
+    for data in folders:
+        records = read_garments(Path(data), category, None)[:limit]
+        if not records:
+            parser.error(f"--data {data}: no {category} garments")
+        yield data, records
+
+
+def panel_iou(pred, truth) -> float:
+    """IoU of two panels' occupancy maps, both sides together (as ``eval-isp`` measures)."""
+    inter = sum((a & b).sum() for a, b in zip(pred, truth))
+    union = sum((a | b).sum() for a, b in zip(pred, truth))
+    return float(inter / max(union, 1))
+
+
+def write_json_lines(out, lines) -> None:
+    """A bench's JSON lines written to ``out`` (a temporary name moved into place); none given:
+    nothing."""
+    if out:
+        import json
+
+        from warpgarment.io import atomic_path
+
+        with atomic_path(Path(out)) as tmp:
+            Path(tmp).write_text("".join(json.dumps(x) + "\n" for x in lines))
+
+
+def prior_parser(doc: str) -> argparse.ArgumentParser:
+    """A parser for a bench of an ISP prior on synth folders: --category, --data (repeatable),
+    --weights, --limit, --threads and --out (the JSON lines)."""
+    p = argparse.ArgumentParser(description=doc.splitlines()[0])
+    p.add_argument("--category", required=True)
+    p.add_argument("--data", required=True, action="append", help="a synth folder (repeatable)")
+    p.add_argument("--weights", default=None, help="ISP weights (default: the shipped prior)")
+    p.add_argument("--limit", type=int, default=None, help="the first N garments of a folder")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--out", default=None, help="the JSON lines written to this file too")
+    return p

@@ -18,7 +18,6 @@ the lines also written to ``--out``.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -27,22 +26,16 @@ import torch
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--category", required=True)
-    p.add_argument("--data", required=True, action="append", help="a synth folder (repeatable)")
-    p.add_argument("--weights", default=None, help="ISP weights (default: the shipped prior)")
+    from common import panel_iou, prior_folders, prior_parser, write_json_lines  # cache first
+
+    p = prior_parser(__doc__)
     p.add_argument("--grids", default="64,96,128,256")
-    p.add_argument("--limit", type=int, default=None, help="the first N garments of a folder")
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--out", default=None)
     p.add_argument("--deform", action="store_true", help="D's prediction at each grid")
     p.add_argument("--deform-weights", default=None, help="D weights (default: the shipped D)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
 
-    import common  # noqa: F401  (kernel cache)
-
-    from warpgarment.isp.data import SIDES, occupancy, read_garments, side_panels
+    from warpgarment.isp.data import SIDES, occupancy, side_panels
     from warpgarment.isp.prior import ShapePrior
     from warpgarment.isp.train import EVAL_RESOLUTION
 
@@ -56,10 +49,7 @@ def main() -> None:
     span = float(np.ptp(prior.domain, axis=0).max())
     fine = prior.lattice(EVAL_RESOLUTION)
     lines = []
-    for data in args.data:
-        records = read_garments(Path(data), args.category, None)[:args.limit]
-        if not records:
-            p.error(f"--data {data}: no {args.category} garments")
+    for data, records in prior_folders(p, args.data, args.category, args.limit):
         for grid in grids:
             coarse = prior.lattice(grid)
             ious, extra = [], {"mask_iou": [], "cd_x1e3": [], "seconds": []}
@@ -70,10 +60,7 @@ def main() -> None:
                 else:
                     z = _predicted(model, Path(data) / f"{rec.id}_00", grid, extra)
                 truth = [occupancy(q, fine) for q in panels]
-                pred = prior.panels(z, EVAL_RESOLUTION).occupancy
-                inter = sum((a & b).sum() for a, b in zip(pred, truth))
-                union = sum((a | b).sum() for a, b in zip(pred, truth))
-                ious.append(inter / max(union, 1))
+                ious.append(panel_iou(prior.panels(z, EVAL_RESOLUTION).occupancy, truth))
             line = {"data": data, "weights": args.weights or "shipped", "grid": grid,
                     "cell_mm": round(span / grid * 1e3, 1), "garments": len(records),
                     "panel_iou": round(float(np.mean(ious)), 4),
@@ -83,11 +70,7 @@ def main() -> None:
                              **{k: round(float(np.mean(v)), 4) for k, v in extra.items()}})
             print(json.dumps(line), flush=True)
             lines.append(line)
-    if args.out:
-        from warpgarment.io import atomic_path
-
-        with atomic_path(Path(args.out)) as tmp:
-            Path(tmp).write_text("".join(json.dumps(x) + "\n" for x in lines))
+    write_json_lines(args.out, lines)
 
 
 def _predicted(model, folder: Path, grid: int, out: dict) -> np.ndarray:

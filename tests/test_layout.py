@@ -74,3 +74,24 @@ def test_no_import_circle_and_no_private_name_imported_across_modules():
     for name in sorted(modules):
         if name not in state:
             visit(name, [name])
+
+
+KERNEL_FACTORIES = {"hinge_kernels", "collision_kernels", "triangle_kernels", "vbd_kernels"}
+"""Functions that build a module of Warp kernels (their kernels are nested definitions)."""
+
+
+def test_no_file_over_600_lines_and_no_function_over_100():
+    files = [p for d in (*PACKAGES, "tests", "bench", "docs") for p in (ROOT / d).rglob("*.py")]
+    assert len(files) > 50
+    long_files, long_functions = [], []
+    for path in files:
+        text = path.read_text()
+        if text.count("\n") > 600:
+            long_files.append(f"{path.relative_to(ROOT)}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) \
+                    and node.name not in KERNEL_FACTORIES:
+                lines = node.end_lineno - node.lineno + 1
+                if lines > 100:
+                    long_functions.append(f"{path.relative_to(ROOT)}:{node.name}: {lines} lines")
+    assert not long_files and not long_functions, long_files + long_functions

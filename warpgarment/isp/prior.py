@@ -320,17 +320,19 @@ class ShapePrior:
     # -- fitting and the prototype --------------------------------------------------------------
 
     def fit_latent(self, occupancy_front, occupancy_back, *, iterations: int = 100,
-                   lr: float = 1e-2, points: int = 2048, seed: int = 0) -> np.ndarray:
+                   lr: float = 1e-2, points: int = 2048, seed: int = 0,
+                   start=None) -> np.ndarray:
         """The latent code whose panels match occupancy maps (paper Eq. 9).
 
         Args:
             occupancy_front, occupancy_back: (R, R) bool (or probabilities) on
                 :meth:`lattice` (R) of this prior.
 
-        Starts from the training code whose panels agree best with the maps, then minimises a
-        hinge on the signed distance's sign (inside cells pushed below -1 mm, outside cells above
-        +1 mm) plus a small norm penalty, with Adam, on ``points`` cells per side and iteration
-        (half of them within 2 cells of the maps' outlines). A code whose panel comes out empty
+        Starts from ``start`` (a code, (L,)) where given, else from the training code whose
+        panels agree best with the maps, then minimises a hinge on the signed distance's sign
+        (inside cells pushed below -1 mm, outside cells above +1 mm) plus a small norm penalty,
+        with Adam, on ``points`` cells per side and iteration (half of them within 2 cells of
+        the maps' outlines). A code whose panel comes out empty
         on a side (maps with almost no inside there: a weak or failed prediction) cannot be
         meshed; the starting code is returned then.
         """
@@ -341,7 +343,7 @@ class ShapePrior:
         res = occ[0].shape[0]
         grid = torch.from_numpy(self.lattice(res).reshape(-1, 2)).float()
         target = [torch.from_numpy(o.reshape(-1) > 0.5) for o in occ]
-        start = self._best_training_code(occ)
+        start = self._best_training_code(occ) if start is None else self._z(start)
         z = start.clone().requires_grad_(True)
         opt = torch.optim.Adam([z], lr=lr)
         gen = torch.Generator().manual_seed(seed)
