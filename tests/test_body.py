@@ -262,3 +262,39 @@ def test_motion_errors_and_amass(tmp_path):
     np.savez(tmp_path / "bad.npz", poses=np.zeros((3, 10)))
     with pytest.raises(ValueError, match="not an AMASS pose sequence"):
         load_amass(tmp_path / "bad.npz")
+
+
+def test_anny_builds_its_data_on_one_thread_under_a_file_lock(monkeypatch, tmp_path):
+    # the built data's last bits follow torch's thread count; processes started together
+    # must not read each other's half-written cache
+    import fcntl
+
+    import anny
+    import torch
+
+    from warpgarment.body import anny_model
+
+    seen = {}
+
+    def build():
+        seen["threads"] = torch.get_num_threads()
+        with open(anny_model.anny_cache_dir() / ".build.lock") as other:
+            try:
+                fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                seen["locked"] = False
+            except BlockingIOError:
+                seen["locked"] = True
+        return "model"
+
+    monkeypatch.setattr(anny, "Anny", build)
+    monkeypatch.setattr(anny_model, "_models", {})
+    monkeypatch.setenv("WARPGARMENT_ANNY_CACHE", str(tmp_path))
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        assert anny_model._load() == "model"
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+    assert seen == {"threads": anny_model.BUILD_THREADS, "locked": True}
+    assert anny_model.anny_cache_dir().parent == tmp_path

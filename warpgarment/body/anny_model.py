@@ -3,7 +3,8 @@
 Anny is Z up and faces -Y; this backend converts to the project's frame (Y up, facing +Z) at its
 boundary. Its rest pose is Anny's own, an A-pose (arms about 50 degrees below horizontal, legs
 slightly apart). Anny builds its model data on first use (about a minute and a half on a 2-core
-CPU) and caches it in ``$WARPGARMENT_ANNY_CACHE`` (default ``~/.cache/warpgarment/anny``).
+CPU) and caches it in ``$WARPGARMENT_ANNY_CACHE`` (default ``~/.cache/warpgarment/anny``),
+built on one thread so that its bits do not depend on the caller's thread count.
 """
 
 from __future__ import annotations
@@ -48,17 +49,31 @@ _lock = threading.Lock()
 _models: dict = {}
 
 
+BUILD_THREADS = 1
+"""torch's thread count while Anny builds its model data: the data's last bits depend on it
+(float64 sums split across threads), and every body, garment and sample after them."""
+
+
 def anny_cache_dir() -> Path:
-    """Where Anny's built model data is cached."""
+    """Where Anny's built model data is cached (a folder per build thread count)."""
     env = os.environ.get("WARPGARMENT_ANNY_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "warpgarment" / "anny"
+    root = Path(env).expanduser() if env else Path.home() / ".cache" / "warpgarment" / "anny"
+    return root / f"threads-{BUILD_THREADS}"
 
 
 def _load():
-    """The Anny model, built (or loaded from the cache) once per process."""
+    """The Anny model, built (or loaded from the cache) once per process.
+
+    The build runs on :data:`BUILD_THREADS` threads whatever the caller's count, so that every
+    process and machine gets the same model data, and under a file lock, so that processes
+    started together build it once and never read a cache file half written.
+    """
     with _lock:
         if "anny" not in _models:
+            import fcntl
+
             import anny
+            import torch
             from anny import paths
 
             import sim
@@ -67,7 +82,15 @@ def _load():
             cache = anny_cache_dir()
             cache.mkdir(parents=True, exist_ok=True)
             paths.set_anny_cache_path(cache)
-            _models["anny"] = anny.Anny()
+            threads = torch.get_num_threads()
+            with open(cache / ".build.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                torch.set_num_threads(BUILD_THREADS)
+                try:
+                    _models["anny"] = anny.Anny()
+                finally:
+                    torch.set_num_threads(threads)
+                    fcntl.flock(lock, fcntl.LOCK_UN)
         return _models["anny"]
 
 
