@@ -65,8 +65,8 @@ def _load():
     """The Anny model, built (or loaded from the cache) once per process.
 
     The build runs on :data:`BUILD_THREADS` threads whatever the caller's count, so that every
-    process and machine gets the same model data, and under a file lock, so that processes
-    started together build it once and never read a cache file half written.
+    process gets the same model data, and under a file lock, so that processes started together
+    build it once and never read a cache file half written.
     """
     with _lock:
         if "anny" not in _models:
