@@ -238,6 +238,29 @@ def test_chamfer_is_the_papers():
 
 
 @pytest.mark.slow
+def test_a_resumed_training_table_is_kept_only_for_the_same_samples(records, tmp_path):
+    """A folder whose samples were made again (same ids, other seam labels) gets a new table
+    and no resumed checkpoint: both are keyed by the records' digest."""
+    from dataclasses import replace
+
+    from warpgarment.isp.train import _table, records_digest
+
+    labels = labels_of(records)
+    path, said = tmp_path / "table.npz", []
+    digest = records_digest(records)
+    first = _table(records, labels, path, 0, False, said.append, digest)
+    again = _table(records, labels, path, 0, True, said.append, digest)
+    assert len(said) == 1 and np.array_equal(again.label, first.label)
+    p0 = records[0].pattern
+    q = p0.panels[0]
+    relabelled = replace(q, labels=tuple("hem" if lab == "waist" else lab for lab in q.labels))
+    other = [replace(records[0], pattern=replace(p0, panels=[relabelled, *p0.panels[1:]])),
+             records[1]]
+    assert records_digest(other) != digest and [r.id for r in other] == [r.id for r in records]
+    _table(other, labels, path, 0, True, said.append, records_digest(other))
+    assert len(said) == 2
+
+
 def test_train_and_eval_commands(tmp_path, capsys):
     from warpgarment.cli import main
     from warpgarment.synth import SynthConfig, synthesize

@@ -172,6 +172,28 @@ def test_a_tee_templates_sleeves_go_to_their_sides(anny_rest_body):
     assert again.report["largest_seam_gap_before_welding"] < 1e-3
 
 
+@pytest.mark.slow
+def test_a_wide_trousers_templates_inseams_keep_their_leg(anny_rest_body):
+    """Drawn at this seed, the template's wide legs hang with their inner edges across x = 0:
+    each inseam still takes its leg's hand, one run per panel, the two of equal length."""
+    from warpgarment.garment import drape
+    from warpgarment.isp.prior import seam_lengths
+    from warpgarment.synth.factory import garment_pattern
+
+    path = PATTERNS / "wb_pants_straight.json"
+    if not path.is_file():
+        pytest.skip("no shared/patterns")
+    pattern = garment_pattern("trousers", "template", anny_rest_body, 1, path)
+    c = canonical.cut(drape(pattern, anny_rest_body, spacing=0.035), anny_rest_body,
+                      "trousers")
+    for p in c.pattern.panels:
+        runs = [lab for k, lab in enumerate(p.labels) if lab != p.labels[k - 1]]
+        assert sorted(runs) == sorted(["hem_l", "hem_r", "inseam_l", "inseam_r", "outseam_l",
+                                       "outseam_r", "waist"]), (p.name, runs)
+    length = seam_lengths(c.pattern)
+    assert length["inseam_l"] == pytest.approx(length["inseam_r"], rel=0.05)
+
+
 def _drape_and_cut(category, body, seed, **design):
     """A widened design drawn in two panels, draped with the factory's checks passing, and its
     cut into the front and back canonical panels."""

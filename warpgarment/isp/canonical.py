@@ -467,8 +467,9 @@ def _outline(faces, sel, flat, verts, free_label, kinds, rest, category, m, arm)
         if (f, k) in free_label:
             labels.append(free_label[(f, k)])
         elif (min(a, b), max(a, b)) in kinds:
-            labels.append(kinds[(min(a, b), max(a, b))]
-                          + ("_l" if rest[a, 0] + rest[b, 0] >= 0 else "_r"))
+            kind = kinds[(min(a, b), max(a, b))]
+            labels.append(kind if kind.endswith(("_l", "_r")) else
+                          kind + ("_l" if rest[a, 0] + rest[b, 0] >= 0 else "_r"))
         else:
             labels.append(seam_label(category, (rest[a] + rest[b]) / 2, m, arm))
     if polygon_area(pts) < 0:

@@ -84,6 +84,36 @@ def runs(labels: np.ndarray, window: int = 7, shortest: int = 4) -> list[tuple[i
     return [(int(lab[s]), int(s), int(e)) for s, e in zip(starts, ends)]
 
 
+def one_run_per_seam(rs: list, seam_ids) -> list:
+    """Runs (of :func:`runs`) in which no label of ``seam_ids`` occurs twice: while one does,
+    its shortest run goes to its longer neighbour. A seam is the one run of its label on each
+    side; a label the label field draws in pieces (an inseam's hand changing back and forth
+    near the crotch) would otherwise not be sewn at all."""
+    rs = list(rs)
+    while len(rs) > 1:
+        count = {}
+        for r in rs:
+            count[r[0]] = count.get(r[0], 0) + 1
+        twice = [k for k, r in enumerate(rs) if r[0] in seam_ids and count[r[0]] > 1]
+        if not twice:
+            break
+        k = min(twice, key=lambda i: rs[i][2] - rs[i][1])
+        before, after = rs[k - 1], rs[(k + 1) % len(rs)]
+        lab = before[0] if before[2] - before[1] >= after[2] - after[1] else after[0]
+        rs[k] = (lab, rs[k][1], rs[k][2])
+        merged = [rs[0]]
+        for r in rs[1:]:
+            if r[0] == merged[-1][0]:
+                merged[-1] = (r[0], merged[-1][1], r[2])
+            else:
+                merged.append(r)
+        if len(merged) > 1 and merged[-1][0] == merged[0][0]:  # the last run wraps into the first
+            first = merged.pop(0)
+            merged[-1] = (first[0], merged[-1][1], merged[-1][2] + (first[2] - first[1]))
+        rs = merged
+    return rs
+
+
 def _polyline(points: np.ndarray, start: int, stop: int) -> np.ndarray:
     """Points start..stop of a closed outline, the end corner (the next run's start) included."""
     n = len(points)
@@ -137,7 +167,8 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
     if len(sides) != len(contours) or sorted(set(sides)) != [0, 1]:
         raise ValueError(f"sides {sides}: expected 0 or 1 for each of the {len(contours)} "
                          "contours, both sides present")
-    panel_runs = [runs(lab) for lab in point_labels]
+    seam_ids = {k for k, lab in enumerate(labels) if lab not in FREE}
+    panel_runs = [one_run_per_seam(runs(lab), seam_ids) for lab in point_labels]
     names = [[labels[r[0]] for r in rs] for rs in panel_runs]
     side_names = [[n for k, nm in enumerate(names) if sides[k] == s for n in nm] for s in (0, 1)]
     # corners: the transition into each run, keyed by (label before, label after), kept where

@@ -66,17 +66,24 @@ def seam_kinds(category, faces, canon, free_label, rest, m, arm) -> dict:
     another, and a chain is named by the free boundaries it joins (a top's chain from the neck
     is its shoulder and sleeve top, one from the hem its side and underarm; a trouser chain
     from the waist is the outseam, one between the two hems the inseam). A chain that says
-    neither is named by where its edges lie (:func:`seam_label`)."""
+    neither is named by where its edges lie (:func:`seam_label`).
+
+    A kind carries no hand (the caller adds ``_l`` / ``_r`` by the edge's side of x = 0), except
+    a trouser inseam that runs from one leg's hem to the other's: its edges take the hand of
+    the hem they lead to, the chain split at its highest vertex (the crotch), since a wide or
+    flared leg's inner edge can hang across x = 0 (:func:`_inseam_hands`)."""
     owner = {}
     for f in range(len(faces)):
         for k in range(3):
             owner[(faces[f, k], faces[f, (k + 1) % 3])] = canon[f]
     cut = {(min(a, b), max(a, b)) for (a, b), c in owner.items()
            if (b, a) in owner and owner[(b, a)] != c}
-    at = {}
+    at, hems = {}, {}
     for (f, k), lab in free_label.items():
         for v in (faces[f, k], faces[f, (k + 1) % 3]):
             at.setdefault(v, set()).add(lab.split("_")[0])
+            if lab in ("hem_l", "hem_r"):
+                hems.setdefault(v, set()).add(lab[-2:])
     nbr = {}
     for a, b in cut:
         nbr.setdefault(a, []).append(b)
@@ -117,9 +124,30 @@ def seam_kinds(category, faces, canon, free_label, rest, m, arm) -> dict:
                 chain.append((min(prev, cur), max(prev, cur)))
                 seen.add(chain[-1])
             kind = name({start, cur}, chain)
-            for edge in chain:
-                kinds[edge] = kind
+            hands = _inseam_hands(chain, start, hems, rest) if (
+                category == "trousers" and kind == "inseam") else None
+            for i, edge in enumerate(chain):
+                kinds[edge] = kind + hands[i] if hands else kind
     return kinds
+
+
+def _inseam_hands(chain, start, hems, rest) -> list[str] | None:
+    """The hand of each edge of an inseam chain (edges in order from vertex ``start``) by the
+    hems its ends lie on (``hems``: vertex -> {"_l", "_r"}): between hems of opposite hands,
+    the edges up to the chain's highest vertex take the start's hem's hand and the rest the
+    other end's; where one hand alone is said, every edge takes it; None where neither end
+    says (the caller's hand by x then stands)."""
+    order = [start]
+    for a, b in chain:
+        order.append(b if a == order[-1] else a)
+    ends = [hems.get(v, set()) for v in (order[0], order[-1])]
+    said = [next(iter(h)) if len(h) == 1 else None for h in ends]
+    if said[0] is None and said[1] is None:
+        return None
+    if said[0] is None or said[1] is None or said[0] == said[1]:
+        return [said[0] or said[1]] * len(chain)
+    top = int(np.argmax([rest[v, 1] for v in order]))
+    return [said[0] if i < top else said[1] for i in range(len(chain))]
 
 
 def free_labels(category, loops, src_labels, faces, rest, field_, m) -> dict:

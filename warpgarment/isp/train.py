@@ -89,7 +89,8 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
                                  "prior models one panel per side, or an open front's two "
                                  f"halves {sorted(OPEN_FRONT)}")
     labels = labels_of(records)
-    table = _table(records, labels, workdir / "table.npz", settings.seed, resume, log)
+    digest = records_digest(records)
+    table = _table(records, labels, workdir / "table.npz", settings.seed, resume, log, digest)
     torch.manual_seed(settings.seed)
     net = ISPNet(config, len(labels))
     latents = torch.nn.Parameter(torch.randn(len(records), config.latent) * 0.01)
@@ -100,7 +101,7 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
     ckpt = workdir / "checkpoint.pt"
     if resume and ckpt.is_file():
         state = load_torch(ckpt)
-        if state["ids"] == list(table.ids) and state["config"] == config.to_dict():
+        if state.get("digest") == digest and state["config"] == config.to_dict():
             net.load_state_dict(state["net"])
             latents.data.copy_(state["latents"])
             opt.load_state_dict(state["opt"])
@@ -129,7 +130,7 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
         bar.update(1)
         bar.set_postfix(sdf_mm=f"{sums[0] * 1e3:.2f}", atlas_mm=f"{sums[2] * 1e3:.2f}")
         if (epoch + 1) % settings.checkpoint_every == 0 or epoch + 1 == settings.epochs:
-            _save_checkpoint(ckpt, net, latents, opt, history, epoch + 1, table, config)
+            _save_checkpoint(ckpt, net, latents, opt, history, epoch + 1, table, config, digest)
     bar.close()
     seconds = time.perf_counter() - t0
     proto, count = coverage_maps(records, table.domain, PROTOTYPE_RESOLUTION)
@@ -153,22 +154,38 @@ def train_isp(category: str, data, *, out=None, workdir=None, settings: TrainSet
     })
 
 
-def _table(records, labels, path: Path, seed: int, resume: bool, log):
+def _table(records, labels, path: Path, seed: int, resume: bool, log, digest: str):
     """The training table of ``records``: the one saved at ``path`` when resuming the same
-    garments, else sampled afresh and saved there."""
+    garments (``digest``, their :func:`records_digest`: a folder whose samples were made again
+    gets a new table), else sampled afresh and saved there."""
     from .data import Table
 
     if resume and path.is_file():
         with np.load(path) as t:
-            if tuple(str(i) for i in t["ids"]) == tuple(r.id for r in records):
+            if "digest" in t.files and str(t["digest"]) == digest:
                 return Table(tuple(str(i) for i in t["ids"]), labels, t["sdf_uv"], t["sdf"],
                              t["label"], t["atlas_uv"], t["atlas_xyz"], t["domain"])
     log(f"sampling {len(records)} garments ...")
     table = build_table(records, labels, seed=seed)
     np.savez(path, ids=np.array(table.ids), sdf_uv=table.sdf_uv, sdf=table.sdf,
              label=table.label, atlas_uv=table.atlas_uv, atlas_xyz=table.atlas_xyz,
-             domain=table.domain)
+             domain=table.domain, digest=np.array(digest))
     return table
+
+
+def records_digest(records) -> str:
+    """A SHA-256 of the records' ids, patterns (outlines and labels) and rest meshes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for r in records:
+        h.update(r.id.encode())
+        for p in r.pattern.panels:
+            h.update(f"{p.name}|{p.side}|{'|'.join(p.labels)}".encode())
+            h.update(np.ascontiguousarray(p.outline, np.float64).tobytes())
+        for a in (r.rest_positions, r.faces, r.face_uv, r.panel_ids):
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
 
 
 def _write_card(out: Path, card: dict) -> dict:
@@ -217,10 +234,11 @@ def _step(net, latents, t, batch, s: TrainSettings, gen) -> dict:
     return {"sdf": sdf_loss, "label": label_loss, "atlas": atlas_loss, "total": total}
 
 
-def _save_checkpoint(path, net, latents, opt, history, epoch, table, config) -> None:
+def _save_checkpoint(path, net, latents, opt, history, epoch, table, config, digest) -> None:
     save_checkpoint(path, {"net": net.state_dict(), "latents": latents.detach(),
                            "opt": opt.state_dict(), "history": history, "epoch": epoch,
-                           "ids": list(table.ids), "config": config.to_dict()})
+                           "ids": list(table.ids), "config": config.to_dict(),
+                           "digest": digest})
 
 
 def plot_history(history: list[dict], path: Path, title: str) -> None:
