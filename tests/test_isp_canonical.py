@@ -35,6 +35,22 @@ def test_arap_recovers_a_flat_sheet_from_a_distorted_start(rng):
     assert res < 1e-4
 
 
+def test_arap_holds_its_pins_and_bends_the_sheet_only_as_they_ask(rng):
+    pts, tri = _square_grid()
+    left, right = np.flatnonzero(pts[:, 0] < 1e-9), np.flatnonzero(pts[:, 0] > 0.3 - 1e-9)
+    # pins that a rigid motion meets (the sheet moved 5 cm to -u): the sheet stays rigid
+    pins = (left, np.zeros(len(left), np.int64), np.full(len(left), -0.05))
+    flat = arap(tri, pts[tri], pts, iterations=100, pins=pins)
+    assert np.abs(flat[left, 0] + 0.05).max() < 1e-3
+    assert distortion(flat[tri], pts[tri])["edge_distortion"] < 1e-3
+    # pins no rigid motion meets (the right edge pulled 3 cm outwards): held, the sheet stretched
+    pins = (np.r_[left, right], np.zeros(len(left) + len(right), np.int64),
+            np.r_[np.zeros(len(left)), np.full(len(right), 0.33)])
+    flat = arap(tri, pts[tri], pts, iterations=100, pins=pins)
+    assert np.abs(flat[right, 0] - 0.33).max() < 3e-3 and np.abs(flat[left, 0]).max() < 3e-3
+    assert 0.02 < distortion(flat[tri], pts[tri])["edge_distortion"] < 0.1
+
+
 def test_rigid_fit_and_upright():
     rng = np.random.default_rng(3)
     src = rng.normal(size=(20, 2))
@@ -192,6 +208,15 @@ def test_a_wide_trousers_templates_inseams_keep_their_leg(anny_rest_body):
                                        "outseam_r", "waist"]), (p.name, runs)
     length = seam_lengths(c.pattern)
     assert length["inseam_l"] == pytest.approx(length["inseam_r"], rel=0.05)
+    # its legs hang against each other, but the flattened legs lie apart: the two inseams
+    # LEG_GAP apart from LEG_GAP / (2 LEG_SLOPE) under the crotch down to the hems
+    for p in c.pattern.panels:
+        lab = np.array(p.labels)
+        left, right = p.outline[lab == "inseam_l"], p.outline[lab == "inseam_r"]
+        crotch = max(left[:, 1].max(), right[:, 1].max())
+        low = crotch - canonical.LEG_GAP / (2 * canonical.LEG_SLOPE)
+        assert left[left[:, 1] < low, 0].min() >= canonical.LEG_GAP / 2 - 2e-3, p.name
+        assert right[right[:, 1] < low, 0].max() <= -canonical.LEG_GAP / 2 + 2e-3, p.name
 
 
 def _drape_and_cut(category, body, seed, **design):

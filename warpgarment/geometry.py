@@ -100,13 +100,19 @@ def rigid_fit(src: np.ndarray, dst: np.ndarray, weights=None, reflect: bool = Fa
     return r, t, res
 
 
+PIN = 100.0
+"""Weight of an :func:`arap` pin, in units of a vertex's mean cotangent weight."""
+
+
 def arap(tri: np.ndarray, target: np.ndarray, start: np.ndarray,
-         iterations: int = 60) -> np.ndarray:
+         iterations: int = 60, pins=None) -> np.ndarray:
     """As-rigid-as-possible flattening: 2D coordinates (n, 2) for the vertices of triangles
     ``tri`` (F, 3) whose triangles are as near rotations of ``target`` (F, 3, 2, each triangle's
     wanted shape, oriented as ``start``'s) as a flat sheet allows; cotangent-weighted
-    local-global iterations from ``start`` (n, 2), which weakly holds the sheet in place."""
-    from scipy.sparse import coo_matrix, identity
+    local-global iterations from ``start`` (n, 2), which weakly holds the sheet in place.
+    ``pins``: (vertices (K,), axes (K,) 0 or 1, values (K,)), coordinates held (softly, with
+    :data:`PIN` times the mean cotangent weight of a vertex) at the given values."""
+    from scipy.sparse import coo_matrix, diags
     from scipy.sparse.linalg import splu
 
     n = len(start)
@@ -125,9 +131,15 @@ def arap(tri: np.ndarray, target: np.ndarray, start: np.ndarray,
     lap = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                      shape=(n, n)).tocsc()
     weak = 1e-6 * float(lap.diagonal().mean())
-    solve = splu((lap + weak * identity(n, format="csc")).tocsc())
     u = np.asarray(start, np.float64).copy()
     pin = weak * u
+    held = np.zeros((n, 2))
+    if pins is not None:
+        idx, axes, values = (np.asarray(x) for x in pins)
+        strong = PIN * float(lap.diagonal().mean())
+        np.add.at(held, (idx, axes), strong)
+        np.add.at(pin, (idx, axes), strong * values.astype(np.float64))
+    solves = [splu((lap + diags(weak + held[:, a], format="csc")).tocsc()) for a in (0, 1)]
     dq = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)
     dq_inv = np.linalg.inv(dq + 1e-15 * np.eye(2))
     for _ in range(iterations):
@@ -142,7 +154,7 @@ def arap(tri: np.ndarray, target: np.ndarray, start: np.ndarray,
             e = np.einsum("fab,fb->fa", r, q[:, (k + 1) % 3] - q[:, (k + 2) % 3])
             np.add.at(rhs, i, w[:, None] * e)
             np.add.at(rhs, j, -w[:, None] * e)
-        u = np.stack([solve.solve(rhs[:, 0]), solve.solve(rhs[:, 1])], axis=1)
+        u = np.stack([solves[0].solve(rhs[:, 0]), solves[1].solve(rhs[:, 1])], axis=1)
     return u
 
 

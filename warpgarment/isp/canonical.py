@@ -18,7 +18,10 @@ specification) is turned into those panels at rest on the canonical body by :fun
    coordinates placed over the front view. The area and edge-length distortion are reported.
 3. Placement. A canonical panel made of the project's own front-view panels keeps their
    coordinates exactly; any other is placed by the rigid motion that best lays it over the
-   front view of its rest positions, weighted towards cloth that faces the viewer.
+   front view of its rest positions, weighted towards cloth that faces the viewer, and an open
+   front's half is turned so that its opening stands upright at u = 0. Where a trouser's two
+   legs then lie nearer each other than :data:`LEG_GAP` (wide legs hang against each other),
+   the panel is flattened again with its inseams held off the centre line.
 4. Labels (:mod:`.seam_labels`). A boundary between two canonical panels is a seam (``side``,
    ``top`` above the arm's axis and across the shoulder, ``inseam`` / ``outseam`` for
    trousers, ``_l`` for +x); a free boundary keeps the source's label where the source has
@@ -67,6 +70,17 @@ ARAP_ITERATIONS = 60
 
 CELL = 0.01
 """Cell size [m] of the side field's front-view grid."""
+
+LEG_GAP = 0.02
+"""Least distance [m] between a trouser's two inseams in its flattened panels (wide legs hang
+against each other, and a panel whose legs touch has no inseam in its outline)."""
+
+LEG_SLOPE = 0.5
+"""Near the crotch the two inseams may come nearer: each at least this times the depth under
+the crotch off the centre line."""
+
+PIN_ROUNDS = 4
+"""Most rounds of flattening with pins (each round also holds what the last one broke)."""
 
 @dataclass(frozen=True)
 class SideField:
@@ -348,42 +362,19 @@ def cut(garment, body, category: str | None = None, *, straddle: float = STRADDL
     free_label = free_labels(category, boundary_loops, src_labels, faces2, rest2, field_, m)
     kinds = seam_kinds(category, faces2, canon, free_label, rest2, m, arm)
 
-    panels, out_uv, placements, holes = [], np.zeros_like(face_uv2), {}, 0
-    flats, targets = [], []
-    own_frame = {p.name for p in garment.pattern.panels
-                 if garment.pattern.frame == "body" and p.rotation is None}
+    if missing := [name for ci, (name, _) in enumerate(wanted) if not (canon == ci).any()]:
+        raise ValueError(f"{category} garment: no cloth for its canonical panel {missing[0]!r}")
+    out_uv, placements, panels, flats, targets, holes = np.zeros_like(face_uv2), {}, [], [], [], 0
     for ci, (name, side) in enumerate(wanted):
         sel = np.flatnonzero(canon == ci)
-        if not len(sel):
-            raise ValueError(f"{category} garment: no cloth for its canonical panel {name!r}")
-        verts, local = np.unique(faces2[sel], return_inverse=True)
-        tri = local.reshape(-1, 3)
-        start, target = _start(tri, face_uv2[sel], pid2[sel], rest2[verts], len(verts))
-        flat = arap(tri, target, start, iterations)
-        names_here = {garment.panel_names[p] for p in np.unique(pid2[sel])}
-        if names_here <= own_frame:  # the project's front-view panels: their own coordinates
-            sewing = np.zeros((len(verts), 2))
-            sewing[tri.reshape(-1)] = face_uv2[sel].reshape(-1, 2)
-            r, t, res = rigid_fit(flat, sewing)
-            how = "own coordinates"
-        else:
-            normals = _vertex_normals(rest2, faces2[sel], len(rest2))[verts]
-            facing = np.clip(normals[:, 2] * side, 0.0, None) ** 2
-            r, t, res = rigid_fit(flat, rest2[verts, :2], facing + 1e-6)
-            how = "front view"
-        outline, labels, inner = _outline(faces2, sel, flat, verts, free_label, kinds, rest2,
-                                          category, m, arm)
-        flat, outline = flat @ r.T + t, outline @ r.T + t
-        opening = np.array([lab.startswith("opening") for lab in labels])
-        if how == "front view" and opening.sum() >= 2:
-            # an open front's half: its opening edge upright at u = 0, as the project's own
-            r2, t2 = upright(outline[opening])
-            flat, outline = flat @ r2.T + t2, outline @ r2.T + t2
-            how = "front view, opening at u = 0"
-        placements[name] = {"by": how, "residual_m": round(res, 5)}
+        flat, verts, tri, target, placements[name] = _lay_flat(
+            garment, category, faces2, face_uv2, pid2, rest2, side, sel, kinds, free_label,
+            iterations)
         out_uv[sel] = flat[tri]
         flats.append(flat[tri])
         targets.append(target)
+        outline, labels, inner = _outline(faces2, sel, flat, verts, free_label, kinds, rest2,
+                                          category, m, arm)
         holes += inner
         panels.append(Panel(name, outline, labels, side))
     report = {"split_panels": split_panels, **distortion(np.concatenate(flats),
@@ -435,6 +426,75 @@ def _start(tri, face_uv, pid, rest, n):
         start[vs] += s @ r.T + t
         count[vs] += 1
     return start / count[:, None], target
+
+
+def _lay_flat(garment, category, faces, face_uv, pid, rest, side, sel, kinds, free_label,
+              iterations):
+    """Steps 2 and 3 for the canonical panel of the faces ``sel`` (on ``side``): (flat (n, 2),
+    its vertices (n,) into ``rest``, the faces as (F', 3) indices into ``flat``, their targets
+    (F', 3, 2), the placement). A trouser panel whose legs lie too near each other is flattened
+    again with its inseams held apart (:func:`_leg_pins`, :func:`arap`'s pins)."""
+    verts, local = np.unique(faces[sel], return_inverse=True)
+    tri = local.reshape(-1, 3)
+    own_frame = {p.name for p in garment.pattern.panels
+                 if garment.pattern.frame == "body" and p.rotation is None}
+    if {garment.panel_names[p] for p in np.unique(pid[sel])} <= own_frame:
+        # the project's front-view panels: their own coordinates, a flat layout already
+        target = face_uv[sel]
+        start = np.zeros((len(verts), 2))
+        start[tri.reshape(-1)] = target.reshape(-1, 2)
+        flat = arap(tri, target, start, iterations)
+        r, t, res = rigid_fit(flat, start)
+        placement = {"by": "own coordinates", "residual_m": round(res, 5)}
+        return flat @ r.T + t, verts, tri, target, placement
+    start, target = _start(tri, face_uv[sel], pid[sel], rest[verts], len(verts))
+    flat = arap(tri, target, start, iterations)
+    # placed over the front view, weighted towards cloth that faces the viewer
+    normals = _vertex_normals(rest, faces[sel], len(rest))[verts]
+    facing = np.clip(normals[:, 2] * side, 0.0, None) ** 2
+    r, t, res = rigid_fit(flat, rest[verts, :2], facing + 1e-6)
+    flat = flat @ r.T + t
+    placement = {"by": "front view", "residual_m": round(res, 5)}
+    held = {}
+    mine = set(sel.tolist())
+    edges = [fk for fk in free_label if free_label[fk].startswith("opening") and fk[0] in mine]
+    if len(edges) >= 2:  # an open front's half: its opening (the edges' starts) upright at
+        ids = np.searchsorted(verts, [faces[f, k] for f, k in edges])  # u = 0, as the own are
+        r2, t2 = upright(flat[ids])
+        flat = flat @ r2.T + t2
+        placement["by"] = "front view, opening at u = 0"
+    for _ in range(PIN_ROUNDS):
+        new = _leg_pins(flat, verts, kinds, held) if category == "trousers" else {}
+        if not new:
+            break
+        held.update(new)
+        keys = list(held)
+        flat = arap(tri, target, flat, iterations, (np.array([i for i, _ in keys]),
+                                                    np.zeros(len(keys), np.int64),
+                                                    np.array([held[k] for k in keys])))
+    return flat, verts, tri, target, placement
+
+
+def _leg_pins(flat, verts, kinds, held) -> dict:
+    """The trouser inseam vertices of the layout ``flat`` (indexed like ``verts``) that lie
+    nearer the centre line u = 0 than their leg's bound, or across it, and are not ``held``
+    yet: {(vertex, 0): the bound's u}. The bound is :data:`LEG_GAP` / 2, nearer the crotch (the
+    highest inseam vertex) :data:`LEG_SLOPE` times the depth under it."""
+    hand = {}
+    for (a, b), kind in kinds.items():
+        if kind.startswith("inseam") and np.isin([a, b], verts).all():
+            h = 1 if kind.endswith("_l") else -1 if kind.endswith("_r") else 0
+            for i in np.searchsorted(verts, [a, b]):
+                hand[int(i)] = h or (1 if flat[i, 0] >= 0 else -1)
+    if not hand:
+        return {}
+    crotch = flat[list(hand), 1].max()
+    out = {}
+    for i, h in hand.items():
+        bound = min(LEG_GAP / 2, LEG_SLOPE * (crotch - flat[i, 1]))
+        if (i, 0) not in held and bound > 1e-3 and h * flat[i, 0] < bound - 1e-4:
+            out[(i, 0)] = h * bound
+    return out
 
 
 def upright(points: np.ndarray):

@@ -170,7 +170,6 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
     seam_ids = {k for k, lab in enumerate(labels) if lab not in FREE}
     panel_runs = [one_run_per_seam(runs(lab), seam_ids) for lab in point_labels]
     names = [[labels[r[0]] for r in rs] for rs in panel_runs]
-    side_names = [[n for k, nm in enumerate(names) if sides[k] == s for n in nm] for s in (0, 1)]
     # corners: the transition into each run, keyed by (label before, label after), kept where
     # the key is unique on its side
     corners: list[dict] = [{}, {}]
@@ -182,14 +181,7 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
         corners[s] = {key: pt for key, pt in found if keys.count(key) == 1}
     shared = {key: (corners[0][key] + corners[1][key]) / 2 for key in corners[0]
               if key in corners[1]}
-    seams = {lab for lab in side_names[0] if lab not in FREE and side_names[0].count(lab) == 1
-             and side_names[1].count(lab) == 1}
-    # a seam within one side (a closed jacket's front halves, along the centre): one run on
-    # each of two panels of that side, none on the other
-    within = {lab: [(k, nm.index(lab)) for k, nm in enumerate(names) if lab in nm]
-              for s in (0, 1) for lab in side_names[s] if lab not in FREE
-              and side_names[s].count(lab) == 2 and lab not in side_names[1 - s]}
-    within = {lab: at for lab, at in within.items() if len(at) == 2}
+    seams, within, pairs = seam_pairs(names, sides)
     lines: list[list[np.ndarray]] = []
     for pts, rs, nm in zip(contours, panel_runs, names):
         panel_lines = []
@@ -202,14 +194,6 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
                 line[-1] = shared[end_key]
             panel_lines.append(line)
         lines.append(panel_lines)
-
-    def where(lab, side):
-        return next((k, nm.index(lab)) for k, nm in enumerate(names)
-                    if sides[k] == side and lab in nm)
-
-    pairs = [(lab, where(lab, 0), where(lab, 1), 1) for lab in seams]
-    # two panels of one side both run counter-clockwise: along the edge they share, opposite ways
-    pairs += [(lab, at[0], at[1], -1) for lab, at in within.items()]
     for lab, (pf, kf), (pb, kb), way in pairs:
         f, b = lines[pf][kf], lines[pb][kb][::way]
         count = max(len(f), len(b), 2)
@@ -233,6 +217,31 @@ def outlines(contours: list[np.ndarray], point_labels: list[np.ndarray],
             segs += [lab] * (len(poly) - 1)
         out.append((np.concatenate(pts), tuple(segs)))
     return out
+
+
+def seam_pairs(names: list[list[str]], sides: list[int]):
+    """The seams of panels whose runs are labelled ``names`` (per panel, in outline order) on
+    ``sides`` (0 front, 1 back): (the labels found once on each side, {label: its two (panel,
+    run)} for a seam within one side, [(label, (panel, run), (panel, run), way)] for every
+    seam, ``way`` -1 where the two runs go opposite ways)."""
+    side_names = [[n for k, nm in enumerate(names) if sides[k] == s for n in nm] for s in (0, 1)]
+    seams = {lab for lab in side_names[0] if lab not in FREE and side_names[0].count(lab) == 1
+             and side_names[1].count(lab) == 1}
+    # a seam within one side (a closed jacket's front halves, along the centre): one run on
+    # each of two panels of that side, none on the other
+    within = {lab: [(k, nm.index(lab)) for k, nm in enumerate(names) if lab in nm]
+              for s in (0, 1) for lab in side_names[s] if lab not in FREE
+              and side_names[s].count(lab) == 2 and lab not in side_names[1 - s]}
+    within = {lab: at for lab, at in within.items() if len(at) == 2}
+
+    def where(lab, side):
+        return next((k, nm.index(lab)) for k, nm in enumerate(names)
+                    if sides[k] == side and lab in nm)
+
+    pairs = [(lab, where(lab, 0), where(lab, 1), 1) for lab in sorted(seams)]
+    # two panels of one side both run counter-clockwise: along the edge they share, opposite ways
+    pairs += [(lab, at[0], at[1], -1) for lab, at in within.items()]
+    return seams, within, pairs
 
 
 def pattern_from_outlines(category: str, panels, design: dict | None = None, *,
