@@ -71,7 +71,7 @@ ARAP_ITERATIONS = 60
 CELL = 0.01
 """Cell size [m] of the side field's front-view grid."""
 
-LEG_GAP = 0.02
+LEG_GAP = 0.04
 """Least distance [m] between a trouser's two inseams in its flattened panels (wide legs hang
 against each other, and a panel whose legs touch has no inseam in its outline)."""
 
