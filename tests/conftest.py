@@ -37,6 +37,33 @@ def rng():
     return np.random.default_rng(1234)
 
 
+@pytest.fixture
+def tracings(monkeypatch):
+    """Stand-ins for ``ShapePrior.pattern`` and ``warpgarment.sewing.sew``: ``.tried`` records
+    each tracing that ``ShapePrior.mesh`` tries as (resolution, project, opening), and a pattern
+    sews where ``.sews(tried[-1])`` is true (set it in the test)."""
+    import types
+
+    import warpgarment.sewing as sewing_module
+    from warpgarment.isp.prior import ShapePrior
+
+    real_sew, real_pattern = sewing_module.sew, ShapePrior.pattern
+    state = types.SimpleNamespace(tried=[], sews=lambda tracing: True)
+
+    def pattern(self, z, resolution=None, **kwargs):
+        state.tried.append((resolution, kwargs["project"], kwargs["opening"]))
+        return real_pattern(self, z, resolution, **kwargs)
+
+    def sew(pattern_, spacing):
+        if not state.sews(state.tried[-1]):
+            raise ValueError("could not be sewn: a stand-in")
+        return real_sew(pattern_, spacing)
+
+    monkeypatch.setattr(ShapePrior, "pattern", pattern)
+    monkeypatch.setattr(sewing_module, "sew", sew)
+    return state
+
+
 @pytest.fixture(scope="session")
 def anny_rest_body():
     from warpgarment.body import body_model

@@ -303,12 +303,10 @@ def test_traced_points_project_onto_the_zero_level_within_reach(monkeypatch):
     np.testing.assert_allclose(moved[:, 1], pts[:, 1], atol=1e-7)
 
 
-def test_a_prediction_that_does_not_sew_is_traced_again():
+def test_a_prediction_that_does_not_sew_is_traced_again(tracings):
     """``mesh`` tries the projected tracing at each simplification, then the trace itself (the
     projection can fold an outline), then the occupancy opened (a sliver thinner than the mesh
     spacing): the first that sews is meshed. ``trace``'s opening takes the sliver away."""
-    import warpgarment.sewing as sewing_module
-
     from warpgarment.isp.mesh import trace
     from warpgarment.isp.prior import MESH_FALLBACKS, MESH_SIMPLIFY
 
@@ -320,34 +318,17 @@ def test_a_prediction_that_does_not_sew_is_traced_again():
     assert trace(inside, grid, opening=3)[:, 0].max() == 29
 
     prior = ShapePrior.load("skirt")
-    real_sew, real_pattern = sewing_module.sew, ShapePrior.pattern
-    tried = []
-
-    def pattern(self, z, *args, **kwargs):
-        tried.append((kwargs["project"], kwargs["opening"]))
-        return real_pattern(self, z, *args, **kwargs)
-
-    def sew(pattern_, spacing):                 # only the opened, projected tracing sews
-        if tried[-1] != MESH_FALLBACKS[2]:
-            raise ValueError("could not be sewn (a stand-in)")
-        return real_sew(pattern_, spacing)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ShapePrior, "pattern", pattern)
-        mp.setattr(sewing_module, "sew", sew)
-        g = prior.mesh(prior.latents[7])
-        g.cloth()
-        n = len(MESH_SIMPLIFY)
-        assert tried == [MESH_FALLBACKS[0]] * n + [MESH_FALLBACKS[1]] * n + [MESH_FALLBACKS[2]]
-        tried.clear()
-
-        def never(pattern_, spacing):
-            raise ValueError("stand-in")
-
-        mp.setattr(sewing_module, "sew", never)
-        with pytest.raises(ValueError, match="could not be sewn: stand-in"):
-            prior.mesh(prior.latents[7])
-        assert len(tried) == n * len(MESH_FALLBACKS)
+    tracings.sews = lambda t: t[1:] == MESH_FALLBACKS[2]   # only the opened, projected one
+    g = prior.mesh(prior.latents[7])
+    g.cloth()
+    n = len(MESH_SIMPLIFY)
+    tried = [t[1:] for t in tracings.tried]
+    assert tried == [MESH_FALLBACKS[0]] * n + [MESH_FALLBACKS[1]] * n + [MESH_FALLBACKS[2]]
+    tracings.tried.clear()
+    tracings.sews = lambda t: False
+    with pytest.raises(ValueError, match="could not be sewn: a stand-in"):
+        prior.mesh(prior.latents[7])
+    assert len(tracings.tried) == n * len(MESH_FALLBACKS)
 
 
 @pytest.mark.slow

@@ -25,6 +25,12 @@ SIDE_NAMES = ("front", "back")
 """The panel of each side of a one-panel-per-side prior."""
 BEST_CODE_RESOLUTION = 40
 """Lattice on which fit_latent compares the maps with every training code's panels."""
+TRACE_RESOLUTION = 128
+"""The least lattice resolution a code's panels are traced on (:meth:`ShapePrior.pattern`)."""
+TRACE_CELL = 0.011
+"""The largest lattice cell [m] a code's panels are traced on: a prior whose domain is wider
+than :data:`TRACE_RESOLUTION` such cells (a mixture's) is traced on a finer lattice, so that a
+narrow slot (between a trouser's legs) stays open (docs/ISP.md)."""
 PROJECTION_REACH = 4.0
 """The longest Newton step [lattice cells] that puts a traced outline point onto a code's zero
 level: the traced points lie within a cell of it, and where a code's distance is nearly flat an
@@ -193,17 +199,26 @@ class ShapePrior:
         jacket: :data:`warpgarment.isp.data.OPEN_FRONT`)."""
         return all(f"opening_{h}" in self.labels for h in "lr")
 
-    def pattern(self, z, resolution: int = 128, *, tolerance: float = 0.0015,
+    @property
+    def trace_resolution(self) -> int:
+        """The lattice resolution :meth:`pattern` and :meth:`mesh` trace on by default: at least
+        :data:`TRACE_RESOLUTION`, with cells of at most :data:`TRACE_CELL`."""
+        extent = float(np.ptp(self.domain, axis=0).max())
+        return max(TRACE_RESOLUTION, int(np.ceil(extent / TRACE_CELL)))
+
+    def pattern(self, z, resolution: int | None = None, *, tolerance: float = 0.0015,
                 min_edge: float = 0.01, project: bool = True, opening: int = 0):
         """The sewing pattern (front and back panels with seam labels, in pattern coordinates)
         of a latent code: outlines simplified to within ``tolerance`` [m], with edges of at
         least ``min_edge`` [m] next to the corners. An open front's two regions become the
         panels ``front_l`` and ``front_r``, moved back from the layout to meet at u = 0. The
         traced outline is moved onto the zero level (:meth:`_project`; ``project=False``: the
-        trace at the inside cells' centres as it is); ``opening``: of :func:`~.mesh.trace`."""
+        trace at the inside cells' centres as it is); ``opening``: of :func:`~.mesh.trace`;
+        ``resolution``: the lattice's (default :attr:`trace_resolution`)."""
         from .mesh import outlines, pattern_from_outlines, trace
 
         z = self._z(z)
+        resolution = resolution or self.trace_resolution
         p = self.panels(z, resolution)
         reach = PROJECTION_REACH * float(np.ptp(self.domain, axis=0).max()) / resolution
         contours, point_labels, sides, names = [], [], [], []
@@ -244,12 +259,13 @@ class ShapePrior:
             x = x - torch.where(length > reach, step * (reach / length), step)
         return x.detach().double().numpy()
 
-    def mesh(self, z, resolution: int = 128, spacing: float = 0.035, *, clear_of=None,
+    def mesh(self, z, resolution: int | None = None, spacing: float = 0.035, *, clear_of=None,
              clearance: float = 0.002, waistband: float | None = WAISTBAND,
              seams: dict | None = None):
-        """The sewn garment of a latent code: panels traced at ``resolution``, meshed at
-        ``spacing`` [m], sewn by their labels, rest positions from the atlas (a seam vertex
-        takes the mean of its two sides'). A :class:`warpgarment.garment.Garment`.
+        """The sewn garment of a latent code: panels traced at ``resolution`` (default
+        :attr:`trace_resolution`), meshed at ``spacing`` [m], sewn by their labels, rest
+        positions from the atlas (a seam vertex takes the mean of its two sides'). A
+        :class:`warpgarment.garment.Garment`.
 
         ``clear_of``: a body (the canonical one) the rest positions are pushed out of, to
         ``clearance`` [m] along the body's distance gradient (the atlas is a few mm off where
@@ -272,9 +288,13 @@ class ShapePrior:
         # a traced outline can hold a kink that the mesher cannot mesh within 130 degrees:
         # simplify more coarsely until it sews; then the same without the projection onto the
         # zero level, whose steps can fold an outline onto itself, and with the panels' slivers
-        # opened away (both where a code lies far from the training garments)
-        for (project, opening), (tolerance, min_edge) in product(MESH_FALLBACKS, MESH_SIMPLIFY):
-            pattern = self.pattern(z, resolution, tolerance=tolerance, min_edge=min_edge * spacing,
+        # opened away (both where a code lies far from the training garments); last, a wide
+        # prior's code on the coarsest lattice, whose outline holds fewer kinks
+        resolutions = ([resolution] if resolution else
+                       list(dict.fromkeys((self.trace_resolution, TRACE_RESOLUTION))))
+        for res, (project, opening), (tolerance, min_edge) in product(
+                resolutions, MESH_FALLBACKS, MESH_SIMPLIFY):
+            pattern = self.pattern(z, res, tolerance=tolerance, min_edge=min_edge * spacing,
                                    project=project, opening=opening)
             short = _short_seams(pattern, seams or {})
             if short:   # the labels are the code's: another tracing keeps them
